@@ -1,0 +1,10 @@
+# Force controller and motor/cable proxy (Eq. 3) at the end of control step k.
+std_msgs/Header header
+uint64 step
+float64 f_command             # force target f_tot [N]
+float64 tau_in                # commanded motor torque [N m]
+float64 theta                 # motor angle [rad]
+float64 theta_dot             # motor speed [rad/s]
+float64 f_out                 # load-cell force in the line [N]
+float64 z                     # fairlead vertical displacement seen by the cable [m]
+float64 tracking_error        # f_command - f_out [N]
