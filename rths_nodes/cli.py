@@ -1,0 +1,45 @@
+"""The `rths` command: one entry point, one module per sub-command.
+
+Each sub-command module provides `add_arguments(parser)` and `run(args) -> int`; it is
+imported only when its sub-command is used, so `rths --help` stays fast.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+SUBCOMMANDS = {
+    'run': ('rths_nodes.run_cli', 'run the virtual RTHS in one process (the engine)'),
+    'sysid': ('rths_nodes.sysid.cli', 'actuator system identification from bench tests'),
+    'diagnose': ('rths_nodes.diagnosis.cli', 'locate and model a simulation/recording mismatch'),
+    'replay': ('rths_nodes.replay_cli', 'republish or verify an MCAP recording'),
+    'inspect': ('rths_nodes.inspect_cli', 'summarise and plot an MCAP recording'),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = argparse.ArgumentParser(prog='rths', description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest='command', metavar='COMMAND')
+    for name, (_, help_text) in SUBCOMMANDS.items():
+        sub.add_parser(name, help=help_text, add_help=False)
+    if not argv or argv[0] in ('-h', '--help') or argv[0] not in SUBCOMMANDS:
+        parser.parse_args(argv or ['--help'])
+        return 2
+    module_name, help_text = SUBCOMMANDS[argv[0]]
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name and module_name.startswith(exc.name):
+            print(f'rths: the {argv[0]!r} command is not available in this build', file=sys.stderr)
+            return 2
+        raise
+    command = argparse.ArgumentParser(prog=f'rths {argv[0]}', description=help_text)
+    module.add_arguments(command)
+    args = command.parse_args(argv[1:])
+    return int(module.run(args) or 0)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
