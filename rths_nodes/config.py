@@ -1,0 +1,344 @@
+"""Run configuration: ROS 2 parameter files, validated before anything starts.
+
+A configuration is one or more YAML files in ROS 2 parameter-file form::
+
+    /**:                      # parameters every node shares (scale, timing, seed)
+      ros__parameters: {...}
+    wec_body:
+      ros__parameters: {...}
+
+Later files override earlier ones key by key, so `config/default.yaml` followed by an
+identified `actuator.yaml` is a complete run.  `load_config` merges and validates against
+SCHEMA: an unknown key, a missing key, a wrong type or a non-physical value raises
+ConfigError naming the node and the key.  Nested mappings are flattened to dotted keys
+('motor.inertia'), which is how ROS 2 names nested parameters.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import yaml
+
+GLOBAL = '/**'
+NODES = ('clock', 'wec_body', 'rate_transition', 'mooring', 'actuator', 'recorder')
+ROS_BUILTIN_PARAMETERS = {'use_sim_time', 'start_type_description_service'}
+CONFIG_DIR = Path(__file__).resolve().parent.parent / 'config'
+
+
+class ConfigError(ValueError):
+    """A configuration that must not run; the message names the file, node and key."""
+
+
+@dataclass(frozen=True)
+class Spec:
+    kind: str                       # 'float', 'int', 'str', 'bool', 'vector', 'matrix', 'strings'
+    unit: str
+    check: Callable[[Any], bool] | None = None
+    requirement: str = ''
+    shape: tuple[int, ...] = ()
+
+
+def _positive(v):
+    return v > 0
+
+
+def _non_negative(v):
+    return v >= 0
+
+
+def _f(unit, check=None, requirement=''):
+    return Spec('float', unit, check, requirement)
+
+
+def _pos(unit):
+    return Spec('float', unit, _positive, 'must be > 0')
+
+
+def _nonneg(unit):
+    return Spec('float', unit, _non_negative, 'must be >= 0')
+
+
+def _int(unit, check=None, requirement=''):
+    return Spec('int', unit, check, requirement)
+
+
+SCHEMA: dict[str, dict[str, Spec]] = {
+    GLOBAL: {
+        'scale': Spec('float', '-', lambda v: v >= 1.0, 'must be >= 1 (lab is the small model)'),
+        'rho_lab': _pos('kg/m^3'),
+        'rho_full': _pos('kg/m^3'),
+        'gravity': _pos('m/s^2'),
+        'dt_con_ns': _int('ns', _positive, 'must be > 0'),
+        'exchange_every': _int('-', lambda v: v >= 1, 'must be >= 1'),
+        'host_latency_steps': _int('steps', _non_negative, 'must be >= 0'),
+        'controller_substeps': _int('-', lambda v: v >= 1, 'must be >= 1'),
+        'seed': _int('-', _non_negative, 'must be >= 0'),
+    },
+    'clock': {
+        'duration': _pos('s'),
+        'mode': Spec('str', '-', lambda v: v in ('lockstep', 'realtime'),
+                     "must be 'lockstep' or 'realtime'"),
+        'step_timeout': _pos('s'),
+        'startup_timeout': _pos('s'),
+        'participants': Spec('strings', '-', lambda v: len(v) > 0 and len(set(v)) == len(v),
+                             'must be a non-empty list of distinct node names'),
+        'recorder_lag_steps': _int('steps', _non_negative, 'must be >= 0'),
+    },
+    'wec_body': {
+        'mass': _pos('kg'),
+        'displaced_volume': _pos('m^3'),
+        'radius': _pos('m'),
+        'draft': _pos('m'),
+        'centre_of_gravity_z': _f('m', lambda v: v < 0, 'must be below the waterline (< 0)'),
+        'inertia': Spec('vector', 'kg m^2', lambda v: all(x > 0 for x in v),
+                        'all three must be > 0', (3,)),
+        'fairlead': Spec('vector', 'm', None, '', (3,)),
+        'added_mass': Spec('matrix', 'kg, kg m, kg m^2', None, '', (6, 6)),
+        'radiation_damping': Spec('matrix', 'N s/m, N s, N m s', None, '', (6, 6)),
+        'reference_frequency': _pos('rad/s'),
+        'heave_drag_coefficient': _nonneg('-'),
+        'excitation_file': Spec('str', '-', None, ''),
+        'waves.spectrum': Spec('str', '-', lambda v: v in ('jonswap', 'regular', 'calm'),
+                               "must be 'jonswap', 'regular' or 'calm'"),
+        'waves.significant_height': _nonneg('m'),
+        'waves.peak_period': _pos('s'),
+        'waves.gamma': Spec('float', '-', lambda v: v >= 1.0, 'must be >= 1'),
+        'waves.components': _int('-', lambda v: v >= 1, 'must be >= 1'),
+        'waves.min_frequency': _pos('rad/s'),
+        'waves.max_frequency': _pos('rad/s'),
+        'waves.ramp_time': _nonneg('s'),
+        'sensor.position_noise': _nonneg('m'),
+        'sensor.angle_noise': _nonneg('rad'),
+        'sensor.velocity_noise': _nonneg('m/s'),
+        'sensor.moving_average_window': _int('samples', lambda v: v >= 1, 'must be >= 1'),
+        'sensor.lowpass_cutoff': _pos('Hz'),
+        'initial_heave': _f('m'),
+    },
+    'rate_transition': {
+        'predictor_order': _int('-', lambda v: 1 <= v <= 3, 'must be 1, 2 or 3'),
+    },
+    'mooring': {
+        'input_file': Spec('str', '-', None, ''),
+        'fail_on_tension': _pos('N'),
+    },
+    'actuator': {
+        'motor.inertia': _pos('kg m^2'),
+        'motor.viscous_damping': _nonneg('N m s/rad'),
+        'motor.coulomb_friction': _nonneg('N m'),
+        'motor.cable_stiffness': _pos('N/m'),
+        'motor.motor_stiffness': _nonneg('N/rad'),
+        'motor.pulley_radius': _pos('m'),
+        'controller.feedback_gain': _nonneg('-'),
+        'controller.integral_gain': _nonneg('1/s'),
+        'controller.friction_compensation': Spec('bool', '-'),
+        'controller.velocity_feedforward': Spec('bool', '-'),
+        'limits.load_cell_rating': _pos('N'),
+        'limits.torque_limit': _pos('N m'),
+        'limits.tracking_error': _pos('N'),
+        'limits.tracking_error_steps': _int('steps', lambda v: v >= 1, 'must be >= 1'),
+        'pulley_position': Spec('vector', 'm', None, '', (3,)),
+        'load_cell_noise': _nonneg('N'),
+    },
+    'recorder': {
+        'chunk_size': _int('bytes', lambda v: v >= 1024, 'must be >= 1024'),
+    },
+}
+
+
+def flatten(mapping: dict, prefix: str = '') -> dict[str, Any]:
+    """{'motor': {'inertia': 1}} -> {'motor.inertia': 1}."""
+    flat = {}
+    for key, value in mapping.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            flat.update(flatten(value, name + '.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+def _coerce(node: str, key: str, spec: Spec, value: Any, where: str):
+    def fail(why):
+        raise ConfigError(f'{where}: {node}.{key} = {value!r} {why} [{spec.unit}]')
+
+    if spec.kind == 'float':
+        if isinstance(value, str):      # YAML 1.1 reads '4.0e6' as a string; ROS reads a double
+            try:
+                value = float(value)
+            except ValueError:
+                fail('is not a number')
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            fail('is not a number')
+        value = float(value)
+        if not math.isfinite(value):
+            fail('is not finite')
+    elif spec.kind == 'int':
+        if isinstance(value, bool) or not isinstance(value, int):
+            fail('is not an integer')
+    elif spec.kind == 'str':
+        if not isinstance(value, str):
+            fail('is not a string')
+    elif spec.kind == 'bool':
+        if not isinstance(value, bool):
+            fail('is not true/false')
+    elif spec.kind == 'strings':
+        if not (isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value)):
+            fail('is not a list of strings')
+        value = list(value)
+    elif spec.kind in ('vector', 'matrix'):
+        rows = value if spec.kind == 'matrix' else [value]
+        shape = spec.shape if spec.kind == 'matrix' else (1,) + spec.shape
+        if not (isinstance(rows, (list, tuple)) and len(rows) == shape[0]
+                and all(isinstance(r, (list, tuple)) and len(r) == shape[1] for r in rows)):
+            fail(f'must be a list of shape {spec.shape}')
+        for row in rows:
+            for x in row:
+                if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                    fail(f'has a non-numeric or non-finite element {x!r}')
+        value = [float(x) for x in value] if spec.kind == 'vector' else \
+            [[float(x) for x in row] for row in value]
+    if spec.check is not None and not spec.check(value):
+        fail(spec.requirement)
+    return value
+
+
+def validate_section(node: str, flat: dict[str, Any], where: str = 'configuration',
+                     partial: bool = False) -> dict[str, Any]:
+    """Check one node's flat parameters against SCHEMA; returns coerced values."""
+    if node not in SCHEMA:
+        raise ConfigError(f'{where}: unknown node section {node!r}; known: '
+                          f'{", ".join(SCHEMA)}')
+    schema = SCHEMA[node]
+    out = {}
+    for key, value in flat.items():
+        if key in ROS_BUILTIN_PARAMETERS:
+            continue
+        if key not in schema:
+            raise ConfigError(f'{where}: unknown key {node}.{key} (known keys of {node}: '
+                              f'{", ".join(sorted(schema))})')
+        out[key] = _coerce(node, key, schema[key], value, where)
+    if not partial:
+        missing = sorted(set(schema) - set(out))
+        if missing:
+            raise ConfigError(f'{where}: missing key {node}.{missing[0]}'
+                              + (f' (and {", ".join(missing[1:])})' if len(missing) > 1 else ''))
+    return out
+
+
+def read_parameter_file(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
+    """One YAML parameter file -> {node: flat parameters}; structural errors name the file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f'cannot read configuration {path}: {exc.strerror}') from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f'{path}: not valid YAML: {exc}') from None
+    if not isinstance(data, dict):
+        raise ConfigError(f'{path}: expected a mapping of node names to ros__parameters')
+    sections = {}
+    for node, body in data.items():
+        node = str(node).lstrip('/') if node != GLOBAL else GLOBAL
+        if not isinstance(body, dict) or set(body) != {'ros__parameters'} \
+                or not isinstance(body['ros__parameters'], dict):
+            raise ConfigError(f'{path}: section {node!r} must hold exactly one mapping '
+                              "'ros__parameters'")
+        sections[node] = flatten(body['ros__parameters'])
+    return sections
+
+
+@dataclass
+class RunConfig:
+    """A merged, validated run configuration."""
+
+    sections: dict[str, dict[str, Any]]
+    sources: list[str]
+
+    def node(self, name: str) -> dict[str, Any]:
+        """Parameters of one node, shared ('/**') ones included."""
+        return {**self.sections[GLOBAL], **self.sections[name]}
+
+    def resolve_path(self, value: str) -> Path:
+        """A file named in the configuration: absolute, or relative to the config directory."""
+        candidate = Path(value)
+        if candidate.is_absolute():
+            return candidate
+        for source in reversed(self.sources):
+            here = Path(source).resolve().parent / candidate
+            if here.exists():
+                return here
+        return CONFIG_DIR / candidate
+
+    def to_yaml(self) -> str:
+        """The merged configuration as one parameter file (what each node is started with)."""
+        def nest(flat):
+            tree: dict = {}
+            for key, value in flat.items():
+                parts = key.split('.')
+                cursor = tree
+                for part in parts[:-1]:
+                    cursor = cursor.setdefault(part, {})
+                cursor[parts[-1]] = value
+            return tree
+        data = {node: {'ros__parameters': nest(flat)} for node, flat in self.sections.items()}
+        return yaml.safe_dump(data, sort_keys=False)
+
+
+def load_config(paths: list[str | os.PathLike] | None = None,
+                overrides: dict[str, dict[str, Any]] | None = None) -> RunConfig:
+    """Merge parameter files (default: config/default.yaml) and validate every section."""
+    paths = [CONFIG_DIR / 'default.yaml'] if not paths else [Path(p) for p in paths]
+    merged: dict[str, dict[str, Any]] = {}
+    for path in paths:
+        for node, flat in read_parameter_file(path).items():
+            validate_section(node, flat, where=str(path), partial=True)
+            merged.setdefault(node, {}).update(flat)
+    for node, flat in (overrides or {}).items():
+        merged.setdefault(node, {}).update(flat)
+    where = ' + '.join(str(p) for p in paths)
+    for node in (GLOBAL,) + NODES:
+        if node not in merged:
+            raise ConfigError(f'{where}: missing section {node!r}')
+    sections = {node: validate_section(node, flat, where) for node, flat in merged.items()}
+    config = RunConfig(sections, [str(p) for p in paths])
+    check_consistency(config, where)
+    return config
+
+
+def check_consistency(config: RunConfig, where: str) -> None:
+    """Relations between keys that no single key can check."""
+    g = config.sections[GLOBAL]
+    if g['host_latency_steps'] >= g['exchange_every']:
+        raise ConfigError(f'{where}: /**.host_latency_steps = {g["host_latency_steps"]} must be '
+                          f'smaller than /**.exchange_every = {g["exchange_every"]}')
+    body = config.sections['wec_body']
+    cylinder = math.pi * body['radius'] ** 2 * body['draft']
+    if abs(cylinder - body['displaced_volume']) > 0.01 * body['displaced_volume']:
+        raise ConfigError(f'{where}: wec_body.displaced_volume = {body["displaced_volume"]} m^3 '
+                          f'differs from pi*radius^2*draft = {cylinder:.6g} m^3 by more than 1 %')
+    buoyancy_excess = g['rho_lab'] * body['displaced_volume'] - body['mass']
+    if buoyancy_excess <= 0:
+        raise ConfigError(f'{where}: wec_body.mass = {body["mass"]} kg leaves no net buoyancy '
+                          f'(rho_lab*displaced_volume = {g["rho_lab"] * body["displaced_volume"]} '
+                          'kg): a taut tether needs a buoyant body')
+    waves = body
+    if waves['waves.min_frequency'] >= waves['waves.max_frequency']:
+        raise ConfigError(f'{where}: wec_body.waves.min_frequency must be below '
+                          'wec_body.waves.max_frequency')
+    for name in ('excitation_file',):
+        if not config.resolve_path(body[name]).is_file():
+            raise ConfigError(f'{where}: wec_body.{name} = {body[name]!r}: no such file')
+    if not config.resolve_path(config.sections['mooring']['input_file']).is_file():
+        raise ConfigError(f'{where}: mooring.input_file = '
+                          f'{config.sections["mooring"]["input_file"]!r}: no such file')
+    participants = config.sections['clock']['participants']
+    unknown = [p for p in participants if p not in NODES or p == 'clock']
+    if unknown:
+        raise ConfigError(f'{where}: clock.participants names {unknown[0]!r}, which is not a '
+                          'participating node')
