@@ -1,0 +1,318 @@
+"""The `actuator` family: Eq. 3 (τ_in → f_out, with θ and z when recorded) plus mechanisms.
+
+The nominal plant is `rths_nodes.motor_model` (exact ZOH of the linear part, set-valued
+Coulomb friction); this module composes it with the library's mechanisms by calling the same
+compiled `substep` with modified inputs and parameters, substep by substep:
+
+    coulomb_friction    Δτ_c [N m] added to the friction level (total ≥ 0)
+    stribeck_friction   τ_s [N m], v_s [rad/s]: level += τ_s·exp(−(θ̇/v_s)²)
+    quadratic_friction  c_q [N m s²/rad²]: level += c_q·θ̇² (opposes motion, like Coulomb)
+    viscous_friction    Δb [N m s/rad] added to b (total ≥ 0), exact in the ZOH
+    cable_damping       c [N s/m]: f_line = k·e + c·ė, e = z + r·θ; r²c enters the ZOH
+    cable_viscoelastic  k_2 [N/m], τ_v [s]: Maxwell arm k_2·(e − e_v), ė_v = (e − e_v)/τ_v
+    slack               δ [m]: tension-only line, f_line = 0 while e ≤ δ (a second ZOH, k = 0)
+    stiffness_hardening k_3 [N/m³]: f_line += k_3·e³
+    time_delay          d [s]: τ_in(t − d), linear interpolation
+    input_saturation    τ_max [N m]: τ_in clipped at ±τ_max
+    offset              f_0 [N]: load-cell zero, f_out += f_0
+
+Backlash is not represented: with the line in pretension the drum is always pulled against one
+side of any play, so the bench cannot reveal it (`can_reveal`).
+
+Model YAML (ROS 2 parameter-file form, as config/actuator.yaml)::
+
+    actuator:
+      ros__parameters:
+        motor: {inertia, viscous_damping, coulomb_friction, cable_stiffness,
+                motor_stiffness, pulley_radius}          # Table 1 keys and units
+        mechanisms:                                      # optional; written by `rths diagnose`
+          cable_damping: {coefficient: 850.0}            # c [N s/m]
+          coulomb_friction: {delta_tau_c: 0.1}           # Δτ_c [N m]
+          stribeck_friction: {tau_s: 0.2, v_s: 0.01}     # [N m], [rad/s]
+          viscous_friction: {delta_b: 2.0}               # Δb [N m s/rad]
+          quadratic_friction: {coefficient: 5.0}         # c_q [N m s²/rad²]
+          cable_viscoelastic: {k2: 1.0e5, tau_v: 0.1}    # [N/m], [s]
+          slack: {length: 0.001}                         # δ [m]
+          stiffness_hardening: {k3: 1.0e10}              # [N/m³]
+          time_delay: {delay: 0.004}                     # [s]
+          input_saturation: {tau_max: 27.0}              # [N m]
+          offset: {f0: 1.5}                              # [N]
+        diagnosis: {calibrate: [viscous_damping]}        # optional: nominal keys to re-fit
+
+Outputs compared: f_out [N] (primary) and θ [rad] when recorded.
+"""
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+from numba import njit
+from scipy.signal import butter, sosfiltfilt
+
+from rths_nodes.bench_io import read_bench_recording
+from rths_nodes.diagnosis.families import Dataset, ModelFamily, Prediction
+from rths_nodes.diagnosis.mechanisms import ParameterSpec
+from rths_nodes.motor_model import MotorCableParams, substep, zoh_matrices
+
+logger = logging.getLogger(__name__)
+
+MOTOR_KEYS = ('inertia', 'viscous_damping', 'coulomb_friction', 'cable_stiffness',
+              'motor_stiffness', 'pulley_radius')
+# Mechanism parameter names as written in the YAML, in kernel-vector order.
+PARAMS = {
+    'coulomb_friction': ('delta_tau_c',),
+    'stribeck_friction': ('tau_s', 'v_s'),
+    'viscous_friction': ('delta_b',),
+    'quadratic_friction': ('coefficient',),
+    'cable_damping': ('coefficient',),
+    'cable_viscoelastic': ('k2', 'tau_v'),
+    'slack': ('length',),
+    'stiffness_hardening': ('k3',),
+    'time_delay': ('delay',),
+    'input_saturation': ('tau_max',),
+    'offset': ('f0',),
+}
+# Index of each mechanism parameter in the kernel vector m.
+_SLOT = {('coulomb_friction', 'delta_tau_c'): 0, ('stribeck_friction', 'tau_s'): 1,
+         ('stribeck_friction', 'v_s'): 2, ('viscous_friction', 'delta_b'): 3,
+         ('quadratic_friction', 'coefficient'): 4, ('cable_damping', 'coefficient'): 5,
+         ('cable_viscoelastic', 'k2'): 6, ('cable_viscoelastic', 'tau_v'): 7,
+         ('slack', 'length'): 8, ('stiffness_hardening', 'k3'): 9,
+         ('time_delay', 'delay'): 10, ('input_saturation', 'tau_max'): 11,
+         ('offset', 'f0'): 12}
+_N_SLOTS = 14   # slot 13: slack on/off
+Z_FILTER_HZ = 30.0    # zero-phase low-pass of the measured carriage position [Hz]
+
+
+def mechanism_vector(mechanisms: dict[str, dict]) -> np.ndarray:
+    """Kernel vector of mechanism parameters (absent terms have no effect)."""
+    m = np.zeros(_N_SLOTS)
+    m[2] = 1.0          # v_s (irrelevant while τ_s = 0)
+    m[7] = 1.0          # τ_v (irrelevant while k_2 = 0)
+    m[11] = np.inf      # τ_max
+    for mech, values in mechanisms.items():
+        if mech not in PARAMS:
+            raise ValueError(f'actuator model: unknown mechanism {mech!r}; known: '
+                             f'{", ".join(PARAMS)}')
+        for key, value in values.items():
+            if (mech, key) not in _SLOT:
+                raise ValueError(f'actuator model: mechanism {mech!r} has no parameter {key!r} '
+                                 f'(expected {", ".join(PARAMS[mech])})')
+            m[_SLOT[(mech, key)]] = float(value)
+        if mech == 'slack':
+            m[13] = 1.0
+    return m
+
+
+@njit(cache=True)
+def simulate_augmented(tau_in, z, z_dot, dt, substeps, p, m, theta0):
+    """Eq. 3 with the mechanisms of vector m.  Returns (θ [rad], θ̇ [rad/s], f_out [N],
+    line stretch e [m]) at the sample instants (state at the start of each interval)."""
+    n = tau_in.shape[0]
+    h = dt / substeps
+    r = p[5]
+    k = p[3]
+    d_tau_c, tau_s, v_s, d_b, c_q, c_line = m[0], m[1], m[2], m[3], m[4], m[5]
+    k2, tau_v, delta, k3, delay, tau_max, f0 = m[6], m[7], m[8], m[9], m[10], m[11], m[12]
+    slack_on = m[13] > 0.5
+    p_taut = p.copy()
+    p_taut[1] = p[1] + d_b + r * r * c_line
+    pg_taut = zoh_matrices(p_taut, h)
+    p_slack = p.copy()
+    p_slack[1] = p[1] + d_b
+    p_slack[3] = 0.0
+    pg_slack = zoh_matrices(p_slack, h)
+    relax = np.exp(-h / tau_v)
+    theta = np.empty(n)
+    theta_dot = np.empty(n)
+    f_out = np.empty(n)
+    stretch = np.empty(n)
+    th, w = theta0, 0.0
+    ev = z[0] + r * theta0 - delta
+    lag = delay / dt
+    for i in range(n):
+        j = i - lag
+        if j <= 0.0:
+            tau = tau_in[0]
+        else:
+            j0 = int(j)
+            frac = j - j0
+            tau = tau_in[j0] if j0 + 1 >= n else (1.0 - frac) * tau_in[j0] + frac * tau_in[j0 + 1]
+        if tau > tau_max:
+            tau = tau_max
+        elif tau < -tau_max:
+            tau = -tau_max
+        e = z[i] + r * th - delta
+        taut = (not slack_on) or e > 0.0
+        if taut:
+            f = k * e + c_line * (z_dot[i] + r * w) + k2 * (e - ev) + k3 * e * e * e
+        else:
+            f = k2 * (e - ev) if not slack_on else 0.0
+        theta[i] = th
+        theta_dot[i] = w
+        f_out[i] = f + f0
+        stretch[i] = e + delta
+        for _ in range(substeps):
+            e = z[i] + r * th - delta
+            level = p[2] + d_tau_c + c_q * w * w
+            if tau_s > 0.0:
+                level += tau_s * np.exp(-(w / v_s) ** 2)
+            if level < 0.0:
+                level = 0.0
+            taut = (not slack_on) or e > 0.0
+            if taut:
+                ext = r * k2 * (e - ev) + r * k3 * e * e * e + r * c_line * z_dot[i]
+                q = p_taut.copy()
+                q[2] = level
+                th, w = substep(th, w, tau - ext, z[i] - delta, q, pg_taut)
+            else:
+                q = p_slack.copy()
+                q[2] = level
+                th, w = substep(th, w, tau, 0.0, q, pg_slack)
+            e_new = z[i] + r * th - delta
+            ev = e_new + (ev - e_new) * relax
+    return theta, theta_dot, f_out, stretch
+
+
+class ActuatorFamily(ModelFamily):
+    """Eq. 3 actuator on the bench: τ_in [N m] (and z [m]) in, f_out [N] (and θ [rad]) out."""
+
+    name = 'actuator'
+    primary = 'f_out'
+    units = {'f_out': 'N', 'theta': 'rad'}
+    supported = tuple(PARAMS)
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        MotorCableParams(**self.nominal)   # validates the nominal
+        self.substeps = int(self.settings.get('substeps', 4))
+
+    @classmethod
+    def from_document(cls, doc: dict, source: str) -> 'ActuatorFamily':
+        try:
+            params = doc['actuator']['ros__parameters']
+            motor = params['motor']
+        except (KeyError, TypeError):
+            raise ValueError(f'{source}: an actuator model needs actuator: ros__parameters: '
+                             'motor: {...}') from None
+        unknown = set(params) - {'motor', 'mechanisms', 'diagnosis'}
+        if unknown:
+            raise ValueError(f'{source}: unknown key(s) under actuator.ros__parameters: '
+                             f'{", ".join(sorted(unknown))}')
+        missing = [k for k in MOTOR_KEYS if k not in motor]
+        extra = [k for k in motor if k not in MOTOR_KEYS]
+        if missing or extra:
+            raise ValueError(f'{source}: actuator.ros__parameters.motor: missing '
+                             f'{missing or "none"}, unknown {extra or "none"}')
+        nominal = {k: float(motor[k]) for k in MOTOR_KEYS}
+        mechanisms = params.get('mechanisms') or {}
+        mechanism_vector(mechanisms)       # validates names and keys
+        diag = params.get('diagnosis') or {}
+        return cls(nominal, mechanisms, diag.get('calibrate', []), diag, source)
+
+    def to_document(self, nominal, mechanisms):
+        params = {'motor': {k: float(nominal[k]) for k in MOTOR_KEYS}}
+        if mechanisms:
+            params['mechanisms'] = {m: {k: float(v) for k, v in vals.items()}
+                                    for m, vals in mechanisms.items()}
+        return {'actuator': {'ros__parameters': params}}
+
+    def load(self, path: str) -> Dataset:
+        rec = read_bench_recording(path)
+        dt = rec.dt
+        measured = {'f_out': rec.f_out.copy()}
+        if rec.theta is not None:
+            measured['theta'] = rec.theta.copy()
+        if rec.z is not None:
+            sos = butter(2, min(Z_FILTER_HZ, 0.4 / dt), fs=1.0 / dt, output='sos')
+            z = sosfiltfilt(sos, rec.z) if len(rec.z) > 20 else rec.z.copy()
+            z_dot = np.gradient(z, dt)
+        else:
+            z = np.zeros_like(rec.t)
+            z_dot = np.zeros_like(rec.t)
+        inputs = {'tau_in': rec.tau_in.copy(), 'z': np.ascontiguousarray(z),
+                  'z_dot': np.ascontiguousarray(z_dot)}
+        if rec.theta is not None:
+            inputs['theta0'] = float(rec.theta[0])
+        info = {'moving_carriage': bool(rec.z is not None and np.ptp(rec.z) > 1e-4),
+                'theta_recorded': rec.theta is not None}
+        return Dataset(str(path), rec.t.copy(), dt, measured, inputs, info)
+
+    def predict(self, ds: Dataset, nominal, mechanisms) -> Prediction:
+        params = MotorCableParams(**{k: nominal[k] for k in MOTOR_KEYS})
+        tau = np.ascontiguousarray(ds.inputs['tau_in'])
+        z = ds.inputs['z']
+        if 'theta0' in ds.inputs:
+            theta0 = ds.inputs['theta0']
+        else:
+            theta0 = params.equilibrium_angle(float(ds.measured['f_out'][0]), float(z[0]))
+        theta, theta_dot, f_out, stretch = simulate_augmented(
+            tau, z, ds.inputs['z_dot'], ds.dt, self.substeps, params.as_array(),
+            mechanism_vector(mechanisms), float(theta0))
+        outputs = {'f_out': f_out}
+        if 'theta' in ds.measured:
+            outputs['theta'] = theta
+        accel = np.gradient(theta_dot, ds.dt)
+        regressors = {'velocity [rad/s]': theta_dot, 'force [N]': f_out,
+                      'position [rad]': theta, 'acceleration [rad/s^2]': accel,
+                      'line stretch rate [m/s]': ds.inputs['z_dot'] + params.pulley_radius *
+                      theta_dot, 'input [N m]': tau}
+        return Prediction(outputs, regressors)
+
+    def calibration_specs(self):
+        specs = []
+        for n in self.calibrate:
+            lower = 1e-9 if n in ('inertia', 'cable_stiffness', 'pulley_radius') else 0.0
+            specs.append(ParameterSpec(n, '', lower, float('inf'), max(abs(self.nominal[n]), 1e-3)))
+        return specs
+
+    def parameter_specs(self, mechanism, datasets):
+        nom = self.nominal
+        tau_peak = max(float(np.max(np.abs(d.inputs['tau_in']))) for d in datasets)
+        k = nom['cable_stiffness']
+        table = {
+            'coulomb_friction': [ParameterSpec('delta_tau_c', 'N m', -nom['coulomb_friction'],
+                                               10.0, 0.1)],
+            'stribeck_friction': [ParameterSpec('tau_s', 'N m', 0.0, 10.0, 0.1),
+                                  ParameterSpec('v_s', 'rad/s', 1e-4, 1.0, 0.01)],
+            'viscous_friction': [ParameterSpec('delta_b', 'N m s/rad', -nom['viscous_damping'],
+                                               1e3, 1.0)],
+            'quadratic_friction': [ParameterSpec('coefficient', 'N m s^2/rad^2', 0.0, 1e4, 1.0)],
+            'cable_damping': [ParameterSpec('coefficient', 'N s/m', 0.0, 100.0 * k, 1e3)],
+            'cable_viscoelastic': [ParameterSpec('k2', 'N/m', 0.0, 10.0 * k, 0.1 * k),
+                                   ParameterSpec('tau_v', 's', 1e-3, 100.0, 0.1)],
+            'slack': [ParameterSpec('length', 'm', 0.0, 0.05, 1e-3)],
+            'stiffness_hardening': [ParameterSpec('k3', 'N/m^3', 0.0, 1e16, 1e10)],
+            'time_delay': [ParameterSpec('delay', 's', 0.0, 0.1, 1e-3)],
+            'input_saturation': [ParameterSpec('tau_max', 'N m', 0.05 * tau_peak,
+                                               1.01 * tau_peak, 0.1 * tau_peak)],
+            'offset': [ParameterSpec('f0', 'N', -1e3, 1e3, 1.0)],
+        }
+        return table[mechanism]
+
+    def initial_guesses(self, mechanism, datasets):
+        tau_peak = max(float(np.max(np.abs(d.inputs['tau_in']))) for d in datasets)
+        k = self.nominal['cable_stiffness']
+        guesses = {
+            'coulomb_friction': [{'delta_tau_c': 0.05}, {'delta_tau_c': -0.05}],
+            'stribeck_friction': [{'tau_s': 0.1, 'v_s': v} for v in (1e-3, 1e-2, 1e-1)],
+            'viscous_friction': [{'delta_b': 1.0}, {'delta_b': -1.0}],
+            'quadratic_friction': [{'coefficient': 1.0}],
+            'cable_damping': [{'coefficient': c} for c in (1e3, 3e4)],
+            'cable_viscoelastic': [{'k2': 0.2 * k, 'tau_v': tv} for tv in (0.03, 0.3, 3.0)],
+            'slack': [{'length': d} for d in (1e-4, 1e-3, 5e-3)],
+            'stiffness_hardening': [{'k3': 1e9}, {'k3': 1e11}],
+            'time_delay': [{'delay': d} for d in (0.001, 0.005, 0.02)],
+            'input_saturation': [{'tau_max': f * tau_peak} for f in (0.97, 0.9, 0.75)],
+            'offset': [{'f0': 0.0}],
+        }
+        return guesses[mechanism]
+
+    def can_reveal(self, mechanism, datasets):
+        if mechanism not in self.supported:
+            return False, ('with the line in pretension the drum is always pulled against one '
+                           'side of any play; the actuator bench cannot reveal backlash')
+        return True, ''
+
+
+FAMILY = ActuatorFamily
