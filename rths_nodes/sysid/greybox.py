@@ -1,0 +1,391 @@
+"""Grey-box identification of the Eq. 3 motor/cable model from bench recordings (paper §4).
+
+Procedure (the paper's, as MATLAB's nlgreyest would run it, plus uncertainty):
+  1. Grid search: every combination of log-spaced values of the free parameters over a wide
+     range around the prior model (default ×/÷ 10, 7 values each); the lowest cost is the
+     initial guess.
+  2. Local identifiability at that guess (Jacobian): free parameters the data cannot determine
+     (relative standard error above `unidentifiable_rse`) are held at their prior value and
+     flagged, unless the caller insists on estimating them.
+  3. Bounded nonlinear least squares (scipy trust-region reflective) within ±20 % of the current
+     estimate, re-centred and repeated until no estimate moves more than `tolerance` and none
+     sits on a bound.
+  4. Standard errors and correlations from a central-difference Jacobian at the optimum,
+     σ² (JᵀJ)⁻¹, also inflated for residual autocorrelation.
+
+Model output.  The load-cell force f_out [N] is always fitted; the encoder angle θ [rad] is
+fitted too when every recording has it (with one zero offset per recording, estimated in
+closed form: the encoder's zero is arbitrary).  Outputs are weighted by the inverse of their
+noise level, re-estimated after each round (MATLAB's OutputWeight 'noise').  Each recording is
+simulated from rest at the static angle of its first samples' mean force; the first `warmup`
+seconds are left out of the cost (initial stick state).  The simulation is
+`rths_nodes.motor_model.simulate` (numba), the plant the actuator node runs.
+"""
+from __future__ import annotations
+
+import itertools
+import logging
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from rths_nodes.bench_io import BenchRecording
+from rths_nodes.motor_model import MotorCableParams, simulate
+from rths_nodes.sysid.ramp import autocorrelation_inflation
+
+logger = logging.getLogger(__name__)
+
+PARAMETERS = tuple(f.name for f in fields(MotorCableParams))
+SYMBOLS = {'inertia': 'I', 'viscous_damping': 'b', 'coulomb_friction': 'tau_c',
+           'cable_stiffness': 'k_cable', 'motor_stiffness': 'k_motor', 'pulley_radius': 'r'}
+LABELS = {'inertia': 'Total inertia I', 'viscous_damping': 'Viscous damping coefficient b',
+          'coulomb_friction': 'Coulomb friction tau_c',
+          'cable_stiffness': 'Cable effective stiffness k_cable',
+          'motor_stiffness': 'Motor rotational stiffness k_motor',
+          'pulley_radius': 'Pulley radius r'}
+UNITS = {'inertia': 'kg m^2', 'viscous_damping': 'N m s/rad', 'coulomb_friction': 'N m',
+         'cable_stiffness': 'N/m', 'motor_stiffness': 'N/rad', 'pulley_radius': 'm'}
+DEFAULT_FREE = ('viscous_damping', 'coulomb_friction', 'cable_stiffness', 'motor_stiffness')
+
+
+@dataclass
+class FitOptions:
+    """Settings of the grey-box fit."""
+
+    free: tuple[str, ...] = DEFAULT_FREE   # parameters to estimate (the rest stay fixed)
+    substeps: int = 2                # plant substeps per sample in the fit [-]
+    warmup: float = 1.0              # seconds at the start of each recording left out [s]
+    grid_points: int = 7             # grid values per free parameter [-]
+    grid_span: float = 10.0          # grid covers prior/span … prior·span (log-spaced) [-]
+    bound_fraction: float = 0.2      # NLS bounds: estimate·(1 ± bound_fraction) [-]
+    max_rounds: int = 12             # NLS re-centring rounds [-]
+    tolerance: float = 1e-3          # convergence: largest relative change in a round [-]
+    unidentifiable_rse: float = 0.5  # relative standard error above which a parameter is
+    #                                  held at its prior value [-]
+    keep_unidentifiable: bool = False  # estimate them anyway
+    use_theta: bool | None = None    # fit θ as a second output (None: if every file has it)
+    jacobian_step: float = 1e-3      # relative step of the central-difference Jacobian [-]
+    progress: bool = True            # tqdm progress bars
+
+    def __post_init__(self):
+        unknown = [p for p in self.free if p not in PARAMETERS]
+        if unknown:
+            raise ValueError(f'unknown parameter(s) to free: {unknown}; choose from '
+                             f'{list(PARAMETERS)}')
+        if not self.free:
+            raise ValueError('no free parameters')
+        if not 0.0 < self.bound_fraction < 1.0:
+            raise ValueError('bound_fraction must be in (0, 1)')
+
+
+class Problem:
+    """Recordings + fixed parameters → weighted residuals of the free parameters."""
+
+    def __init__(self, recordings: list[BenchRecording], prior: MotorCableParams,
+                 options: FitOptions):
+        if not recordings:
+            raise ValueError('no recordings to fit')
+        self.recordings = recordings
+        self.prior = prior
+        self.options = options
+        self.free = tuple(options.free)
+        has_theta = all(r.theta is not None for r in recordings)
+        self.use_theta = has_theta if options.use_theta is None else options.use_theta
+        if self.use_theta and not has_theta:
+            missing = [r.path for r in recordings if r.theta is None]
+            raise ValueError(f'θ output requested but these recordings have no theta: {missing}')
+        self.keep = []
+        for r in recordings:
+            first = int(np.ceil(options.warmup / r.dt - 1e-9))
+            if first >= len(r) - 10:
+                raise ValueError(f'{r.path}: {r.duration:.3g} s is too short for a warm-up of '
+                                 f'{options.warmup} s')
+            self.keep.append(slice(first, None))
+        self.sigma_f = 1.0                                   # [N]
+        self.sigma_theta = 1.0 / (prior.cable_stiffness * prior.pulley_radius)  # [rad]
+        self.evaluations = 0
+
+    def params(self, values) -> MotorCableParams:
+        """MotorCableParams with the free parameters set to values (physical units)."""
+        return replace(self.prior, **{n: float(v) for n, v in zip(self.free, values)})
+
+    def simulate(self, p: MotorCableParams, rec: BenchRecording):
+        """(f_pred [N], θ_pred [rad]) for one recording."""
+        z = np.zeros_like(rec.tau_in) if rec.z is None else rec.z
+        f_start = float(np.mean(rec.f_out[:10]))
+        theta0 = p.equilibrium_angle(f_start, float(z[0]))
+        theta, _, f_pred = simulate(rec.tau_in, z, rec.dt, self.options.substeps, p.as_array(),
+                                    theta0, 0.0)
+        return f_pred, theta
+
+    def errors(self, values):
+        """Per recording: (f error [N], θ error [rad] or None), after the warm-up."""
+        p = self.params(values)
+        self.evaluations += 1
+        out = []
+        for rec, keep in zip(self.recordings, self.keep):
+            f_pred, theta = self.simulate(p, rec)
+            ef = f_pred[keep] - rec.f_out[keep]
+            et = None
+            if self.use_theta:
+                d = theta[keep] - rec.theta[keep]
+                et = d - d.mean()                      # encoder zero offset, closed form
+            out.append((ef, et))
+        return out
+
+    def residuals(self, values) -> np.ndarray:
+        """Noise-weighted residual vector [-]: every f_out row, then every θ row."""
+        errs = self.errors(values)
+        parts = [ef / self.sigma_f for ef, _ in errs]
+        if self.use_theta:
+            parts += [et / self.sigma_theta for _, et in errs]
+        return np.concatenate(parts)
+
+    def force_rows(self) -> int:
+        """Number of f_out rows at the head of the residual vector."""
+        return sum(len(r) - k.start for r, k in zip(self.recordings, self.keep))
+
+    def update_weights(self, values) -> None:
+        """Re-estimate the output noise levels from the residuals (OutputWeight 'noise')."""
+        errs = self.errors(values)
+        self.sigma_f = float(np.sqrt(np.mean(np.concatenate([e for e, _ in errs]) ** 2)))
+        if self.use_theta:
+            s = float(np.sqrt(np.mean(np.concatenate([t for _, t in errs]) ** 2)))
+            self.sigma_theta = max(s, 1e-12)
+        self.sigma_f = max(self.sigma_f, 1e-9)
+
+
+@dataclass
+class GreyBoxResult:
+    """Outcome of `fit_greybox`."""
+
+    params: MotorCableParams
+    prior: MotorCableParams
+    free: tuple[str, ...]                 # parameters estimated
+    held: tuple[str, ...]                 # freed but held at the prior: not identifiable
+    grid_best: dict                       # initial guess from the grid search
+    grid_cost: float
+    grid_size: int
+    rounds: list = field(default_factory=list)   # per NLS round: estimates, cost, at_bound
+    converged: bool = False
+    se: dict = field(default_factory=dict)           # white-residual standard errors
+    se_corrected: dict = field(default_factory=dict)  # inflated for autocorrelation
+    correlation: np.ndarray | None = None
+    inflation: dict = field(default_factory=dict)  # autocorrelation inflation per output
+    identifiability: dict = field(default_factory=dict)
+    sigma_f: float = 0.0                  # load-cell residual level [N]
+    sigma_theta: float | None = None      # encoder residual level [rad]
+    use_theta: bool = False
+    evaluations: int = 0
+    fit_metrics: list = field(default_factory=list)
+
+
+def log_grid(center: float, span: float, points: int) -> np.ndarray:
+    """points log-spaced values from center/span to center·span (center if center = 0)."""
+    if center == 0.0:
+        return np.array([0.0])
+    if points == 1:
+        return np.array([center])
+    return center * np.logspace(-np.log10(span), np.log10(span), points)
+
+
+def grid_search(problem: Problem, names: tuple[str, ...]):
+    """Lowest-cost grid point over log grids of `names` around the prior; (best, cost, size)."""
+    opts = problem.options
+    grids = [log_grid(getattr(problem.prior, n), opts.grid_span, opts.grid_points)
+             for n in names]
+    total = int(np.prod([g.size for g in grids]))
+    saved = problem.free
+    problem.free = names
+    best, best_cost = None, np.inf
+    try:
+        bar = _progress(total, 'grid search', opts.progress)
+        for values in itertools.product(*grids):
+            r = problem.residuals(values)
+            cost = float(r @ r)
+            if cost < best_cost:
+                best, best_cost = values, cost
+            bar.update(1)
+        bar.close()
+    finally:
+        problem.free = saved
+    return dict(zip(names, map(float, best))), best_cost, total
+
+
+def jacobian(problem: Problem, values: np.ndarray, step: float) -> np.ndarray:
+    """Central-difference Jacobian of the weighted residuals w.r.t. log-relative parameter
+    changes (column j = ∂r/∂(δp_j/p_j)) [-]."""
+    cols = []
+    for j in range(values.size):
+        up, dn = values.copy(), values.copy()
+        up[j] *= 1.0 + step
+        dn[j] *= 1.0 - step
+        cols.append((problem.residuals(up) - problem.residuals(dn)) / (2.0 * step))
+    return np.column_stack(cols)
+
+
+def covariance(jac: np.ndarray, residual: np.ndarray, blocks=None):
+    """Covariance of the relative parameter changes.
+
+    Without blocks: σ² (JᵀJ)⁻¹ (white residuals).  blocks: list of (row slice, inflation) per
+    output; the sandwich (JᵀJ)⁻¹ [Σ_o c_o σ_o² J_oᵀJ_o] (JᵀJ)⁻¹ then accounts for each output's
+    own noise level σ_o² and autocorrelation inflation c_o.  Pseudo-inverse if singular.
+    """
+    n, p = jac.shape
+    bread = np.linalg.pinv(jac.T @ jac)
+    if blocks is None:
+        s2 = float(residual @ residual) / max(n - p, 1)
+        return s2 * bread
+    meat = np.zeros((p, p))
+    for rows, inflation in blocks:
+        j, e = jac[rows], residual[rows]
+        s2 = float(e @ e) / max(e.size - p, 1)
+        meat += inflation * s2 * (j.T @ j)
+    return bread @ meat @ bread
+
+
+def output_blocks(problem: Problem, residual: np.ndarray):
+    """(row slice, autocorrelation inflation) of each fitted output."""
+    nf = problem.force_rows()
+    blocks = [(slice(0, nf), autocorrelation_inflation(residual[:nf]))]
+    if problem.use_theta:
+        blocks.append((slice(nf, None), autocorrelation_inflation(residual[nf:])))
+    return blocks
+
+
+def relative_se(problem: Problem, values: np.ndarray, step: float):
+    """(Jacobian, relative covariance white, relative covariance corrected, blocks)."""
+    jac = jacobian(problem, values, step)
+    res = problem.residuals(values)
+    blocks = output_blocks(problem, res)
+    return jac, covariance(jac, res), covariance(jac, res, blocks), blocks
+
+
+def fit_greybox(recordings: list[BenchRecording], prior: MotorCableParams,
+                options: FitOptions | None = None) -> GreyBoxResult:
+    """Identify the free parameters of Eq. 3 from bench recordings (see module docstring)."""
+    options = options or FitOptions()
+    problem = Problem(recordings, prior, options)
+    names = tuple(options.free)
+    guess, guess_cost, size = grid_search(problem, names)
+    logger.info('grid search (%d points): initial guess %s, cost %.6g', size, guess, guess_cost)
+    start = replace(prior, **guess)
+
+    # Local identifiability at the initial guess: hold what the data cannot determine.
+    problem.prior = start
+    problem.free = names
+    problem.update_weights(np.array([guess[n] for n in names]))
+    held = _unidentifiable(problem, names, options, 'the initial guess')
+    rounds, converged = [], False
+    while True:
+        estimated = tuple(n for n in names if n not in held)
+        if not estimated:
+            raise ValueError('none of the free parameters is identifiable from these recordings')
+        problem.prior = replace(start, **{n: getattr(prior, n) for n in held})
+        problem.free = estimated
+        x = np.array([getattr(problem.prior, n) for n in estimated])
+        x, converged = _nls_rounds(problem, x, options, rounds)
+        start = problem.params(x)
+        problem.prior = start
+        # An estimate that turned out undetermined at the optimum is held too, and refitted.
+        more = _unidentifiable(problem, estimated, options, 'the optimum')
+        if not more:
+            break
+        held = held + more
+
+    final = problem.params(x)
+    jac, cov_white, cov_rel, blocks = relative_se(problem, x, options.jacobian_step)
+    se_white = np.sqrt(np.clip(np.diag(cov_white), 0.0, None))
+    se_rel = np.sqrt(np.clip(np.diag(cov_rel), 0.0, None))
+    se = {n: float(s * v) for n, s, v in zip(estimated, se_white, x)}
+    se_c = {n: float(s * v) for n, s, v in zip(estimated, se_rel, x)}
+    with np.errstate(invalid='ignore', divide='ignore'):
+        corr = cov_rel / np.outer(se_rel, se_rel)
+    inflation = {('f_out', 'theta')[i]: float(c) for i, (_, c) in enumerate(blocks)}
+    result = GreyBoxResult(final, prior, estimated, held, guess, guess_cost, size, rounds,
+                           converged, se, se_c, corr, inflation, sigma_f=problem.sigma_f,
+                           sigma_theta=problem.sigma_theta if problem.use_theta else None,
+                           use_theta=problem.use_theta, evaluations=problem.evaluations)
+    from rths_nodes.sysid.identifiability import assess
+    result.identifiability = assess(result, jac, recordings, options)
+    return result
+
+
+def _unidentifiable(problem: Problem, names, options: FitOptions, where: str) -> tuple:
+    """Parameters in names whose corrected relative standard error exceeds the limit."""
+    if options.keep_unidentifiable:
+        return ()
+    problem.free = tuple(names)
+    x = np.array([getattr(problem.prior, n) for n in names])
+    _, _, cov_rel, _ = relative_se(problem, x, options.jacobian_step)
+    rse = np.sqrt(np.clip(np.diag(cov_rel), 0.0, None))
+    held = tuple(n for n, s in zip(names, rse) if s > options.unidentifiable_rse)
+    for n in held:
+        logger.warning('%s is not identifiable from these data (relative standard error %.3g '
+                       'at %s): held at its prior value', n, rse[names.index(n)], where)
+    return held
+
+
+def _nls_rounds(problem: Problem, x: np.ndarray, options: FitOptions, rounds: list):
+    """Bounded least squares within ±bound_fraction of x, re-centred until converged."""
+    estimated = problem.free
+    converged = False
+    bar = _progress(options.max_rounds, 'grey-box fit', options.progress)
+    for _ in range(options.max_rounds):
+        lo, hi = x * (1.0 - options.bound_fraction), x * (1.0 + options.bound_fraction)
+        sol = least_squares(lambda u: problem.residuals(u * x), np.ones_like(x),
+                            bounds=(lo / x, hi / x), method='trf', x_scale=1.0,
+                            diff_step=options.jacobian_step, xtol=1e-10, ftol=1e-10,
+                            gtol=1e-10, max_nfev=200)
+        x_new = sol.x * x
+        change = float(np.max(np.abs(x_new / x - 1.0)))
+        at_bound = [n for n, u in zip(estimated, sol.x)
+                    if min(abs(u - (1 - options.bound_fraction)),
+                           abs(u - (1 + options.bound_fraction))) < 1e-6]
+        problem.update_weights(x_new)
+        r = problem.residuals(x_new)
+        rounds.append({'round': len(rounds) + 1, 'free': list(estimated),
+                       'estimates': dict(zip(estimated, map(float, x_new))),
+                       'cost': float(r @ r), 'max_relative_change': change,
+                       'at_bound': at_bound, 'nfev': int(sol.nfev),
+                       'sigma_f': problem.sigma_f})
+        logger.info('NLS round %d: %s, max change %.3g, at bound %s', len(rounds),
+                    rounds[-1]['estimates'], change, at_bound)
+        x = x_new
+        bar.update(1)
+        bar.set_postfix(change=f'{change:.2g}')
+        if change < options.tolerance and not at_bound:
+            converged = True
+            break
+    bar.close()
+    if not converged:
+        logger.warning('grey-box fit did not converge in %d rounds', options.max_rounds)
+    return x, converged
+
+
+def _progress(total: int, desc: str, enabled: bool):
+    from tqdm import tqdm
+    return tqdm(total=total, desc=desc, disable=not enabled, leave=False)
+
+
+def predict(params: MotorCableParams, rec: BenchRecording, substeps: int = 2):
+    """Simulated load-cell force f_pred [N] and θ [rad] for a recording (start as in the fit)."""
+    opts = FitOptions(progress=False, substeps=substeps)
+    return Problem([rec], params, replace(opts, warmup=0.0)).simulate(params, rec)
+
+
+def metrics(params: MotorCableParams, rec: BenchRecording, substeps: int = 2,
+            warmup: float = 1.0) -> dict:
+    """Fit quality on one recording after the warm-up: RMSE [N], normalized L2 error
+    ‖f_pred − f_out‖/‖f_out‖ [%], MATLAB's NRMSE fit 100(1 − ‖e‖/‖f_out − mean‖) [%]."""
+    f_pred, _ = predict(params, rec, substeps)
+    keep = slice(int(np.ceil(warmup / rec.dt - 1e-9)), None)
+    e = f_pred[keep] - rec.f_out[keep]
+    f = rec.f_out[keep]
+    return {'path': rec.path, 'samples': int(e.size),
+            'rmse': float(np.sqrt(np.mean(e ** 2))),
+            'normalized_l2_percent': float(100.0 * np.linalg.norm(e) / np.linalg.norm(f)),
+            'nrmse_fit_percent': float(100.0 * (1.0 - np.linalg.norm(e)
+                                                / np.linalg.norm(f - f.mean()))),
+            'max_abs_error': float(np.max(np.abs(e)))}
