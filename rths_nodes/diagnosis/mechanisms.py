@@ -44,6 +44,7 @@ class Mechanism:
     signature: str                    # the regime in which the mechanism leaves its mark
     confusable_with: tuple[str, ...] = ()
     separating_experiment: dict[str, str] = field(default_factory=dict)
+    requires: tuple[str, ...] = ()    # terms that must be present first (nested mechanisms)
 
 
 INF = float('inf')
@@ -60,7 +61,8 @@ LIBRARY: dict[str, Mechanism] = {m.name: m for m in (
     Mechanism('stribeck_friction', 'static friction above Coulomb, decaying with speed',
               'neighbourhoods of velocity reversals, low-speed bins',
               ('coulomb_friction',),
-              {'coulomb_friction': 'constant-velocity steps at several low speeds'}),
+              {'coulomb_friction': 'constant-velocity steps at several low speeds'},
+              requires=('coulomb_friction',)),
     Mechanism('viscous_friction', 'friction proportional to the speed',
               'residual proportional to the velocity, growing with speed',
               ('cable_damping', 'quadratic_friction', 'coulomb_friction'),

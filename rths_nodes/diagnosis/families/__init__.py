@@ -104,6 +104,10 @@ class ModelFamily:
         return [ParameterSpec(n, '', 0.0, float('inf'), max(abs(self.nominal[n]), 1e-12))
                 for n in self.calibrate]
 
+    def nominal_terms(self) -> tuple[str, ...]:
+        """Library mechanisms the nominal model already contains (e.g. coulomb_friction)."""
+        return ()
+
     def can_reveal(self, mechanism: str, datasets: list[Dataset]) -> tuple[bool, str]:
         """Whether the recordings can show `mechanism` at all, and why not."""
         return mechanism in self.supported, '' if mechanism in self.supported else \

@@ -308,6 +308,12 @@ class ActuatorFamily(ModelFamily):
         }
         return guesses[mechanism]
 
+    def nominal_terms(self):
+        terms = ['viscous_friction', 'offset']
+        if self.nominal['coulomb_friction'] > 0:
+            terms.append('coulomb_friction')
+        return tuple(terms)
+
     def can_reveal(self, mechanism, datasets):
         if mechanism not in self.supported:
             return False, ('with the line in pretension the drum is always pulled against one '

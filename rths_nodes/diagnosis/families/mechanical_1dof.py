@@ -364,6 +364,11 @@ class Mechanical1DofFamily(ModelFamily):
             'offset': [{'value': 0.0}],
         }[mechanism]
 
+    def nominal_terms(self):
+        kinds = {'coulomb': 'coulomb_friction', 'viscous': 'viscous_friction',
+                 'offset': 'offset', 'stiffness': 'stiffness'}
+        return tuple(v for k, v in kinds.items() if self.nominal.get(k))
+
     def calibration_specs(self):
         specs = []
         for n in self.calibrate:

@@ -1,0 +1,61 @@
+"""`rths diagnose DATA… --model MODEL.yaml [--validate FILE…] --out DIR`."""
+from __future__ import annotations
+
+import logging
+import sys
+
+from rths_nodes.diagnosis.families import load_model
+from rths_nodes.diagnosis.mechanisms import LIBRARY
+
+logger = logging.getLogger(__name__)
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument('data', nargs='+', metavar='DATA',
+                        help='recordings (bench CSV/MCAP for actuator; MAT/CSV for '
+                             'mechanical_1dof)')
+    parser.add_argument('--model', required=True, help='nominal model YAML')
+    parser.add_argument('--validate', nargs='+', default=None, metavar='FILE',
+                        help='held-out recordings (default: hold out part of DATA)')
+    parser.add_argument('--out', required=True, metavar='DIR', help='output directory')
+    parser.add_argument('--calibrate', nargs='*', default=None, metavar='PARAM',
+                        help='nominal parameters to re-estimate with every fit (overrides the '
+                             'model file)')
+    parser.add_argument('--candidates', nargs='+', default=None, choices=list(LIBRARY),
+                        help='restrict the library')
+    parser.add_argument('--max-terms', type=int, default=4)
+    parser.add_argument('--no-plots', action='store_true')
+    parser.add_argument('-v', '--verbose', action='store_true')
+
+
+def run(args) -> int:
+    from rths_nodes.diagnosis.report import write_report
+    from rths_nodes.diagnosis.selection import diagnose
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format='%(levelname)s %(name)s: %(message)s')
+    try:
+        family = load_model(args.model)
+        if args.calibrate is not None:
+            for name in args.calibrate:
+                if name not in family.nominal:
+                    raise ValueError(f'--calibrate {name}: not a nominal parameter of '
+                                     f'{args.model} ({", ".join(family.nominal)})')
+            family.calibrate = list(args.calibrate)
+        data = [family.load(p) for p in args.data]
+        validate = [family.load(p) for p in args.validate] if args.validate else None
+    except ValueError as exc:     # RecordingError is a ValueError; it names file/row/column
+        print(f'rths diagnose: {exc}', file=sys.stderr)
+        return 2
+    result = diagnose(family, data, validate, max_terms=args.max_terms,
+                      candidates=args.candidates)
+    paths = write_report(result, args.out, plots=not args.no_plots)
+    r = result['report']
+    print(f'verdict: {r["verdict"]}')
+    for f in r['findings']:
+        params = ', '.join(f'{k} = {v["value"]:.4g} {v["unit"]}'
+                           for k, v in f['parameters'].items())
+        print(f'  {f["mechanism"]}: {params}; held-out RMSE '
+              f'{f["validation_rmse_before"][r["primary_output"]]:.4g} → '
+              f'{f["validation_rmse_after"][r["primary_output"]]:.4g}')
+    print(f'report: {paths["markdown"]}, {paths["json"]}; model: {paths["model"]}')
+    return 0

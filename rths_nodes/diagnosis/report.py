@@ -1,0 +1,206 @@
+"""Write the diagnosis: report.json, report.md with plots, and the improved model YAML."""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+
+import numpy as np
+import yaml
+
+logger = logging.getLogger(__name__)
+
+
+def _clean(x):
+    """JSON-safe copy: numpy scalars to Python, non-finite floats to strings."""
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        v = float(x)
+        return v if math.isfinite(v) else ('inf' if v > 0 else '-inf' if v < 0 else 'nan')
+    if isinstance(x, np.ndarray):
+        return _clean(x.tolist())
+    return x
+
+
+def write_report(result: dict, out_dir: str, plots: bool = True) -> dict:
+    """Write DIR/report.json, DIR/report.md (+ PNG plots) and DIR/model.yaml.
+
+    Returns the paths written."""
+    os.makedirs(out_dir, exist_ok=True)
+    report = result['report']
+    family = result['family']
+    paths = {'json': os.path.join(out_dir, 'report.json'),
+             'markdown': os.path.join(out_dir, 'report.md'),
+             'model': os.path.join(out_dir, 'model.yaml')}
+    with open(paths['model'], 'w') as fh:
+        fh.write(f'# Improved {family.name} model written by `rths diagnose` '
+                 f'(verdict: {report["verdict"]}).\n')
+        yaml.safe_dump(_clean(report['final_model']['document']), fh, sort_keys=False)
+    report = dict(report, model_yaml=paths['model'])
+    figures = _plots(result, out_dir) if plots else {}
+    report['plots'] = figures
+    with open(paths['json'], 'w') as fh:
+        json.dump(_clean(report), fh, indent=2)
+    with open(paths['markdown'], 'w') as fh:
+        fh.write(_markdown(report, figures))
+    return paths
+
+
+def _fmt(v) -> str:
+    if isinstance(v, dict):
+        return ', '.join(f'{k} {_fmt(x)}' for k, x in v.items())
+    if isinstance(v, float):
+        return f'{v:.4g}'
+    return str(v)
+
+
+def _markdown(r: dict, figures: dict) -> str:
+    unit = r['units'].get(r['primary_output'], '')
+    lines = [f'# Model-mismatch diagnosis: {r["verdict"].replace("_", " ")}', '',
+             f'Family `{r["family"]}`, nominal model `{r["model_source"]}`.', '',
+             f'Estimation data: {", ".join(r["data"]["estimation"])}  ',
+             f'Validation (held out): {", ".join(r["data"]["validation"])}', '',
+             f'Noise floor of {r["primary_output"]}: {r["noise_floor_primary"]:.4g} {unit}.', '',
+             '## Baseline', '',
+             f'RMSE estimation {_fmt(r["baseline"]["rmse"])}; held-out '
+             f'{_fmt(r["baseline"]["validation_rmse"])} (nominal as given: '
+             f'{_fmt(r["baseline"]["validation_rmse_nominal_as_given"])}); residual / floor '
+             f'{r["baseline"]["normalised_rms_estimation"]:.3g} (estimation), '
+             f'{r["baseline"]["normalised_rms_validation"]:.3g} (held out).', '']
+    if r['baseline']['calibrated']:
+        lines += [f'Calibrated nominal parameters: {_fmt(r["baseline"]["calibrated"])}.', '']
+    loc = r['location']
+    lines += ['## Where the baseline misses', '',
+              f'Significant time segments: {len(loc["time"])}; significant regimes: '
+              f'{len(loc["regime"])}.', '']
+    for g in loc['regime'][:8]:
+        lines.append(f'- {g["output"]}, {g["regime"]}: mean {g["mean_over_floor"]:+.3g} σ '
+                     f'(z = {g["z"]:.3g}, p = {g["p_bias"]:.2g}), mean square '
+                     f'{g["mean_square_over_floor"]:.3g} σ² (p = {g["p_mean_square"]:.2g})')
+    for f in loc['frequency']:
+        cls = '; '.join(f'{k}: ' + ', '.join(f'{a} {_fmt(b)}' for a, b in v.items())
+                        for k, v in f['classes'].items())
+        lines.append(f'- spectrum of {f["output"]} ({f["method"]}): {cls}')
+    lines.append('')
+    for key in ('time', 'frequency', 'regime'):
+        if key in figures:
+            lines += [f'![{key}]({os.path.basename(figures[key])})', '']
+    lines += ['## Findings', '']
+    if not r['findings']:
+        lines += ['Nothing significant is missing: no library mechanism improves the held-out '
+                  'fit significantly.', '']
+    for i, f in enumerate(r['findings'], 1):
+        ev = f['evidence']
+        lines += [f'### {i}. {f["mechanism"]} — {f["description"]}', '',
+                  f'Parameters: ' + ', '.join(f'{k} = {v["value"]:.4g} {v["unit"]}'
+                                            for k, v in f['parameters'].items()) + '  ',
+                  f'Held-out RMSE {_fmt(f["validation_rmse_before"])} → '
+                  f'{_fmt(f["validation_rmse_after"])}  ',
+                  f'Evidence: ΔBIC = {ev["delta_bic"]:.1f} (threshold {ev["bic_threshold"]}), '
+                  f'held-out t = {ev["held_out_t"]:.2f}, p = {ev["held_out_p"]:.2g}.  ',
+                  f'Why: {ev["why"]}', '']
+        for g in f['located']['regimes'][:3]:
+            lines.append(f'- acts in {g["where"]}: mean square {g["ms_before"]:.3g} → '
+                         f'{g["ms_after"]:.3g} σ²')
+        for c in f['confusable_with']:
+            lines.append(f'- cannot be told from **{c["mechanism"]}** on these data '
+                         f'(ΔBIC {c["delta_bic"]:.1f}, contribution correlation '
+                         f'{c["contribution_correlation"]:.2f}); to separate them: '
+                         f'{c["separating_experiment"]}')
+        if f'overlay_{i}' in figures:
+            lines += ['', f'![overlay {i}]({os.path.basename(figures[f"overlay_{i}"])})']
+        lines.append('')
+    if r['rejected']:
+        rj = r['rejected'][0]
+        lines += [f'Next best candidate, rejected: {rj["mechanism"]} (ΔBIC '
+                  f'{rj["delta_bic"]:.1f}, held-out p = {rj["held_out_p"]:.2g}).', '']
+    if r['not_revealable']:
+        lines += ['Not revealable by these recordings: ' + '; '.join(
+            f'{k} ({v})' for k, v in r['not_revealable'].items()), '']
+    lines += ['## Final model', '', f'Held-out RMSE {_fmt(r["final"]["validation_rmse"])}; '
+              f'written to `{os.path.basename(r["model_yaml"])}`.', '']
+    return '\n'.join(lines)
+
+
+def _plots(result: dict, out_dir: str) -> dict:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    figures = {}
+    detail = result['location']['detail']
+    family = result['family']
+    primary = family.primary
+    d0 = [d for d in detail if d['output'] == primary][0]
+    fig, ax = plt.subplots(figsize=(9, 3.2))
+    ax.plot(d0['t'], d0['residual'], lw=0.5, color='k')
+    ax.axhline(3 * d0['sigma'], color='r', ls='--', lw=0.8, label='±3 σ noise floor')
+    ax.axhline(-3 * d0['sigma'], color='r', ls='--', lw=0.8)
+    for s in d0['segments']:
+        if s['significant']:
+            ax.axvspan(s['t_start'], s['t_end'], color='orange', alpha=0.25)
+    ax.set_xlabel('t [s]')
+    ax.set_ylabel(f'residual {primary} [{family.units.get(primary, "")}]')
+    ax.set_title('Baseline residual; shaded: segments above the floor (Bonferroni 1 %)')
+    ax.legend(loc='upper right', fontsize=7)
+    figures['time'] = _save(fig, out_dir, 'residual_time.png')
+    fr = d0['frequency']
+    fig, ax = plt.subplots(figsize=(9, 3.2))
+    if 'line_F' in fr:
+        f, F, exc = fr['f'], fr['line_F'], fr['excited_mask']
+        ax.semilogy(f[~exc][1:], F[~exc][1:], '.', ms=2, color='0.6', label='not excited')
+        ax.semilogy(f[exc], F[exc], 'o', ms=3, color='C0', label='excited')
+        ax.set_ylabel('line power / period-to-period spread')
+    else:
+        ax.semilogy(fr['f'][1:], fr['psd_ratio'][1:], lw=0.7)
+        ax.set_ylabel('residual PSD / white floor')
+    ax.set_xscale('log')
+    ax.axhline(1.0, color='r', lw=0.8)
+    ax.set_xlabel('f [Hz]')
+    ax.legend(fontsize=7)
+    figures['frequency'] = _save(fig, out_dir, 'residual_frequency.png')
+    regs = d0['regimes']
+    if regs:
+        fig, ax = plt.subplots(figsize=(9, max(3, 0.18 * len(regs))))
+        zs = [g['z'] for g in regs]
+        colors = ['C3' if g['significant'] else '0.6' for g in regs]
+        ax.barh(range(len(regs)), zs, color=colors)
+        ax.set_yticks(range(len(regs)), [g['regime'] for g in regs], fontsize=6)
+        ax.set_xlabel('mean residual / (σ/√n_eff)  (red: significant)')
+        figures['regime'] = _save(fig, out_dir, 'residual_regimes.png')
+    steps = result['steps']
+    split = result['split']
+    ds = split.validation[0]
+    for i in range(1, len(steps)):
+        before, after = steps[i - 1], steps[i]
+        pb = family.predict(ds, before['nominal'], before['mechanisms']).outputs[primary]
+        pa = family.predict(ds, after['nominal'], after['mechanisms']).outputs[primary]
+        y = ds.measured[primary]
+        fig, axs = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+        axs[0].plot(ds.t, y, lw=0.6, color='k', label='measured')
+        axs[0].plot(ds.t, pb, lw=0.8, ls='--', color='C0', label=f'before ({before["model"]})')
+        axs[0].plot(ds.t, pa, lw=0.8, color='C3', label=f'after (+ {after["model"]})')
+        axs[0].legend(fontsize=7)
+        axs[0].set_ylabel(f'{primary} [{family.units.get(primary, "")}]')
+        axs[1].plot(ds.t, y - pb, lw=0.5, color='C0', label='residual before')
+        axs[1].plot(ds.t, y - pa, lw=0.5, color='C3', label='residual after')
+        axs[1].legend(fontsize=7)
+        axs[1].set_xlabel('t [s] (held-out recording)')
+        figures[f'overlay_{i}'] = _save(fig, out_dir, f'overlay_{i}_{after["model"]}.png')
+    return figures
+
+
+def _save(fig, out_dir, name):
+    import matplotlib.pyplot as plt
+    path = os.path.join(out_dir, name)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,463 @@
+"""Fit the augmented model and select mechanisms: the diagnosis pipeline.
+
+    1. Noise floor per recording and output (`locate.noise_floor`).
+    2. Baseline: the nominal model, with the nominal parameters listed under `calibrate`
+       re-estimated on the estimation data (a parameter error is not missing physics).
+    3. Locate the baseline residual (time, frequency, regime; `locate`).
+    4. Forward selection: every library mechanism the family can represent is fitted on top of
+       the current model (bounded least squares on the residual normalised by the noise floor,
+       all earlier terms and the calibrated nominal re-fitted with it).  The best by the
+       Bayesian information criterion with the effective sample count,
+           ΔBIC = n_eff·ln(RSS_before / RSS_after) − k·ln n_eff,  n_eff = n / τ_int,
+       is accepted only if ΔBIC > BIC_THRESHOLD on the estimation data AND the held-out data
+       improve significantly (one-sided paired t-test on the per-block mean-square residual
+       difference, p < HELD_OUT_ALPHA).  Repeat while a term is accepted.
+    5. Candidates the data cannot tell from the accepted one (ΔBIC within BIC_THRESHOLD, or a
+       contribution correlated > 0.9 with it and at least half its ΔBIC) are reported as
+       confusable_with, with the experiment that would separate them.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import stats
+from scipy.optimize import least_squares
+
+from rths_nodes.diagnosis import locate
+from rths_nodes.diagnosis.families import Dataset, ModelFamily
+from rths_nodes.diagnosis.mechanisms import LIBRARY, separating_experiment
+
+logger = logging.getLogger(__name__)
+
+BIC_THRESHOLD = 10.0     # "very strong" evidence on the Kass–Raftery scale
+HELD_OUT_ALPHA = 0.01    # one-sided level of the held-out test
+MAX_TERMS = 4
+MIN_BLOCKS = 10
+
+
+@dataclass
+class Split:
+    """Estimation and validation datasets and the noise floor of every (dataset, output)."""
+
+    estimation: list[Dataset]
+    validation: list[Dataset]
+    sigma: dict = field(default_factory=dict)
+    tau: dict = field(default_factory=dict)
+    floor_method: dict = field(default_factory=dict)
+    periodic: dict = field(default_factory=dict)
+
+
+@dataclass
+class Fit:
+    nominal: dict
+    mechanisms: dict
+    cost: float             # sum of squared normalised residuals on the estimation data
+    n: int
+    nfev: int = 0
+
+
+def split_data(family: ModelFamily, data: list[Dataset], validate: list[Dataset] | None
+               ) -> Split:
+    """Hold out the validation data: --validate files, else the last file, else the last third
+    of the single file (cut at a whole period when the excitation is periodic)."""
+    if validate:
+        est, val = list(data), list(validate)
+    elif len(data) >= 2:
+        est, val = list(data[:-1]), [data[-1]]
+    else:
+        ds = data[0]
+        per = locate.detect_period(ds.inputs[_input_key(ds)])
+        n = len(ds)
+        cut = int(round(2 * n / 3))
+        if per is not None and per.periods >= 3:
+            cut = per.start + (per.periods - max(1, per.periods // 3)) * per.length
+        est, val = [ds.slice(0, cut, '[estimation]')], [ds.slice(cut, n, '[validation]')]
+    split = Split(est, val)
+    for ds in est + val:
+        per = locate.detect_period(ds.inputs[_input_key(ds)])
+        split.periodic[ds.name] = per
+        for out, y in ds.measured.items():
+            sigma, method, tau = locate.noise_floor(y, per)
+            if out == 'force' and 'force_raw' in ds.inputs:
+                # inverse dynamics: white force noise seen through the derivative filter
+                raw = ds.inputs['force_raw']
+                d = raw[1:-1] - 0.5 * (raw[:-2] + raw[2:])
+                white = float(np.sqrt(np.var(d) / 1.5))
+                imp = np.zeros(401)
+                imp[200] = 1.0
+                from scipy.signal import sosfiltfilt
+                gain = float(np.sqrt(np.sum(sosfiltfilt(ds.inputs['sos'], imp) ** 2)))
+                sigma, method = white * gain, ('second difference of the force input, through '
+                                               'the derivative filter')
+                # correlation time of filtered white noise: (Σh)² / Σh² of the autocorrelation
+                h = sosfiltfilt(ds.inputs['sos'], imp)
+                acf = np.correlate(h, h, 'full')
+                tau = float(max(1.0, acf.sum() / acf.max()))
+            split.sigma[(ds.name, out)] = max(sigma, 1e-300)
+            split.floor_method[(ds.name, out)] = method
+            split.tau[(ds.name, out)] = tau
+    return split
+
+
+def _input_key(ds: Dataset) -> str:
+    return 'tau_in' if 'tau_in' in ds.inputs else 'u'
+
+
+def normalised_residuals(family, datasets, split, nominal, mechanisms) -> dict:
+    """{(dataset, output): (measured − model)/σ} for every dataset and output."""
+    out = {}
+    for ds in datasets:
+        pred = family.predict(ds, nominal, mechanisms)
+        for name, y in ds.measured.items():
+            out[(ds.name, name)] = (y - pred.outputs[name]) / split.sigma[(ds.name, name)]
+    return out
+
+
+def _stack(res: dict) -> np.ndarray:
+    return np.concatenate([v for v in res.values()])
+
+
+def _pack(nominal, mechanisms, free):
+    return np.array([(nominal[n] if m is None else mechanisms[m][n]) / s
+                     for m, n, s, _, _ in free])
+
+
+def _unpack(x, nominal, mechanisms, free):
+    nom = dict(nominal)
+    mech = {k: dict(v) for k, v in mechanisms.items()}
+    for xi, (m, n, s, _, _) in zip(x, free):
+        if m is None:
+            nom[n] = float(xi * s)
+        else:
+            mech.setdefault(m, {})[n] = float(xi * s)
+    return nom, mech
+
+
+def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
+        new: str | None = None, max_nfev: int = 60) -> Fit:
+    """Bounded least squares of the calibrated nominal, the accepted mechanisms and `new`."""
+    datasets = split.estimation
+    free = [(None, s.name, s.scale, s.lower, s.upper) for s in family.calibration_specs()]
+    for mech in list(mechanisms) + ([new] if new else []):
+        for s in family.parameter_specs(mech, datasets):
+            free.append((mech, s.name, s.scale, s.lower, s.upper))
+    starts = [mechanisms]
+    if new:
+        starts = [dict(mechanisms, **{new: g}) for g in family.initial_guesses(new, datasets)]
+
+    def resid(x):
+        nom, mech = _unpack(x, nominal, starts[0] if not new else starts_mech[0], free)
+        return _stack(normalised_residuals(family, datasets, split, nom, mech))
+
+    if not free:
+        r = _stack(normalised_residuals(family, datasets, split, nominal, mechanisms))
+        return Fit(dict(nominal), dict(mechanisms), float(r @ r), r.size)
+    lo = np.array([f[3] / f[2] for f in free])
+    hi = np.array([f[4] / f[2] for f in free])
+    # pick the most promising starting point by its cost, then refine it
+    best = None
+    costs = []
+    for s in starts:
+        x0 = np.clip(_pack(nominal, s, free), lo, hi)
+        nom, mech = _unpack(x0, nominal, s, free)
+        r = _stack(normalised_residuals(family, datasets, split, nom, mech))
+        costs.append((float(r @ r), x0, s))
+    costs.sort(key=lambda c: c[0])
+    results = []
+    for cost0, x0, s in costs[:2 if new in NONSMOOTH else 1]:
+        starts_mech = [s]
+        with np.errstate(invalid='ignore'):
+            x0 = np.where(np.isfinite(lo) & (x0 <= lo), lo + 1e-9 * np.maximum(1, abs(lo)), x0)
+            x0 = np.where(np.isfinite(hi) & (x0 >= hi), hi - 1e-9 * np.maximum(1, abs(hi)), x0)
+        sol = least_squares(resid, x0, bounds=(lo, hi), method='trf', diff_step=1e-3,
+                            max_nfev=max_nfev, x_scale='jac')
+        cost = float(sol.fun @ sol.fun)
+        if cost > cost0:
+            sol.x, cost = x0, cost0
+        results.append((cost, sol.x, s, sol.nfev))
+    cost, x, s, nfev = min(results, key=lambda c: c[0])
+    nom, mech = _unpack(x, nominal, s, free)
+    best = Fit(nom, mech, cost, int(sum(len(d) * len(d.measured) for d in datasets)), nfev)
+    return best
+
+
+NONSMOOTH = ('time_delay', 'input_saturation', 'slack', 'stribeck_friction',
+             'cable_viscoelastic')
+
+
+def _tau_eff(split, datasets, res) -> float:
+    """Pooled integrated autocorrelation time of the noise (from the floor estimates)."""
+    taus = [split.tau[k] for k in res]
+    return float(np.mean(taus)) if taus else 1.0
+
+
+def held_out_test(before: dict, after: dict, tau: float) -> tuple[float, float]:
+    """One-sided paired test that `after` has the smaller mean-square normalised residual.
+
+    Each validation series is cut into blocks of ≥ 50·τ_int samples (at least MIN_BLOCKS in
+    all); the per-block differences of the mean square are tested with a t-test.  Returns
+    (t statistic, p-value)."""
+    diffs = []
+    total = sum(v.size for v in before.values())
+    block = int(max(50 * tau, 20))
+    block = int(min(block, max(total // (MIN_BLOCKS * 2), 20)))
+    for key in before:
+        a, b = before[key], after[key]
+        nb = a.size // block
+        for i in range(nb):
+            s = slice(i * block, (i + 1) * block)
+            diffs.append(np.mean(a[s] ** 2) - np.mean(b[s] ** 2))
+    diffs = np.asarray(diffs)
+    if diffs.size < 3 or np.std(diffs) == 0:
+        return 0.0, 1.0
+    t = float(diffs.mean() / (diffs.std(ddof=1) / np.sqrt(diffs.size)))
+    return t, float(stats.t.sf(t, diffs.size - 1))
+
+
+def rmse(family, datasets, nominal, mechanisms, output=None) -> dict:
+    """RMSE [unit of each output] over the datasets, per output."""
+    acc = {}
+    for ds in datasets:
+        pred = family.predict(ds, nominal, mechanisms)
+        for name, y in ds.measured.items():
+            e = y - pred.outputs[name]
+            s, n = acc.get(name, (0.0, 0))
+            acc[name] = (s + float(e @ e), n + e.size)
+    return {k: float(np.sqrt(s / n)) for k, (s, n) in acc.items()}
+
+
+def _contribution(family, datasets, fit_a: Fit, fit_b: Fit) -> np.ndarray:
+    """Change of the normalised model output from fit_a to fit_b (estimation data)."""
+    parts = []
+    for ds in datasets:
+        pa = family.predict(ds, fit_a.nominal, fit_a.mechanisms)
+        pb = family.predict(ds, fit_b.nominal, fit_b.mechanisms)
+        for name in ds.measured:
+            parts.append((pb.outputs[name] - pa.outputs[name]) /
+                         np.std(ds.measured[name]) if np.std(ds.measured[name]) > 0 else 0)
+    return np.concatenate(parts)
+
+
+def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] | None = None,
+             max_terms: int = MAX_TERMS, candidates: list[str] | None = None) -> dict:
+    """Run the whole diagnosis.  Returns a dict with the report content ('report') and the
+    arrays the plots need ('plots')."""
+    t0 = time.perf_counter()
+    split = split_data(family, data, validate)
+    lib = [m for m in (candidates or LIBRARY)]
+    revealable, hidden = [], {}
+    for m in lib:
+        ok, why = family.can_reveal(m, split.estimation)
+        if ok:
+            revealable.append(m)
+        else:
+            hidden[m] = why
+    nominal0 = dict(family.nominal)
+    mech0 = {k: dict(v) for k, v in family.mechanisms.items()}
+    raw_val = rmse(family, split.validation, nominal0, mech0)
+    base = fit(family, split, nominal0, mech0)
+    res_est = normalised_residuals(family, split.estimation, split, base.nominal,
+                                   base.mechanisms)
+    res_val = normalised_residuals(family, split.validation, split, base.nominal,
+                                   base.mechanisms)
+    tau = _tau_eff(split, split.estimation, res_est)
+    n_eff = sum(v.size for v in res_est.values()) / tau
+    baseline = {'rmse': rmse(family, split.estimation, base.nominal, base.mechanisms),
+                'validation_rmse': rmse(family, split.validation, base.nominal, base.mechanisms),
+                'validation_rmse_nominal_as_given': raw_val,
+                'calibrated': {k: base.nominal[k] for k in family.calibrate},
+                'normalised_rms_estimation': float(np.sqrt(_stack(res_est) @ _stack(res_est) /
+                                                           _stack(res_est).size)),
+                'normalised_rms_validation': float(np.sqrt(_stack(res_val) @ _stack(res_val) /
+                                                           _stack(res_val).size))}
+    location = locate_all(family, split, base)
+    current = base
+    findings = []
+    steps = [{'model': 'baseline', 'nominal': base.nominal, 'mechanisms': base.mechanisms}]
+    remaining = [m for m in revealable]
+    rejected = []
+    for _ in range(max_terms):
+        if not remaining:
+            break
+        cand = {}
+        present = set(current.mechanisms) | set(family.nominal_terms())
+        for m in remaining:
+            if not set(LIBRARY[m].requires) <= present:
+                continue
+            try:
+                f = fit(family, split, current.nominal, current.mechanisms, new=m)
+            except (ValueError, FloatingPointError) as exc:
+                logger.warning('fitting %s failed: %s', m, exc)
+                continue
+            k = len(family.parameter_specs(m, split.estimation))
+            dbic = n_eff * np.log(max(current.cost, 1e-300) / max(f.cost, 1e-300)) - \
+                k * np.log(n_eff)
+            cand[m] = (float(dbic), f)
+        if not cand:
+            break
+        # ties (mechanisms the data cannot separate at all) go to the library's order
+        ranked = sorted(cand, key=lambda m: (-round(cand[m][0], 1), list(LIBRARY).index(m)))
+        best = ranked[0]
+        dbic, fbest = cand[best]
+        val_before = normalised_residuals(family, split.validation, split, current.nominal,
+                                          current.mechanisms)
+        val_after = normalised_residuals(family, split.validation, split, fbest.nominal,
+                                         fbest.mechanisms)
+        tstat, p_val = held_out_test(val_before, val_after, tau)
+        rm_before = rmse(family, split.validation, current.nominal, current.mechanisms)
+        rm_after = rmse(family, split.validation, fbest.nominal, fbest.mechanisms)
+        ms_b = float(_stack(val_before) @ _stack(val_before))
+        ms_a = float(_stack(val_after) @ _stack(val_after))
+        accepted = dbic > BIC_THRESHOLD and p_val < HELD_OUT_ALPHA and ms_a < ms_b
+        ranking = [{'mechanism': m, 'delta_bic': cand[m][0]} for m in ranked]
+        logger.info('step %d: best %s ΔBIC %.1f held-out p %.3g → %s', len(findings) + 1,
+                    best, dbic, p_val, 'accepted' if accepted else 'rejected')
+        if not accepted:
+            rejected.append({'mechanism': best, 'delta_bic': dbic, 'held_out_p': p_val,
+                             'validation_rmse_before': rm_before,
+                             'validation_rmse_after': rm_after, 'ranking': ranking})
+            break
+        contrib = _contribution(family, split.estimation, current, fbest)
+        confusable = []
+        for m in ranked[1:]:
+            d_other, f_other = cand[m]
+            if d_other <= BIC_THRESHOLD:
+                continue
+            c_other = _contribution(family, split.estimation, current, f_other)
+            denom = np.linalg.norm(contrib) * np.linalg.norm(c_other)
+            corr = float(contrib @ c_other / denom) if denom > 0 else 0.0
+            if dbic - d_other < BIC_THRESHOLD or (corr > 0.9 and d_other > 0.5 * dbic):
+                confusable.append({'mechanism': m, 'delta_bic': d_other,
+                                   'contribution_correlation': corr,
+                                   'separating_experiment': separating_experiment(best, m)})
+        located = _where(family, split, current, fbest, location)
+        params = fbest.mechanisms[best]
+        findings.append({
+            'mechanism': best,
+            'description': LIBRARY[best].description,
+            'located': located,
+            'evidence': {
+                'delta_bic': dbic, 'bic_threshold': BIC_THRESHOLD,
+                'n_eff': n_eff, 'tau_int': tau,
+                'estimation_rss_ratio': float(fbest.cost / current.cost),
+                'held_out_t': tstat, 'held_out_p': p_val, 'held_out_alpha': HELD_OUT_ALPHA,
+                'validation_normalised_ms_ratio': ms_a / ms_b,
+                'why': _why(best, located, dbic, p_val),
+                'ranking': ranking},
+            'parameters': {s.name: {'value': params[s.name], 'unit': s.unit,
+                                    'bounds': [s.lower, s.upper]}
+                           for s in family.parameter_specs(best, split.estimation)},
+            'validation_rmse_before': rm_before,
+            'validation_rmse_after': rm_after,
+            'confusable_with': confusable,
+        })
+        steps.append({'model': best, 'nominal': fbest.nominal, 'mechanisms': fbest.mechanisms})
+        current = fbest
+        remaining.remove(best)
+    final_res = normalised_residuals(family, split.validation, split, current.nominal,
+                                     current.mechanisms)
+    verdict = 'missing_physics' if findings else 'adequate'
+    report = {
+        'family': family.name,
+        'model_source': family.source,
+        'verdict': verdict,
+        'primary_output': family.primary,
+        'units': family.units,
+        'data': {'estimation': [d.name for d in split.estimation],
+                 'validation': [d.name for d in split.validation]},
+        'noise_floor': {f'{k[0]}:{k[1]}': {'sigma': v, 'method': split.floor_method[k],
+                                            'tau_int': split.tau[k]}
+                        for k, v in split.sigma.items()},
+        'noise_floor_primary': float(np.sqrt(np.mean([
+            split.sigma[(d.name, family.primary)] ** 2 for d in split.validation]))),
+        'baseline': baseline,
+        'location': location['summary'],
+        'findings': findings,
+        'rejected': rejected,
+        'not_revealable': hidden,
+        'final_model': {'nominal': current.nominal, 'mechanisms': current.mechanisms,
+                        'document': family.to_document(current.nominal, current.mechanisms)},
+        'final': {'rmse': rmse(family, split.estimation, current.nominal, current.mechanisms),
+                  'validation_rmse': rmse(family, split.validation, current.nominal,
+                                          current.mechanisms),
+                  'normalised_rms_validation': float(np.sqrt(
+                      _stack(final_res) @ _stack(final_res) / _stack(final_res).size))},
+        'elapsed_s': time.perf_counter() - t0,
+    }
+    return {'report': report, 'split': split, 'steps': steps, 'location': location,
+            'family': family}
+
+
+def locate_all(family, split: Split, fit_: Fit) -> dict:
+    """Location of the residual of `fit_` on the estimation data, per dataset and output."""
+    summary = {'time': [], 'frequency': [], 'regime': []}
+    detail = []
+    for ds in split.estimation:
+        pred = family.predict(ds, fit_.nominal, fit_.mechanisms)
+        per = split.periodic.get(ds.name)
+        for out, y in ds.measured.items():
+            sigma = split.sigma[(ds.name, out)]
+            tau = split.tau[(ds.name, out)]
+            r = y - pred.outputs[out]
+            z = r / sigma
+            segs = locate.locate_time(z, tau, dataset=ds.name, t=ds.t)
+            freq = locate.locate_frequency(r, ds.inputs[_input_key(ds)], sigma, ds.dt, per)
+            regs = locate.locate_regimes(z, tau, pred.regressors, ds.dt)
+            for s in segs:
+                if s['significant']:
+                    summary['time'].append(dict(s, output=out))
+            summary['frequency'].append({'dataset': ds.name, 'output': out,
+                                         'method': freq['method'], 'classes': freq['classes']})
+            for g in sorted(regs, key=lambda g: min(g['p_bias'], g['p_mean_square'])):
+                if g['significant']:
+                    summary['regime'].append(dict(g, dataset=ds.name, output=out))
+            detail.append({'dataset': ds.name, 'output': out, 'segments': segs,
+                           'frequency': freq, 'regimes': regs, 't': ds.t, 'residual': r,
+                           'sigma': sigma})
+    summary['time'] = summary['time'][:40]
+    summary['regime'] = summary['regime'][:40]
+    summary['exceeds_floor'] = bool(summary['time'] or summary['regime'] or any(
+        c.get('significant_lines', 0) or c.get('significant', False)
+        for f in summary['frequency'] for c in f['classes'].values()))
+    return {'summary': summary, 'detail': detail}
+
+
+def _where(family, split, before: Fit, after: Fit, location: dict) -> dict:
+    """Where the accepted term acts: the regimes and segments in which it removes the most
+    residual (mean square over the floor before → after), from the estimation data."""
+    gains = []
+    for ds in split.estimation:
+        pb = family.predict(ds, before.nominal, before.mechanisms)
+        pa = family.predict(ds, after.nominal, after.mechanisms)
+        for out, y in ds.measured.items():
+            sigma = split.sigma[(ds.name, out)]
+            zb = (y - pb.outputs[out]) / sigma
+            za = (y - pa.outputs[out]) / sigma
+            for label, mask in locate.regime_bins(pb.regressors, ds.dt):
+                gains.append({'where': f'{out}, {label}', 'dataset': ds.name,
+                              'ms_before': float(np.mean(zb[mask] ** 2)),
+                              'ms_after': float(np.mean(za[mask] ** 2)),
+                              'mean_before': float(np.mean(zb[mask]))})
+            edges = np.linspace(0, len(ds), 11).astype(int)
+            for a, b in zip(edges[:-1], edges[1:]):
+                gains.append({'where': f'{out}, t = {ds.t[a]:.2f} … {ds.t[b - 1]:.2f} s',
+                              'dataset': ds.name,
+                              'ms_before': float(np.mean(zb[a:b] ** 2)),
+                              'ms_after': float(np.mean(za[a:b] ** 2)),
+                              'mean_before': float(np.mean(zb[a:b]))})
+    for g in gains:
+        g['reduction'] = g['ms_before'] - g['ms_after']
+    gains.sort(key=lambda g: -g['reduction'])
+    return {'regimes': [g for g in gains if 't =' not in g['where']][:5],
+            'segments': [g for g in gains if 't =' in g['where']][:3],
+            'signature': None}
+
+
+def _why(name, located, dbic, p) -> str:
+    top = located['regimes'][0]['where'] if located['regimes'] else 'everywhere'
+    return (f'{name} explains the residual where its signature predicts '
+            f'({LIBRARY[name].signature}); the largest reduction is in "{top}"; '
+            f'ΔBIC = {dbic:.1f} on the estimation data, held-out p = {p:.2g}')
