@@ -13,6 +13,10 @@
     host_latency_steps: 2        # lock-step host latency [control steps]; < N
     controller_substeps: 5       # actuator inner-loop substeps per control step (paper)
     seed: 1                      # waves and sensor noise [-]
+    # Body geometry every node needs, in the body frame from the waterline centre O (the
+    # flume frame's origin at equilibrium, z up):
+    fairlead: [0.0, 0.0, -0.6282024]  # keel centre, where the line attaches [m]
+    centre_of_gravity_z: -0.50   # ballasted, well below the centre of buoyancy (-0.314 m) [m]
 
 clock:
   ros__parameters:
@@ -33,9 +37,7 @@ wec_body:
     # Mass leaves 230 N of net buoyancy, the tether pretension: 230 N x 0.1143 m = 26.3 N m of
     # motor torque, inside the paper's 24-28 N m pretensioned range.  m = 1000*V - 230/9.81.
     mass: 218.3151               # [kg]
-    centre_of_gravity_z: -0.40   # ballasted, below the centre of buoyancy (-0.314 m) [m]
     inertia: [20.0, 20.0, 13.4]  # about the centre of gravity, roll pitch yaw [kg m^2]
-    fairlead: [0.0, 0.0, -0.6282024]  # keel centre, from the waterline origin [m]
     # Frequency-independent radiation coefficients: Capytaine at omega = 3.88 rad/s, near the
     # moored heave natural frequency; printed by scripts/extract_hydro.py.  About the
     # waterline origin, DOF order surge sway heave roll pitch yaw.
@@ -69,6 +71,7 @@ wec_body:
       position_noise: 0.0002     # motion tracking, 1 sigma [m]
       angle_noise: 0.0005        # [rad]
       velocity_noise: 0.002      # [m/s]
+      angular_velocity_noise: 0.005  # [rad/s]
       moving_average_window: 3   # samples of dt_con [-]
       lowpass_cutoff: 20.0       # first-order low-pass [Hz]
     initial_heave: 0.0           # heave offset at t = 0 (decay tests) [m]
@@ -101,7 +104,7 @@ actuator:
       torque_limit: 80.0         # motor peak torque [N m]
       tracking_error: 60.0       # |f_command - f_out| that trips the interlock [N]
       tracking_error_steps: 25   # ... when it persists this many control steps [steps]
-    pulley_position: [0.0, 0.0, -4.6]  # floor pulley below the body, flume 4.6 m deep [m]
+    pulley_position: [0.0, 0.0, -4.6]  # floor pulley below the body (flume 4.6 m deep), flume frame [m]
     load_cell_noise: 0.27        # 1 sigma load-cell noise [N] (the paper's ramp-fit RMSE)
 
 recorder:

@@ -23,6 +23,9 @@ from typing import Any, Callable
 
 import yaml
 
+from .froude import FroudeScaling
+from .timing import Schedule
+
 GLOBAL = '/**'
 NODES = ('clock', 'wec_body', 'rate_transition', 'mooring', 'actuator', 'recorder')
 ROS_BUILTIN_PARAMETERS = {'use_sim_time', 'start_type_description_service'}
@@ -77,6 +80,8 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'host_latency_steps': _int('steps', _non_negative, 'must be >= 0'),
         'controller_substeps': _int('-', lambda v: v >= 1, 'must be >= 1'),
         'seed': _int('-', _non_negative, 'must be >= 0'),
+        'fairlead': Spec('vector', 'm', None, '', (3,)),
+        'centre_of_gravity_z': _f('m', lambda v: v < 0, 'must be below the waterline (< 0)'),
     },
     'clock': {
         'duration': _pos('s'),
@@ -93,10 +98,8 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'displaced_volume': _pos('m^3'),
         'radius': _pos('m'),
         'draft': _pos('m'),
-        'centre_of_gravity_z': _f('m', lambda v: v < 0, 'must be below the waterline (< 0)'),
         'inertia': Spec('vector', 'kg m^2', lambda v: all(x > 0 for x in v),
                         'all three must be > 0', (3,)),
-        'fairlead': Spec('vector', 'm', None, '', (3,)),
         'added_mass': Spec('matrix', 'kg, kg m, kg m^2', None, '', (6, 6)),
         'radiation_damping': Spec('matrix', 'N s/m, N s, N m s', None, '', (6, 6)),
         'reference_frequency': _pos('rad/s'),
@@ -114,6 +117,7 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'sensor.position_noise': _nonneg('m'),
         'sensor.angle_noise': _nonneg('rad'),
         'sensor.velocity_noise': _nonneg('m/s'),
+        'sensor.angular_velocity_noise': _nonneg('rad/s'),
         'sensor.moving_average_window': _int('samples', lambda v: v >= 1, 'must be >= 1'),
         'sensor.lowpass_cutoff': _pos('Hz'),
         'initial_heave': _f('m'),
@@ -263,6 +267,15 @@ class RunConfig:
     def node(self, name: str) -> dict[str, Any]:
         """Parameters of one node, shared ('/**') ones included."""
         return {**self.sections[GLOBAL], **self.sections[name]}
+
+    def schedule(self) -> Schedule:
+        g = self.sections[GLOBAL]
+        return Schedule(g['dt_con_ns'], g['exchange_every'], g['host_latency_steps'],
+                        g['scale'], g['controller_substeps'])
+
+    def froude(self) -> FroudeScaling:
+        g = self.sections[GLOBAL]
+        return FroudeScaling(g['scale'], g['rho_full'], g['rho_lab'])
 
     def resolve_path(self, value: str) -> Path:
         """A file named in the configuration: absolute, or relative to the config directory."""

@@ -9,4 +9,6 @@ float64[6] measured_position  # motion-tracking reading after moving-average and
 float64[6] measured_velocity  # [m/s, rad/s], same filters
 float64[3] fairlead_position  # true fairlead position relative to its equilibrium [m]
 float64[3] fairlead_velocity  # true fairlead velocity [m/s]
+float64[3] measured_fairlead_position  # fairlead marker, filtered like the body [m]
+float64[3] measured_fairlead_velocity  # [m/s]
 float64 wave_elevation        # undisturbed free-surface elevation at the body axis [m]

@@ -1,0 +1,168 @@
+"""Actuator proxy: force controller, winch motor, Dyneema line and load cell.
+
+Each control step the controller runs `controller_substeps` times (0.4 ms at the paper's
+settings).  In each substep:
+
+    e      = f_cmd − f_meas                                  (load-cell feedback)
+    θ̇_ref  = (ḟ_cmd / k_cable − ż_meas) / r                  (reel at the fairlead's rate)
+    τ_in   = r·f_cmd + r·k_motor·θ                           (static feed-forward, Eq. 3)
+             + b·θ̇_ref + τ_c·tanh(θ̇_ref / ω_f)              (friction compensation)
+             + r·(K_p·e + K_i·∫e dt)                          (force feedback)
+
+and the motor/cable plant of Eq. 3 (rths_nodes.motor_model) advances with τ_in held, the far
+end of the line at z = the change of the fairlead-to-floor-pulley distance.  The line force
+f = k_cable·(z + r·θ) acts on the body at the fairlead along the line towards the pulley; its
+mean over the step, as a wrench about the centre of gravity, is what the body holds over
+the next step.
+
+Interlock: a force command above the load cell's rating, a torque command above the motor's
+limit, or a tracking error beyond its bound for `tracking_error_steps` steps trips a safe stop:
+the torque is clamped, the step's output carries the reason, and the run ends.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .motor_model import MotorCableParams, substep, zoh_matrices
+from .rigid_body import rotation
+from .timing import Schedule
+
+FRICTION_COMPENSATION_SPEED = 0.05   # ω_f, smoothing of the compensation's sign [rad/s]
+
+
+@dataclass(frozen=True)
+class ActuatorOutput:
+    step: int
+    f_command: float        # [N]
+    tau_in: float           # last substep's torque command [N m]
+    theta: float            # [rad]
+    theta_dot: float        # [rad/s]
+    f_out: float            # load-cell reading at the end of the step [N]
+    z: float                # line length change at the fairlead at the end of the step [m]
+    tracking_error: float   # f_command − f_out [N]
+    wrench: np.ndarray      # (6,) line wrench on the body about G, held over the next step
+    safe_stop: str          # '' or the interlock's reason
+
+
+def motor_params_from(params: dict) -> MotorCableParams:
+    return MotorCableParams(params['motor.inertia'], params['motor.viscous_damping'],
+                            params['motor.coulomb_friction'], params['motor.cable_stiffness'],
+                            params['motor.motor_stiffness'], params['motor.pulley_radius'])
+
+
+class Actuator:
+    """The numerical core of the `actuator` node (no ROS)."""
+
+    def __init__(self, params: dict, schedule: Schedule):
+        self.schedule = schedule
+        self.motor = motor_params_from(params)
+        self._p = self.motor.as_array()
+        self.substeps = schedule.controller_substeps
+        self.dt_sub = schedule.dt_con / self.substeps
+        self._phi_gamma = zoh_matrices(self._p, self.dt_sub)
+        self.kp = params['controller.feedback_gain']
+        self.ki = params['controller.integral_gain']
+        self.friction_compensation = params['controller.friction_compensation']
+        self.velocity_feedforward = params['controller.velocity_feedforward']
+        self.load_cell_rating = params['limits.load_cell_rating']
+        self.torque_limit = params['limits.torque_limit']
+        self.tracking_limit = params['limits.tracking_error']
+        self.tracking_steps = params['limits.tracking_error_steps']
+        self.noise = params['load_cell_noise']
+        self.pulley = np.array(params['pulley_position'])
+        self.fairlead = np.array(params['fairlead'])
+        self.fairlead_from_g = self.fairlead - np.array([0.0, 0.0, params['centre_of_gravity_z']])
+        self.rest_length = float(np.linalg.norm(self.pulley - self.fairlead))
+        self.rng = np.random.Generator(np.random.PCG64(
+            np.random.SeedSequence([params['seed'], 2])))
+        self.theta: float | None = None
+        self.theta_dot = 0.0
+        self.integral = 0.0
+        self.previous_command: float | None = None
+        self.over_limit_steps = 0
+        self.last_step: int | None = None
+
+    @classmethod
+    def from_config(cls, config) -> 'Actuator':
+        return cls(config.node('actuator'), config.schedule())
+
+    def line_geometry(self, fairlead_displacement: np.ndarray):
+        """Line length change z [m] and unit direction fairlead -> pulley."""
+        to_pulley = self.pulley - (self.fairlead + fairlead_displacement)
+        length = float(np.linalg.norm(to_pulley))
+        return length - self.rest_length, to_pulley / length
+
+    def _interlock(self, f_cmd: float, tau: float, error_tripped: bool) -> str:
+        if not math.isfinite(f_cmd):
+            return f'force command {f_cmd} is not finite'
+        if f_cmd > self.load_cell_rating:
+            return (f'force command {f_cmd:.1f} N exceeds the load cell rating '
+                    f'{self.load_cell_rating:.1f} N')
+        if abs(tau) > self.torque_limit:
+            return (f'torque command {tau:.2f} N m exceeds the motor limit '
+                    f'{self.torque_limit:.2f} N m')
+        if error_tripped:
+            return (f'force tracking error beyond {self.tracking_limit:.1f} N for '
+                    f'{self.tracking_steps} control steps')
+        return ''
+
+    def step(self, step: int, f_command: float, fairlead_displacement: np.ndarray,
+             fairlead_velocity: np.ndarray, measured_fairlead_velocity: np.ndarray,
+             body_angles: np.ndarray) -> ActuatorOutput:
+        """One control step: f_command [N] for step k, the true fairlead displacement [m]
+        and velocity [m/s] (the line's physical end), the tracked fairlead velocity used
+        for feed-forward, and the body's roll/pitch/yaw [rad] for the wrench's lever arm."""
+        expected = 0 if self.last_step is None else self.last_step + 1
+        if step != expected:
+            raise ValueError(f'actuator: asked for step {step}, expected {expected}')
+        self.last_step = step
+        m, p = self.motor, self._p
+        r, k_cable = m.pulley_radius, m.cable_stiffness
+        z0, direction = self.line_geometry(np.asarray(fairlead_displacement))
+        z_rate = -float(direction @ fairlead_velocity)
+        z_rate_measured = -float(direction @ measured_fairlead_velocity)
+        if self.theta is None:           # start at rest, carrying the first command
+            self.theta = m.equilibrium_angle(f_command, z0)
+            self.previous_command = f_command
+        f_rate = (f_command - self.previous_command) / self.schedule.dt_con
+        self.previous_command = f_command
+        theta_dot_ref = 0.0
+        if self.velocity_feedforward:
+            theta_dot_ref = (f_rate / k_cable - z_rate_measured) / r
+        feedforward = r * f_command
+        if self.friction_compensation:
+            feedforward += m.viscous_damping * theta_dot_ref + m.coulomb_friction * math.tanh(
+                theta_dot_ref / FRICTION_COMPENSATION_SPEED)
+        noise = self.rng.standard_normal(self.substeps) * self.noise
+        force_sum, reason, tau = 0.0, '', 0.0
+        theta, theta_dot = self.theta, self.theta_dot
+        for i in range(self.substeps):
+            z = z0 + z_rate * i * self.dt_sub
+            f_meas = k_cable * (z + r * theta) + noise[i]
+            error = f_command - f_meas
+            self.integral += error * self.dt_sub
+            tau = feedforward + r * m.motor_stiffness * theta + r * (
+                self.kp * error + self.ki * self.integral)
+            reason = reason or self._interlock(f_command, tau, False)
+            if reason:
+                tau = max(-self.torque_limit, min(self.torque_limit, tau)) \
+                    if math.isfinite(tau) else 0.0
+            theta, theta_dot = substep(theta, theta_dot, tau, z, p, self._phi_gamma)
+            force_sum += k_cable * (z + z_rate * self.dt_sub + r * theta)
+        self.theta, self.theta_dot = theta, theta_dot
+        z_end = z0 + z_rate * self.schedule.dt_con
+        f_true = k_cable * (z_end + r * theta)
+        f_out = f_true + noise[-1]
+        error = f_command - f_out
+        self.over_limit_steps = self.over_limit_steps + 1 if abs(error) > self.tracking_limit \
+            else 0
+        reason = reason or self._interlock(f_command, 0.0,
+                                           self.over_limit_steps >= self.tracking_steps)
+        force = max(force_sum / self.substeps, 0.0) * direction   # a line only pulls
+        arm = rotation(*body_angles) @ self.fairlead_from_g
+        wrench = np.concatenate([force, np.cross(arm, force)])
+        return ActuatorOutput(step, f_command, tau, theta, theta_dot, f_out, z_end, error,
+                              wrench, reason)

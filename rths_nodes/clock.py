@@ -1,0 +1,74 @@
+"""The lock-step barrier (DESIGN §4): step k+1 is released only when every participant has
+reported step k.  The mooring only takes part on exchange steps; the recorder may trail by
+`recorder_lag_steps` so that writing to disk is off the critical path."""
+from __future__ import annotations
+
+from .timing import Schedule
+
+RECORDER = 'recorder'
+MOORING = 'mooring'
+
+
+class LockstepBarrier:
+    """Bookkeeping of who has finished which step.  No ROS, no wall clock."""
+
+    def __init__(self, participants: list[str], schedule: Schedule, total_steps: int,
+                 recorder_lag: int = 0):
+        if total_steps < 1:
+            raise ValueError(f'a run needs at least one step, got {total_steps}')
+        self.participants = list(participants)
+        self.schedule = schedule
+        self.total_steps = total_steps
+        self.recorder_lag = recorder_lag if RECORDER in participants else 0
+        self.current = 0                          # the step released last
+        self.done: dict[str, int] = {p: -1 for p in self.participants}   # last step reported
+
+    def required(self, step: int) -> list[str]:
+        """Participants that must report step k (the mooring only on exchange steps)."""
+        return [p for p in self.participants
+                if p != MOORING or self.schedule.is_exchange(step)]
+
+    def report(self, step: int, node: str) -> None:
+        if node not in self.done:
+            raise ValueError(f'step_done from {node!r}, which is not a participant '
+                             f'({", ".join(self.participants)})')
+        if step > self.current:
+            raise ValueError(f'{node} reported step {step} before it was released '
+                             f'(current {self.current})')
+        self.done[node] = max(self.done[node], step)
+
+    def _has_done(self, node: str, step: int) -> bool:
+        if node == MOORING:
+            # the mooring reports only exchange steps: it is done with k once it has done
+            # the last exchange step <= k
+            last_exchange = step - step % self.schedule.exchange_every
+            return self.done[node] >= last_exchange
+        return self.done[node] >= step
+
+    def missing(self, step: int | None = None) -> list[str]:
+        """Who has not yet reported what the barrier waits for at step k (default current)."""
+        step = self.current if step is None else step
+        missing = []
+        for node in self.required(step):
+            needed = step - self.recorder_lag if node == RECORDER else step
+            if needed >= 0 and not self._has_done(node, needed):
+                missing.append(node)
+        return missing
+
+    def can_advance(self) -> bool:
+        return not self.missing()
+
+    @property
+    def finished(self) -> bool:
+        """Every step released and every participant (the recorder too) done with the last."""
+        last = self.total_steps - 1
+        return self.current == last and all(self._has_done(p, last) for p in self.participants)
+
+    def advance(self) -> int:
+        """Release the next step; returns its index."""
+        if not self.can_advance():
+            raise RuntimeError(f'step {self.current} still waits for {self.missing()}')
+        if self.current >= self.total_steps - 1:
+            raise RuntimeError('the run has no more steps')
+        self.current += 1
+        return self.current

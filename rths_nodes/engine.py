@@ -1,0 +1,144 @@
+"""The engine: the graph's cores stepped in one process, in the graph's order, without DDS.
+
+Same configuration and seed as a graph run give the same message payloads, because the
+engine builds its messages with the same functions (rths_nodes.messages) from the same
+cores and serializes them the way rclpy does.  Used by tests, sweeps, fitting and
+`rths run`.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from rclpy.serialization import serialize_message
+
+from . import messages as msgs
+from . import topics as t
+from .actuator import Actuator
+from .body import WecBody
+from .clock import LockstepBarrier
+from .config import RunConfig
+from .mooring import Mooring, MooringError
+from .rate_transition import RateTransition
+from .recording.writer import RunWriter
+from .run_metadata import run_metadata
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class EngineResult:
+    steps: int                      # control steps completed
+    wall_time: float                # [s]
+    end_reason: str                 # 'completed', or the safe stop / fault that ended the run
+    mcap: Path | None
+    mooring_time: float = 0.0       # wall time spent in MoorDyn [s]
+    exchanges: int = 0
+    events: list = field(default_factory=list)
+
+
+class Engine:
+    """Build every core from one RunConfig and step them in lock-step."""
+
+    def __init__(self, config: RunConfig, mcap_path: str | Path | None = None,
+                 workdir: str | Path | None = None):
+        self.config = config
+        self.schedule = config.schedule()
+        self.body = WecBody.from_config(config)
+        self.rate_transition = RateTransition.from_config(config)
+        self.mooring = Mooring.from_config(config, workdir)
+        self.actuator = Actuator.from_config(config)
+        clock = config.node('clock')
+        self.total_steps = self.schedule.steps_for(clock['duration'])
+        self.participants = clock['participants']
+        self.barrier = LockstepBarrier(self.participants, self.schedule, self.total_steps,
+                                       clock['recorder_lag_steps'])
+        self.writer = None
+        if mcap_path is not None:
+            self.writer = RunWriter(mcap_path, run_metadata(config, 'engine'),
+                                    config.node('recorder')['chunk_size'])
+
+    def _record(self, topic: str, step: int, msg) -> None:
+        if self.writer is not None:
+            self.writer.write(topic, self.schedule.time_ns(step), serialize_message(msg))
+
+    def _done(self, step: int, node: str) -> None:
+        self.barrier.report(step, node)
+        self._record(t.STEP_DONE, step, msgs.step_done_msg(self.schedule, step, node))
+
+    def _event(self, step: int, node: str, kind: str, reason: str) -> None:
+        log.warning('%s at step %d (%s): %s', kind, step, node, reason)
+        self._record(t.EVENT, step, msgs.event_msg(self.schedule, step, node, kind, reason))
+
+    def run(self, progress=None) -> EngineResult:
+        """Run every configured step; `progress(step, total)` is called now and then."""
+        sch = self.schedule
+        answers = {}
+        wrench = None
+        end_reason = 'completed'
+        mooring_time = 0.0
+        start = time.perf_counter()
+        step = 0
+        completed = 0
+        try:
+            for step in range(self.total_steps):
+                if step:
+                    self.barrier.advance()
+                self._record(t.STEP, step, msgs.step_msg(sch, step))
+                body = self.body.step(step, wrench)
+                self._record(t.BODY_STATE, step, msgs.body_state_msg(sch, body))
+                self._done(step, 'wec_body')
+
+                sample = self.rate_transition.fairlead_sample(
+                    step, body.measured_fairlead_position, body.measured_fairlead_velocity)
+                if sample is not None:
+                    self._record(t.FAIRLEAD_STATE, step, msgs.fairlead_state_msg(sch, sample))
+                    tic = time.perf_counter()
+                    try:
+                        new = [self.mooring.start(sample)] if step == 0 else []
+                        new.append(self.mooring.step(sample))
+                    except MooringError as exc:
+                        end_reason = f'fault: {exc}'
+                        self._event(step, 'mooring', 'fault', str(exc))
+                        break
+                    mooring_time += time.perf_counter() - tic
+                    for answer in new:
+                        answers[answer.target_step] = answer
+                        self._record(t.FAIRLEAD_FORCE, step, msgs.fairlead_force_msg(sch, answer))
+                    self._done(step, 'mooring')
+                for target_step in self.rate_transition.needed_answers(step):
+                    self.rate_transition.receive(answers.pop(target_step))
+                command = self.rate_transition.command(step)
+                self._record(t.FORCE_COMMAND, step, msgs.force_command_msg(sch, command))
+                self._done(step, 'rate_transition')
+
+                out = self.actuator.step(step, command.f_tot, body.fairlead_position,
+                                         body.fairlead_velocity, body.measured_fairlead_velocity,
+                                         body.position[3:])
+                self._record(t.ACTUATOR_STATE, step, msgs.actuator_state_msg(sch, out))
+                self._record(t.BODY_WRENCH, step, msgs.body_wrench_msg(sch, out))
+                if out.safe_stop:
+                    self._event(step, 'actuator', 'safe_stop', out.safe_stop)
+                self._done(step, 'actuator')
+                if 'recorder' in self.participants:
+                    self._done(step, 'recorder')
+                wrench = out.wrench
+                completed = step + 1
+                if out.safe_stop:
+                    end_reason = f'safe_stop: {out.safe_stop}'
+                    break
+                if progress is not None and step % 5000 == 0:
+                    progress(step, self.total_steps)
+        finally:
+            self.mooring.close()
+            wall = time.perf_counter() - start
+            if self.writer is not None:
+                self._record(t.EVENT, max(completed - 1, 0), msgs.event_msg(
+                    sch, max(completed - 1, 0), 'clock', 'end', end_reason))
+                self.writer.close({'rths_run_end': {'steps': str(completed),
+                                                    'end_reason': end_reason}})
+        return EngineResult(completed, wall, end_reason,
+                            self.writer.path if self.writer else None, mooring_time,
+                            self.mooring.exchanges)

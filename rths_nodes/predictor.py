@@ -1,0 +1,75 @@
+"""The OpenFresco-style predictor-corrector between host updates (DESIGN §2).
+
+Targets T_m are known at integer times m in units of Δt_sim (T_m is the host's force at the
+end of integration step m−1).  Control step k = jN + i sits at s = j + i/N.  Until the
+answer T_{j+1} has arrived the command is *predicted*: the Lagrange polynomial through the
+last order+1 known targets T_j … T_{j−order}, extrapolated to s.  Once T_{j+1} is known it
+is *corrected*: the polynomial through T_{j+1} … T_{j+1−order}, interpolated at s, which
+reaches T_{j+1} at the end of the step.  (Schellenberg, Mahin & Fenves, PEER 2009/104.)
+"""
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+PHASE_HOLD, PHASE_PREDICT, PHASE_CORRECT = 0, 1, 2
+
+
+def lagrange_weights(nodes: np.ndarray, s: float) -> np.ndarray:
+    """Weights w such that Σ w_i f(nodes_i) = p(s) for the interpolating polynomial p."""
+    nodes = np.asarray(nodes, dtype=float)
+    w = np.ones(len(nodes))
+    for i, xi in enumerate(nodes):
+        for j, xj in enumerate(nodes):
+            if i != j:
+                w[i] *= (s - xj) / (xi - xj)
+    return w
+
+
+class PredictorCorrector:
+    """Force targets in, a command every control step out."""
+
+    def __init__(self, order: int, exchange_every: int, initial_target: np.ndarray):
+        if not 1 <= order <= 3:
+            raise ValueError(f'predictor order must be 1, 2 or 3, got {order}')
+        self.order = order
+        self.n = exchange_every
+        initial = np.asarray(initial_target, dtype=float)
+        # targets[m] for the last order+2 integer times; before t = 0 the history is the
+        # initial target held (a body at rest).
+        self.targets: deque = deque(maxlen=order + 2)
+        for m in range(-order, 1):
+            self.targets.append((m, initial.copy()))
+        # Precomputed weights for every i in a step, both phases.
+        self._predict = [lagrange_weights(-np.arange(order + 1), i / self.n)
+                         for i in range(self.n)]
+        self._correct = [lagrange_weights(1 - np.arange(order + 1), i / self.n)
+                         for i in range(self.n)]
+
+    @property
+    def latest_time(self) -> int:
+        return self.targets[-1][0]
+
+    def add_target(self, m: int, target: np.ndarray) -> None:
+        """Register T_m (m must be the next integer time)."""
+        if m != self.latest_time + 1:
+            raise ValueError(f'predictor: target for time {m} arrived, expected '
+                             f'{self.latest_time + 1}')
+        self.targets.append((m, np.asarray(target, dtype=float)))
+
+    def command(self, step: int) -> tuple[np.ndarray, int]:
+        """Command at control step k and the phase that produced it."""
+        j, i = divmod(step, self.n)
+        latest = self.latest_time
+        if latest == j + 1:
+            weights, phase = self._correct[i], PHASE_CORRECT
+        elif latest == j:
+            weights, phase = self._predict[i], PHASE_PREDICT
+        else:
+            raise ValueError(f'predictor: step {step} needs targets up to time {j} or {j + 1}, '
+                             f'latest is {latest}')
+        values = [self.targets[-1 - n][1] for n in range(self.order + 1)]
+        if step < self.n and phase == PHASE_PREDICT and j == 0:
+            phase = PHASE_HOLD
+        return sum(w * v for w, v in zip(weights, values)), phase

@@ -1,0 +1,96 @@
+"""Rate transition: the N-step counter, Froude scaling both ways and the force command.
+
+Target side in (lab scale, every control step): the measured body motion.  Host side out
+(full scale, every N steps): the fairlead displacement and velocity.  Host side in: the
+full-scale fairlead force, one target per exchange.  Target side out (every step): the
+lab-scale force vector f from the predictor-corrector and its magnitude f_tot.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .froude import FroudeScaling
+from .predictor import PredictorCorrector
+from .timing import Schedule
+
+
+@dataclass(frozen=True)
+class FairleadSample:
+    """Full-scale fairlead kinematics sent to the host (displacement from equilibrium)."""
+
+    step: int
+    exchange: int
+    position: np.ndarray    # (3,) [m, full]
+    velocity: np.ndarray    # (3,) [m/s, full]
+
+
+@dataclass(frozen=True)
+class MooringAnswer:
+    """Full-scale force of the line on the body, the target for control step target_step."""
+
+    step: int
+    exchange: int
+    target_step: int
+    force: np.ndarray       # (3,) [N, full]
+
+    @property
+    def tension(self) -> float:
+        return float(np.linalg.norm(self.force))
+
+
+@dataclass(frozen=True)
+class ForceCommandOut:
+    step: int
+    force: np.ndarray       # (3,) lab-scale mooring force f [N]
+    f_tot: float            # |f| [N]
+    phase: int
+
+
+class RateTransition:
+    """The numerical core of the `rate_transition` node (no ROS)."""
+
+    def __init__(self, schedule: Schedule, froude: FroudeScaling, predictor_order: int):
+        self.schedule = schedule
+        self.froude = froude
+        self.order = predictor_order
+        self.predictor: PredictorCorrector | None = None
+
+    @classmethod
+    def from_config(cls, config) -> 'RateTransition':
+        return cls(config.schedule(), config.froude(),
+                   config.node('rate_transition')['predictor_order'])
+
+    def fairlead_sample(self, step: int, measured_position: np.ndarray,
+                        measured_velocity: np.ndarray) -> FairleadSample | None:
+        """On exchange steps: the measured fairlead motion at full scale, else None."""
+        if not self.schedule.is_exchange(step):
+            return None
+        return FairleadSample(step, self.schedule.exchange_index(step),
+                              self.froude.to_full(measured_position, 'length'),
+                              self.froude.to_full(measured_velocity, 'velocity'))
+
+    def needed_answers(self, step: int) -> list[int]:
+        """The target_steps of the host answers step k needs before it can command."""
+        needed = [0] if step == 0 else []
+        if self.schedule.is_answer(step):
+            needed.append((self.schedule.exchange_index(step) + 1) * self.schedule.exchange_every)
+        return needed
+
+    def receive(self, answer: MooringAnswer) -> None:
+        """Feed a host answer (the initial force first, then one per exchange)."""
+        target = self.froude.to_lab(answer.force, 'force')
+        m = answer.target_step // self.schedule.exchange_every
+        if answer.target_step == 0:
+            self.predictor = PredictorCorrector(self.order, self.schedule.exchange_every, target)
+            return
+        if self.predictor is None:
+            raise ValueError('rate_transition: a host answer arrived before the initial force')
+        self.predictor.add_target(m, target)
+
+    def command(self, step: int) -> ForceCommandOut:
+        if self.predictor is None:
+            raise ValueError(f'rate_transition: step {step} before the initial mooring force')
+        force, phase = self.predictor.command(step)
+        return ForceCommandOut(step, force, float(np.linalg.norm(force)), phase)

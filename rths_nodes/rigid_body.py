@@ -1,0 +1,34 @@
+"""Small rigid-body kinematics shared by the body proxy and the actuator line geometry."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def rotation(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """Rotation matrix body -> flume frame for Z-Y-X (yaw, pitch, roll) Euler angles [rad]."""
+    cr, sr = np.cos(roll), np.sin(roll)
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
+
+
+def point_kinematics(position: np.ndarray, velocity: np.ndarray, point: np.ndarray):
+    """Displacement [m] and velocity [m/s] of a body point from its equilibrium position.
+
+    position, velocity: 6-vectors of the reference point (surge, sway, heave [m]; roll,
+    pitch, yaw [rad]) and their rates; point: the point in body coordinates [m].  Angular
+    velocity is taken as the Euler-angle rates (small angles).
+    """
+    r = rotation(position[3], position[4], position[5]) @ point
+    displacement = position[:3] + r - point
+    point_velocity = velocity[:3] + np.cross(velocity[3:], r)
+    return displacement, point_velocity
+
+
+def wrench_about(force: np.ndarray, application: np.ndarray, about: np.ndarray) -> np.ndarray:
+    """6-vector (F, M) of a force [N] applied at `application` [m], moments about `about`."""
+    return np.concatenate([force, np.cross(application - about, force)])

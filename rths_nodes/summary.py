@@ -1,0 +1,84 @@
+"""The run summary printed after every run, computed from the MCAP file alone."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from rclpy.serialization import deserialize_message
+
+from . import topics as t
+from .froude import FroudeScaling
+from .recording.reader import read_messages
+
+
+@dataclass
+class RunSummary:
+    path: Path
+    steps: int
+    simulated_time: float           # [s, lab]
+    wall_time: float | None         # [s]
+    heave_min: float                # [m, lab]
+    heave_max: float
+    tension_lab: tuple[float, float, float]    # mean, max, min [N]
+    tension_full: tuple[float, float, float]   # [N]
+    tracking_rms: float             # RMS of f_command − f_out [N]
+    tracking_max: float
+    end_reason: str
+    events: list[str]
+
+    @property
+    def real_time_factor(self) -> float | None:
+        if not self.wall_time:
+            return None
+        return self.simulated_time / self.wall_time
+
+    def text(self) -> str:
+        rtf = self.real_time_factor
+        lab, full = self.tension_lab, self.tension_full
+        lines = [
+            f'run:                 {self.end_reason}',
+            f'steps:               {self.steps}',
+            f'simulated time:      {self.simulated_time:.3f} s (lab)',
+            f'wall time:           ' + (f'{self.wall_time:.2f} s' if self.wall_time else 'n/a'),
+            f'real-time factor:    ' + (f'{rtf:.2f}x' if rtf else 'n/a'),
+            f'body heave range:    {self.heave_min * 1000:+.1f} .. {self.heave_max * 1000:+.1f} mm'
+            ' (lab)',
+            f'tether tension lab:  mean {lab[0]:.2f} N, max {lab[1]:.2f} N, min {lab[2]:.2f} N',
+            f'tether tension full: mean {full[0] / 1e3:.1f} kN, max {full[1] / 1e3:.1f} kN, '
+            f'min {full[2] / 1e3:.1f} kN',
+            f'force tracking:      RMS error {self.tracking_rms:.3f} N, '
+            f'max {self.tracking_max:.3f} N',
+        ]
+        lines += [f'event:               {e}' for e in self.events]
+        lines.append(f'recording:           {self.path}')
+        return '\n'.join(lines)
+
+
+def summarize(path: str | Path, froude: FroudeScaling, wall_time: float | None = None,
+              dt_con: float = 0.002) -> RunSummary:
+    """Summary of a run from its recording; f_out is the load cell's (lab) tension."""
+    heave, f_out, errors, steps, events = [], [], [], set(), []
+    end_reason = 'incomplete recording (no end event)'
+    for topic, _, payload in read_messages(path, [t.BODY_STATE, t.ACTUATOR_STATE, t.EVENT]):
+        msg = deserialize_message(payload, t.message_class(t.TOPICS[topic].type_name))
+        if topic == t.BODY_STATE:
+            heave.append(msg.position[2])
+            steps.add(msg.step)
+        elif topic == t.ACTUATOR_STATE:
+            f_out.append(msg.f_out)
+            errors.append(msg.tracking_error)
+        elif msg.kind == 'end':
+            end_reason = msg.reason
+        else:
+            events.append(f'{msg.kind} at step {msg.step} ({msg.node}): {msg.reason}')
+    if not f_out:
+        raise ValueError(f'{path}: no actuator states recorded')
+    f_out, errors = np.array(f_out), np.array(errors)
+    lab = (float(f_out.mean()), float(f_out.max()), float(f_out.min()))
+    full = tuple(float(froude.to_full(v, 'force')) for v in lab)
+    return RunSummary(Path(path), len(steps), len(steps) * dt_con, wall_time,
+                      float(min(heave)), float(max(heave)), lab, full,
+                      float(math.sqrt(np.mean(errors ** 2))), float(np.abs(errors).max()),
+                      end_reason, events)
