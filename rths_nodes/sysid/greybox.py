@@ -15,7 +15,10 @@ Procedure (the paper's, as MATLAB's nlgreyest would run it, plus uncertainty):
 
 Model output.  The load-cell force f_out [N] is always fitted; the encoder angle θ [rad] is
 fitted too when every recording has it (with one zero offset per recording, estimated in
-closed form: the encoder's zero is arbitrary).  Outputs are weighted by the inverse of their
+closed form: the encoder's zero is arbitrary).  A load-cell zero offset per recording is
+estimated the same way (`force_offset`): a parameter whose only effect on f_out is a constant
+shift of a few mN (k_motor beside r²·k_cable) is then seen to be undetermined, as it is on any
+real bench, where the load cell's zero is not known to a few mN.  Outputs are weighted by the inverse of their
 noise level, re-estimated after each round (MATLAB's OutputWeight 'noise').  Each recording is
 simulated from rest at the static angle of its first samples' mean force; the first `warmup`
 seconds are left out of the cost (initial stick state).  The simulation is
@@ -61,11 +64,13 @@ class FitOptions:
     bound_fraction: float = 0.2      # NLS bounds: estimate·(1 ± bound_fraction) [-]
     max_rounds: int = 12             # NLS re-centring rounds [-]
     tolerance: float = 1e-3          # convergence: largest relative change in a round [-]
-    unidentifiable_rse: float = 0.5  # relative standard error above which a parameter is
-    #                                  held at its prior value [-]
+    unidentifiable_rse: float = 0.1  # relative standard error (corrected) above which a
+    #                                  parameter is held at its prior value and flagged [-]
     keep_unidentifiable: bool = False  # estimate them anyway
     use_theta: bool | None = None    # fit θ as a second output (None: if every file has it)
     jacobian_step: float = 1e-3      # relative step of the central-difference Jacobian [-]
+    effective_weights: bool = True   # weight outputs by noise variance × autocorrelation
+    force_offset: bool = True        # estimate a load-cell zero offset per recording
     progress: bool = True            # tqdm progress bars
 
     def __post_init__(self):
@@ -127,6 +132,8 @@ class Problem:
         for rec, keep in zip(self.recordings, self.keep):
             f_pred, theta = self.simulate(p, rec)
             ef = f_pred[keep] - rec.f_out[keep]
+            if self.options.force_offset:
+                ef = ef - ef.mean()                    # load-cell zero offset, closed form
             et = None
             if self.use_theta:
                 d = theta[keep] - rec.theta[keep]
@@ -147,13 +154,19 @@ class Problem:
         return sum(len(r) - k.start for r, k in zip(self.recordings, self.keep))
 
     def update_weights(self, values) -> None:
-        """Re-estimate the output noise levels from the residuals (OutputWeight 'noise')."""
+        """Re-estimate the output noise levels from the residuals (MATLAB's OutputWeight
+        'noise').  With `options.effective_weights` each output's variance is multiplied by
+        its residual autocorrelation inflation, so an output whose errors are strongly
+        correlated (encoder quantization while the motor sticks) counts for the information
+        it really carries, not for its sample count."""
         errs = self.errors(values)
-        self.sigma_f = float(np.sqrt(np.mean(np.concatenate([e for e, _ in errs]) ** 2)))
+        ef = np.concatenate([e for e, _ in errs])
+        c = autocorrelation_inflation(ef) if self.options.effective_weights else 1.0
+        self.sigma_f = max(float(np.sqrt(np.mean(ef ** 2) * c)), 1e-9)
         if self.use_theta:
-            s = float(np.sqrt(np.mean(np.concatenate([t for _, t in errs]) ** 2)))
-            self.sigma_theta = max(s, 1e-12)
-        self.sigma_f = max(self.sigma_f, 1e-9)
+            et = np.concatenate([t for _, t in errs])
+            c = autocorrelation_inflation(et) if self.options.effective_weights else 1.0
+            self.sigma_theta = max(float(np.sqrt(np.mean(et ** 2) * c)), 1e-15)
 
 
 @dataclass
@@ -272,11 +285,10 @@ def fit_greybox(recordings: list[BenchRecording], prior: MotorCableParams,
     logger.info('grid search (%d points): initial guess %s, cost %.6g', size, guess, guess_cost)
     start = replace(prior, **guess)
 
-    # Local identifiability at the initial guess: hold what the data cannot determine.
     problem.prior = start
     problem.free = names
     problem.update_weights(np.array([guess[n] for n in names]))
-    held = _unidentifiable(problem, names, options, 'the initial guess')
+    held = ()
     rounds, converged = [], False
     while True:
         estimated = tuple(n for n in names if n not in held)
@@ -288,7 +300,9 @@ def fit_greybox(recordings: list[BenchRecording], prior: MotorCableParams,
         x, converged = _nls_rounds(problem, x, options, rounds)
         start = problem.params(x)
         problem.prior = start
-        # An estimate that turned out undetermined at the optimum is held too, and refitted.
+        # An estimate the data do not determine at the optimum is held at its prior value and
+        # the rest refitted (checked at the optimum, not at the grid guess, where a parameter
+        # can look undetermined only because the others are still far off).
         more = _unidentifiable(problem, estimated, options, 'the optimum')
         if not more:
             break
@@ -339,7 +353,13 @@ def _nls_rounds(problem: Problem, x: np.ndarray, options: FitOptions, rounds: li
                             diff_step=options.jacobian_step, xtol=1e-10, ftol=1e-10,
                             gtol=1e-10, max_nfev=200)
         x_new = sol.x * x
-        change = float(np.max(np.abs(x_new / x - 1.0)))
+        rel = np.abs(x_new / x - 1.0)
+        change = float(np.max(rel))
+        # White-noise standard errors from the solver's Jacobian: a move far below one standard
+        # error is noise, not progress (an undetermined parameter wanders between bounds).
+        cov = covariance(sol.jac, sol.fun)
+        rse = np.sqrt(np.clip(np.diag(cov), 0.0, None)) / np.maximum(sol.x, 1e-300)
+        settled = (rel < options.tolerance) | (rel < 0.25 * rse)
         at_bound = [n for n, u in zip(estimated, sol.x)
                     if min(abs(u - (1 - options.bound_fraction)),
                            abs(u - (1 + options.bound_fraction))) < 1e-6]
@@ -349,18 +369,28 @@ def _nls_rounds(problem: Problem, x: np.ndarray, options: FitOptions, rounds: li
                        'estimates': dict(zip(estimated, map(float, x_new))),
                        'cost': float(r @ r), 'max_relative_change': change,
                        'at_bound': at_bound, 'nfev': int(sol.nfev),
+                       'settled': [n for n, ok in zip(estimated, settled) if ok],
                        'sigma_f': problem.sigma_f})
         logger.info('NLS round %d: %s, max change %.3g, at bound %s', len(rounds),
                     rounds[-1]['estimates'], change, at_bound)
         x = x_new
         bar.update(1)
         bar.set_postfix(change=f'{change:.2g}')
-        if change < options.tolerance and not at_bound:
+        if settled.all():
             converged = True
             break
-    bar.close()
-    if not converged:
+        # Near the optimum (noise level no longer improving) a parameter the data do not
+        # determine only wanders between bounds: stop, so the caller can hold it and refit.
+        if (len(rounds) > 1 and not options.keep_unidentifiable
+                and abs(rounds[-2]['sigma_f'] / problem.sigma_f - 1.0) < 0.01):
+            blocks = output_blocks(problem, sol.fun)
+            rse_c = np.sqrt(np.clip(np.diag(covariance(sol.jac, sol.fun, blocks)), 0.0, None)) \
+                / np.maximum(sol.x, 1e-300)
+            if np.any(rse_c > options.unidentifiable_rse):
+                break
+    else:
         logger.warning('grey-box fit did not converge in %d rounds', options.max_rounds)
+    bar.close()
     return x, converged
 
 

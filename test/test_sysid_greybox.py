@@ -1,0 +1,86 @@
+"""Grey-box fit on the virtual bench: truth = Table 1, load-cell noise 0.27 N, prior far off.
+
+Issue #3, item 5: b, τ_c and k_cable within 5 %, validation RMSE ≤ 1.55 N and normalized L2 ≤
+0.73 % on a held-out realization; k_motor flagged as not identifiable.
+"""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from rths_nodes.motor_model import MotorCableParams
+from rths_nodes.sysid.bench import multisine_recordings
+from rths_nodes.sysid.greybox import FitOptions, fit_greybox, metrics
+
+TRUTH = MotorCableParams()
+# A poor prior (e.g. the static ramp stiffness for k_cable): the grid search must find the basin.
+PRIOR = replace(TRUTH, viscous_damping=45.0, coulomb_friction=0.15, cable_stiffness=2.5e4,
+                motor_stiffness=3.0)
+
+
+@pytest.fixture(scope='module')
+def recordings():
+    return multisine_recordings(TRUTH, 1000.0, np.random.default_rng(2024))
+
+
+@pytest.fixture(scope='module')
+def result(recordings):
+    return fit_greybox(recordings[:2], PRIOR, FitOptions(progress=False))
+
+
+@pytest.mark.parametrize('name', ['viscous_damping', 'coulomb_friction', 'cable_stiffness'])
+def test_recovers_within_5_percent(result, name):
+    assert getattr(result.params, name) == pytest.approx(getattr(TRUTH, name), rel=0.05)
+    assert name in result.free
+
+
+def test_held_out_validation(result, recordings):
+    m = metrics(result.params, recordings[2])
+    assert m['rmse'] <= 1.55
+    assert m['normalized_l2_percent'] <= 0.73
+    assert m['rmse'] == pytest.approx(0.27, rel=0.1)    # down to the load-cell noise
+
+
+def test_grid_then_converged_rounds(result):
+    assert result.grid_size == 7 ** 4
+    assert result.converged
+    last = result.rounds[-1]
+    assert last['max_relative_change'] < 1e-3 or set(last['settled']) == set(result.free)
+
+
+def test_uncertainty_is_consistent(result):
+    for n in result.free:
+        se = result.se_corrected[n]
+        assert 0.0 < se < 0.05 * getattr(result.params, n)
+        assert se >= result.se[n] * 0.999                  # correction only inflates
+        assert abs(getattr(result.params, n) - getattr(TRUTH, n)) < 5 * se + 0.005 * getattr(
+            TRUTH, n)
+    c = result.correlation
+    np.testing.assert_allclose(c, c.T, atol=1e-12)
+    np.testing.assert_allclose(np.diag(c), 1.0, atol=1e-9)
+    assert np.all(np.abs(c) <= 1.0 + 1e-9)
+
+
+def test_motor_stiffness_flagged_with_experiment(result):
+    ident = result.identifiability
+    assert 'motor_stiffness' in ident['flagged']
+    assert 'motor_stiffness' in result.held
+    assert result.params.motor_stiffness == PRIOR.motor_stiffness     # held at the prior
+    entry = ident['parameters']['motor_stiffness']
+    assert 'slack' in entry['experiment'] and 'z' in entry['experiment']
+    assert ident['magnitudes']['motor_to_cable'] < 1e-3
+    assert ident['parameters']['inertia']['status'] == 'fixed'
+    assert 'resonance' in ident['parameters']['inertia']['experiment']
+
+
+def test_without_encoder_k_cable_is_not_identified(recordings):
+    """From f_out alone k_cable enters only through I/k and b/k: flagged, not estimated."""
+    short = [r.slice(0, 20000) for r in recordings[:2]]
+    for r in short:
+        r.theta = None
+    res = fit_greybox(short, TRUTH, FitOptions(progress=False, grid_points=3,
+                                              free=('viscous_damping', 'coulomb_friction',
+                                                    'cable_stiffness')))
+    assert not res.use_theta
+    assert 'cable_stiffness' in res.identifiability['flagged']
+    assert 'encoder' in res.identifiability['parameters']['cable_stiffness']['experiment']
