@@ -47,7 +47,7 @@ import logging
 
 import numpy as np
 from numba import njit
-from scipy.signal import butter, sosfiltfilt
+from scipy.signal import savgol_filter
 
 from rths_nodes.bench_io import read_bench_recording
 from rths_nodes.diagnosis.families import Dataset, ModelFamily, Prediction
@@ -81,7 +81,7 @@ _SLOT = {('coulomb_friction', 'delta_tau_c'): 0, ('stribeck_friction', 'tau_s'):
          ('time_delay', 'delay'): 10, ('input_saturation', 'tau_max'): 11,
          ('offset', 'f0'): 12}
 _N_SLOTS = 14   # slot 13: slack on/off
-Z_FILTER_HZ = 30.0    # zero-phase low-pass of the measured carriage position [Hz]
+Z_WINDOW = 41   # Savitzky–Golay window (cubic) smoothing/differentiating z [samples]
 
 
 def mechanism_vector(mechanisms: dict[str, dict]) -> np.ndarray:
@@ -105,7 +105,7 @@ def mechanism_vector(mechanisms: dict[str, dict]) -> np.ndarray:
 
 
 @njit(cache=True)
-def simulate_augmented(tau_in, z, z_dot, dt, substeps, p, m, theta0):
+def simulate_augmented(tau_in, z, z_dot, dt, substeps, p, m, theta0, theta_dot0=0.0):
     """Eq. 3 with the mechanisms of vector m.  Returns (θ [rad], θ̇ [rad/s], f_out [N],
     line stretch e [m]) at the sample instants (state at the start of each interval)."""
     n = tau_in.shape[0]
@@ -127,7 +127,7 @@ def simulate_augmented(tau_in, z, z_dot, dt, substeps, p, m, theta0):
     theta_dot = np.empty(n)
     f_out = np.empty(n)
     stretch = np.empty(n)
-    th, w = theta0, 0.0
+    th, w = theta0, theta_dot0
     ev = z[0] + r * theta0 - delta
     lag = delay / dt
     for i in range(n):
@@ -223,17 +223,14 @@ class ActuatorFamily(ModelFamily):
         measured = {'f_out': rec.f_out.copy()}
         if rec.theta is not None:
             measured['theta'] = rec.theta.copy()
-        if rec.z is not None:
-            sos = butter(2, min(Z_FILTER_HZ, 0.4 / dt), fs=1.0 / dt, output='sos')
-            z = sosfiltfilt(sos, rec.z) if len(rec.z) > 20 else rec.z.copy()
-            z_dot = np.gradient(z, dt)
+        if rec.z is not None and len(rec.z) > Z_WINDOW:
+            z = savgol_filter(rec.z, Z_WINDOW, 3, mode='interp')
+            z_dot = savgol_filter(rec.z, Z_WINDOW, 3, deriv=1, delta=dt, mode='interp')
         else:
             z = np.zeros_like(rec.t)
             z_dot = np.zeros_like(rec.t)
         inputs = {'tau_in': rec.tau_in.copy(), 'z': np.ascontiguousarray(z),
                   'z_dot': np.ascontiguousarray(z_dot)}
-        if rec.theta is not None:
-            inputs['theta0'] = float(rec.theta[0])
         info = {'moving_carriage': bool(rec.z is not None and np.ptp(rec.z) > 1e-4),
                 'theta_recorded': rec.theta is not None}
         return Dataset(str(path), rec.t.copy(), dt, measured, inputs, info)
@@ -242,13 +239,16 @@ class ActuatorFamily(ModelFamily):
         params = MotorCableParams(**{k: nominal[k] for k in MOTOR_KEYS})
         tau = np.ascontiguousarray(ds.inputs['tau_in'])
         z = ds.inputs['z']
-        if 'theta0' in ds.inputs:
-            theta0 = ds.inputs['theta0']
+        theta_dot0 = 0.0
+        if 'theta' in ds.measured:       # start where the encoder says (line through 21)
+            head = ds.measured['theta'][:21]
+            slope, icpt = np.polyfit(np.arange(head.size) * ds.dt, head, 1)
+            theta0, theta_dot0 = float(icpt), float(slope)
         else:
             theta0 = params.equilibrium_angle(float(ds.measured['f_out'][0]), float(z[0]))
         theta, theta_dot, f_out, stretch = simulate_augmented(
             tau, z, ds.inputs['z_dot'], ds.dt, self.substeps, params.as_array(),
-            mechanism_vector(mechanisms), float(theta0))
+            mechanism_vector(mechanisms), float(theta0), theta_dot0)
         outputs = {'f_out': f_out}
         if 'theta' in ds.measured:
             outputs['theta'] = theta
