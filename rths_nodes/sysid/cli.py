@@ -143,7 +143,7 @@ def run_ramp(args) -> int:
         rec = read_bench_recording(path, min_duration=args.min_duration)
         fit = fit_ramp(rec, r)
         results.append(fit.as_dict())
-        print(f'{path}: k = {fit.k:.5g} ± {fit.se_k:.2g} N/m, x0 = {fit.x0:.5g} m, '
+        print(f'{path}: k = {fit.k:.5g} ± {fit.se_k:.2g} N/m, x0 = {fit.x0 * 1e3:.5g} mm, '
               f'RMSE = {fit.rmse:.4g} N; toe ends at x = {fit.toe_end_x:.4g} m '
               f'(f = {fit.toe_end_force:.4g} N){"" if fit.toe_found else " [NO LINEAR REGION]"}')
         if args.out:
