@@ -8,10 +8,10 @@ residual is noise at the floor" and whether it passes a Bonferroni-corrected lev
 
 Noise floor σ:
   periodic excitation  from the spread of the output between repeated periods (the model does
-                       not enter): σ² = Σ_p Σ_n (y_p[n] − ȳ[n])² / (N_period (P − 1) P/P)
-  otherwise            from the lag-one second difference of the measured output,
-                       σ² = var(y[n] − (y[n−1] + y[n+1])/2) / 1.5, exact for white noise on a
-                       signal smooth at the sample rate.
+                       not enter): σ² = Σ_p Σ_n (y_p[n] − ȳ[n])² / (N_period (P − 1))
+  otherwise            from the lag-one second difference d[n] = y[n] − (y[n−1] + y[n+1])/2 of
+                       the measured output, σ = 1.4826·MAD(d)/√1.5, exact for white Gaussian
+                       noise on a signal smooth at the sample rate, robust to isolated steps.
 """
 from __future__ import annotations
 
@@ -50,10 +50,17 @@ def detect_period(u: np.ndarray, min_periods: int = 2, tol: float = 1e-6) -> Per
     ac = np.fft.irfft(spec * np.conj(spec))[:n]
     if ac[0] <= 0:
         return None
-    ac = ac / ac[0]
+    ac = ac / ac[0] * n / (n - np.arange(n) + 1e-300)   # unbiased: per overlapping sample
     lo = 16
-    candidates = np.argsort(-ac[lo:n // min_periods])[:20] + lo
-    for lag in sorted(candidates):
+    seg = ac[lo:n // min_periods + 1]
+    if seg.size < 3:
+        return None
+    peaks = np.flatnonzero((seg[1:-1] > seg[:-2]) & (seg[1:-1] >= seg[2:])) + 1
+    candidates = peaks[np.argsort(-seg[peaks])][:20] + lo
+    lags = sorted({int(c) + d for c in candidates
+                   for d in range(-max(8, int(c) // 40), max(8, int(c) // 40) + 1)
+                   if lo <= int(c) + d <= n // min_periods})
+    for lag in lags:
         tail = u[n - lag:]
         if np.max(np.abs(u[n - 2 * lag:n - lag] - tail)) > tol * scale:
             continue
@@ -93,8 +100,9 @@ def noise_floor(y: np.ndarray, periodic: Periodicity | None) -> tuple[float, str
         return float(np.sqrt(sigma2)), f'repeated periods ({periodic.periods} × ' \
                                        f'{periodic.length} samples)', tau
     d = y[1:-1] - 0.5 * (y[:-2] + y[2:])
-    sigma = float(np.sqrt(np.var(d) / 1.5))
-    return sigma, 'second difference of the measured output (white-noise assumption)', 1.0
+    mad = float(np.median(np.abs(d - np.median(d))))
+    sigma = 1.4826 * mad / np.sqrt(1.5)      # robust to isolated steps and spikes
+    return sigma, 'second difference of the measured output (white noise, MAD)', 1.0
 
 
 def _p_chi2_mean(ms: float, n_eff: float) -> float:

@@ -1,0 +1,50 @@
+"""Proof on concealed effects: the diagnosis runs blind on truth-plant bench recordings.
+
+Reduced set (strong magnitudes, one seed per mechanism, four nulls, one two-effect case) so the
+suite stays short; the FULL SWEEP (near-limit magnitudes, three seeds, both carriages, pairs)
+is scripts/concealed_effects_table.py.
+"""
+from __future__ import annotations
+
+import os
+import sys
+
+import pytest
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', 'scripts'))
+
+from concealed_effects_table import quick_cases, run_case, table  # noqa: E402
+
+CASES = {c.name: c for c in quick_cases()}
+_RESULTS: dict[str, dict] = {}
+
+
+@pytest.fixture(scope='module')
+def results(tmp_path_factory):
+    directory = str(tmp_path_factory.mktemp('concealed'))
+    yield lambda name: _RESULTS.setdefault(name, run_case((CASES[name], directory)))
+    if _RESULTS:
+        print('\n' + table(list(_RESULTS.values())))
+
+
+@pytest.mark.parametrize('name', [n for n in CASES if n.startswith('null')])
+def test_null_cases_are_adequate(results, name):
+    r = results(name)
+    assert r['verdict'] == 'adequate', r
+    assert r['found'] == []
+    assert 0.9 < r['rmse_over_floor'] < 1.1
+
+
+@pytest.mark.parametrize('name', [n for n in CASES if not n.startswith('null')])
+def test_hidden_effect_is_found_and_modelled(results, name):
+    r = results(name)
+    hidden = CASES[name].hidden
+    assert r['verdict'] == 'missing_physics'
+    for mech, truth in hidden.items():
+        assert mech in r['found'], r
+        for key, value in truth.items():
+            got = r['parameters'][mech][key]
+            # well-above-limit effects: parameters recovered within 40 %
+            assert abs(got - value) <= 0.4 * abs(value), (mech, key, got, value)
+    assert set(r['found']) == set(hidden), r   # no extra term
+    assert r['rmse_over_floor'] < 1.5

@@ -1,0 +1,151 @@
+"""Unit tests of the diagnosis pieces: kernel, statistics, model files, CLI and report."""
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+import yaml
+
+from rths_nodes.cli import main as rths_main
+from rths_nodes.diagnosis import locate
+from rths_nodes.diagnosis.concealed import Case, MAGNITUDES, write_case
+from rths_nodes.diagnosis.families import load_model
+from rths_nodes.diagnosis.families.actuator import mechanism_vector, simulate_augmented
+from rths_nodes.diagnosis.selection import held_out_test
+from rths_nodes.motor_model import MotorCableParams, simulate
+
+ROOT = os.path.join(os.path.dirname(__file__), '..')
+ACTUATOR = os.path.join(ROOT, 'config', 'actuator.yaml')
+
+
+def test_augmented_kernel_without_mechanisms_is_eq3():
+    p = MotorCableParams()
+    t = np.arange(5000) * 1e-3
+    tau = 26.0 + 2.0 * np.sin(2 * np.pi * 0.7 * t)
+    z = 0.01 * np.sin(2 * np.pi * 0.3 * t)
+    th0 = p.equilibrium_angle(tau[0] / p.pulley_radius, z[0])
+    ref = simulate(tau, z, 1e-3, 4, p.as_array(), th0, 0.0)
+    got = simulate_augmented(tau, z, np.gradient(z, 1e-3), 1e-3, 4, p.as_array(),
+                             mechanism_vector({}), th0)
+    np.testing.assert_array_equal(ref[0], got[0])
+    np.testing.assert_array_equal(ref[2], got[2])
+
+
+@pytest.mark.parametrize('mech, params, check', [
+    # quasi-static checks against hand calculations
+    ('offset', {'f0': 2.5}, lambda f0, f1: np.allclose(f1 - f0, 2.5)),
+    # after a rising ramp the motor sticks with friction τ_c = 0.401 N m holding: f = (τ − τ_c)/r
+    ('input_saturation', {'tau_max': 26.5},
+     lambda f0, f1: abs(f1[-1] - (26.5 - 0.401) / 0.1143) < 0.5 and
+     abs(f0[-1] - (28.0 - 0.401) / 0.1143) < 0.5),
+])
+def test_mechanisms_static_effect(mech, params, check):
+    p = MotorCableParams()
+    tau = np.full(20000, 28.0)
+    tau[:3000] = np.linspace(0, 28, 3000)
+    z = np.zeros_like(tau)
+    f0 = simulate_augmented(tau, z, z, 1e-3, 4, p.as_array(), mechanism_vector({}), 0.0)[2]
+    f1 = simulate_augmented(tau, z, z, 1e-3, 4, p.as_array(), mechanism_vector({mech: params}),
+                            0.0)[2]
+    assert check(f0, f1)
+
+
+def test_slack_delays_tension_by_the_slack_length():
+    p = MotorCableParams()
+    tau = np.linspace(0, 28, 3000)
+    z = np.zeros_like(tau)
+    th, _, f, _ = simulate_augmented(tau, z, z, 1e-3, 8, p.as_array(),
+                                     mechanism_vector({'slack': {'length': 1e-3}}), 0.0)
+    assert np.all(f[p.pulley_radius * th < 1e-3 - 1e-9] == 0.0)   # no tension while slack
+    assert f[-1] > 200.0
+
+
+def test_detect_period_and_noise_floor():
+    rng = np.random.default_rng(3)
+    n = 1000
+    per = np.sin(2 * np.pi * np.arange(n) / n) + 0.3 * np.sin(6 * np.pi * np.arange(n) / n)
+    u = np.concatenate([np.linspace(0, 1, 700), np.tile(per, 3)])
+    found = locate.detect_period(u)
+    assert found is not None and found.length == n and found.periods == 3
+    assert found.start == 700
+    y = 100 * u + 0.5 * rng.standard_normal(u.size)
+    sigma, method, _ = locate.noise_floor(y, found)
+    assert abs(sigma - 0.5) < 0.05 and 'periods' in method
+    sigma2, _, _ = locate.noise_floor(y, None)
+    assert abs(sigma2 - 0.5) < 0.05
+    assert locate.detect_period(rng.standard_normal(4000)) is None
+
+
+def test_held_out_test_detects_improvement_only():
+    rng = np.random.default_rng(0)
+    noise = rng.standard_normal(20000)
+    before = {('a', 'f'): noise + 0.2 * np.sin(np.arange(20000) / 50)}
+    after = {('a', 'f'): noise}
+    assert held_out_test(before, after, 1.0)[1] < 1e-6
+    assert held_out_test(after, before, 1.0)[1] > 0.5
+    assert held_out_test(after, {('a', 'f'): noise + 0.0}, 1.0)[1] == 1.0
+
+
+def test_model_file_errors_name_the_key(tmp_path):
+    doc = yaml.safe_load(open(ACTUATOR))
+    doc['actuator']['ros__parameters']['motor'].pop('inertia')
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ValueError, match=r'bad\.yaml.*inertia'):
+        load_model(bad)
+    doc = yaml.safe_load(open(ACTUATOR))
+    doc['actuator']['ros__parameters']['mechanisms'] = {'cable_damping': {'c': 1.0}}
+    bad.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ValueError, match=r"cable_damping.*'c'"):
+        load_model(bad)
+    bad.write_text('mechanical_1dof: {mass: 1.0, gain: 1.0, viscosity: 2.0}\n')
+    with pytest.raises(ValueError, match='viscosity'):
+        load_model(bad)
+    bad.write_text('something_else: {}\n')
+    with pytest.raises(ValueError, match='no model family'):
+        load_model(bad)
+
+
+def test_mechanical_1dof_reports_missing_signal(tmp_path):
+    family = load_model(os.path.join(ROOT, 'rths_nodes', 'diagnosis', 'models', 'emps.yaml'))
+    path = tmp_path / 'rec.csv'
+    path.write_text('t,u\n0,1\n0.001,2\n')
+    with pytest.raises(ValueError, match=r"rec\.csv.*'vir'"):
+        family.load(str(path))
+
+
+def test_cli_refuses_bad_recording_naming_row_and_column(tmp_path, capsys):
+    path = tmp_path / 'bad.csv'
+    path.write_text('t,tau_in,f_out\n0,1,8\n0.001,nan,8\n0.002,1,8\n')
+    code = rths_main(['diagnose', str(path), '--model', ACTUATOR, '--out', str(tmp_path / 'o')])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert 'bad.csv' in err and 'row 3' in err and 'tau_in' in err
+
+
+def test_cli_end_to_end_and_improved_model_is_adequate(tmp_path, capsys):
+    hidden = {'offset': MAGNITUDES['offset'][1]}
+    path = write_case(Case('offset-cli', hidden, False, 4, periods=3), str(tmp_path))
+    out = tmp_path / 'out'
+    assert rths_main(['diagnose', path, '--model', ACTUATOR, '--out', str(out)]) == 0
+    report = json.loads((out / 'report.json').read_text())
+    for key in ('verdict', 'noise_floor', 'baseline', 'findings', 'final_model'):
+        assert key in report
+    assert set(report['baseline']) >= {'rmse', 'validation_rmse'}
+    assert report['verdict'] == 'missing_physics'
+    f = report['findings'][0]
+    assert set(f) >= {'mechanism', 'located', 'evidence', 'parameters', 'validation_rmse_before',
+                      'validation_rmse_after', 'confusable_with'}
+    assert f['mechanism'] == 'offset'
+    assert f['validation_rmse_after']['f_out'] < f['validation_rmse_before']['f_out']
+    md = (out / 'report.md').read_text()
+    assert 'offset' in md and os.path.exists(out / 'overlay_1_offset.png')
+    # the improved model is accepted by the tool, and nothing more is missing
+    improved = load_model(out / 'model.yaml')
+    assert improved.mechanisms['offset']['f0'] == pytest.approx(1.0, rel=0.1)
+    out2 = tmp_path / 'out2'
+    assert rths_main(['diagnose', path, '--model', str(out / 'model.yaml'), '--out', str(out2),
+                      '--no-plots']) == 0
+    assert json.loads((out2 / 'report.json').read_text())['verdict'] == 'adequate'
