@@ -17,6 +17,8 @@
     # flume frame's origin at equilibrium, z up):
     fairlead: [0.0, 0.0, -0.6282024]  # keel centre, where the line attaches [m]
     centre_of_gravity_z: -0.50   # ballasted, well below the centre of buoyancy (-0.314 m) [m]
+    # Nodes the clock's barrier waits for each step (the mooring on exchange steps only).
+    participants: [wec_body, rate_transition, mooring, actuator, recorder]
 
 clock:
   ros__parameters:
@@ -24,7 +26,6 @@ clock:
     mode: lockstep               # lockstep (as fast as possible) | realtime (paced at dt_con)
     step_timeout: 5.0            # wall time a participant may take for one step [s]
     startup_timeout: 60.0        # wall time to wait for every participant to appear [s]
-    participants: [wec_body, rate_transition, mooring, actuator, recorder]
     recorder_lag_steps: 50       # steps the recorder may trail the barrier [steps]
 
 wec_body:
@@ -42,20 +43,20 @@ wec_body:
     # moored heave natural frequency; printed by scripts/extract_hydro.py.  About the
     # waterline origin, DOF order surge sway heave roll pitch yaw.
     reference_frequency: 3.88    # [rad/s]
-    added_mass:
-      - [229.786, 0.0, 0.0, 0.0, -59.2364, 0.0]
-      - [0.0, 229.813, 0.0, 59.2405, 0.0, 0.0]
-      - [0.0, 0.0, 76.0501, 0.0, 0.0, 0.0]
-      - [0.0, 59.4004, 0.0, 18.8583, 0.0, 0.0]
-      - [-59.3961, 0.0, 0.0, 0.0, 18.8577, 0.0]
-      - [0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
-    radiation_damping:
-      - [303.62, 0.0, 0.0, 0.0, -72.8618, 0.0]
-      - [0.0, 303.715, 0.0, 72.8809, 0.0, 0.0]
-      - [0.0, 0.0, 27.4165, 0.0, 0.0, 0.0]
-      - [0.0, 73.1301, 0.0, 17.5487, 0.0, 0.0]
-      - [-73.1107, 0.0, 0.0, 0.0, 17.5449, 0.0]
-      - [0.0, 0.0, 0.0, 0.0, 0.0, 5.0]
+    added_mass:            # 6x6, row by row
+      [229.786, 0.0, 0.0, 0.0, -59.2364, 0.0,
+      0.0, 229.813, 0.0, 59.2405, 0.0, 0.0,
+      0.0, 0.0, 76.0501, 0.0, 0.0, 0.0,
+      0.0, 59.4004, 0.0, 18.8583, 0.0, 0.0,
+      -59.3961, 0.0, 0.0, 0.0, 18.8577, 0.0,
+      0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+    radiation_damping:            # 6x6, row by row
+      [303.62, 0.0, 0.0, 0.0, -72.8618, 0.0,
+      0.0, 303.715, 0.0, 72.8809, 0.0, 0.0,
+      0.0, 0.0, 27.4165, 0.0, 0.0, 0.0,
+      0.0, 73.1301, 0.0, 17.5487, 0.0, 0.0,
+      -73.1107, 0.0, 0.0, 0.0, 17.5449, 0.0,
+      0.0, 0.0, 0.0, 0.0, 0.0, 5.0]
     heave_drag_coefficient: 0.5  # quadratic heave drag, flat-bottomed cylinder [-]
     excitation_file: cylinder_excitation.csv  # Capytaine excitation per unit amplitude
     waves:
@@ -109,4 +110,5 @@ actuator:
 
 recorder:
   ros__parameters:
+    output: ''                   # MCAP path; '' = ./rths_run.mcap (the launcher sets --out)
     chunk_size: 262144           # MCAP chunk size [bytes]; a killed run loses at most one

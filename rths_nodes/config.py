@@ -82,6 +82,8 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'seed': _int('-', _non_negative, 'must be >= 0'),
         'fairlead': Spec('vector', 'm', None, '', (3,)),
         'centre_of_gravity_z': _f('m', lambda v: v < 0, 'must be below the waterline (< 0)'),
+        'participants': Spec('strings', '-', lambda v: len(v) > 0 and len(set(v)) == len(v),
+                             'must be a non-empty list of distinct node names'),
     },
     'clock': {
         'duration': _pos('s'),
@@ -89,8 +91,6 @@ SCHEMA: dict[str, dict[str, Spec]] = {
                      "must be 'lockstep' or 'realtime'"),
         'step_timeout': _pos('s'),
         'startup_timeout': _pos('s'),
-        'participants': Spec('strings', '-', lambda v: len(v) > 0 and len(set(v)) == len(v),
-                             'must be a non-empty list of distinct node names'),
         'recorder_lag_steps': _int('steps', _non_negative, 'must be >= 0'),
     },
     'wec_body': {
@@ -148,6 +148,7 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'load_cell_noise': _nonneg('N'),
     },
     'recorder': {
+        'output': Spec('str', 'path'),
         'chunk_size': _int('bytes', lambda v: v >= 1024, 'must be >= 1024'),
     },
 }
@@ -194,17 +195,16 @@ def _coerce(node: str, key: str, spec: Spec, value: Any, where: str):
             fail('is not a list of strings')
         value = list(value)
     elif spec.kind in ('vector', 'matrix'):
-        rows = value if spec.kind == 'matrix' else [value]
-        shape = spec.shape if spec.kind == 'matrix' else (1,) + spec.shape
-        if not (isinstance(rows, (list, tuple)) and len(rows) == shape[0]
-                and all(isinstance(r, (list, tuple)) and len(r) == shape[1] for r in rows)):
-            fail(f'must be a list of shape {spec.shape}')
-        for row in rows:
-            for x in row:
-                if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                    fail(f'has a non-numeric or non-finite element {x!r}')
-        value = [float(x) for x in value] if spec.kind == 'vector' else \
-            [[float(x) for x in row] for row in value]
+        # ROS 2 parameters have no nested arrays: a matrix is its rows, concatenated.
+        size = math.prod(spec.shape)
+        if not (isinstance(value, (list, tuple)) and len(value) == size):
+            fail(f'must be a list of {size} numbers'
+                 + (f' (a {spec.shape[0]}x{spec.shape[1]} matrix, row by row)'
+                    if spec.kind == 'matrix' else ''))
+        for x in value:
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                fail(f'has a non-numeric or non-finite element {x!r}')
+        value = [float(x) for x in value]
     if spec.check is not None and not spec.check(value):
         fail(spec.requirement)
     return value
@@ -324,6 +324,18 @@ def load_config(paths: list[str | os.PathLike] | None = None,
     return config
 
 
+FILE_KEYS = {'wec_body': ('excitation_file',), 'mooring': ('input_file',)}
+
+
+def check_node_files(config: RunConfig, node: str, where: str) -> None:
+    """Every file a node's parameters name must exist."""
+    for key in FILE_KEYS.get(node, ()):
+        value = config.sections[node][key]
+        if not config.resolve_path(value).is_file():
+            raise ConfigError(f'{where}: {node}.{key} = {value!r}: no such file '
+                              f'(looked in {config.resolve_path(value).parent})')
+
+
 def check_consistency(config: RunConfig, where: str) -> None:
     """Relations between keys that no single key can check."""
     g = config.sections[GLOBAL]
@@ -344,14 +356,10 @@ def check_consistency(config: RunConfig, where: str) -> None:
     if waves['waves.min_frequency'] >= waves['waves.max_frequency']:
         raise ConfigError(f'{where}: wec_body.waves.min_frequency must be below '
                           'wec_body.waves.max_frequency')
-    for name in ('excitation_file',):
-        if not config.resolve_path(body[name]).is_file():
-            raise ConfigError(f'{where}: wec_body.{name} = {body[name]!r}: no such file')
-    if not config.resolve_path(config.sections['mooring']['input_file']).is_file():
-        raise ConfigError(f'{where}: mooring.input_file = '
-                          f'{config.sections["mooring"]["input_file"]!r}: no such file')
-    participants = config.sections['clock']['participants']
+    for node in ('wec_body', 'mooring'):
+        check_node_files(config, node, where)
+    participants = g['participants']
     unknown = [p for p in participants if p not in NODES or p == 'clock']
     if unknown:
-        raise ConfigError(f'{where}: clock.participants names {unknown[0]!r}, which is not a '
+        raise ConfigError(f'{where}: /**.participants names {unknown[0]!r}, which is not a '
                           'participating node')

@@ -52,7 +52,7 @@ class Engine:
         self.actuator = Actuator.from_config(config)
         clock = config.node('clock')
         self.total_steps = self.schedule.steps_for(clock['duration'])
-        self.participants = clock['participants']
+        self.participants = config.sections['/**']['participants']
         self.barrier = LockstepBarrier(self.participants, self.schedule, self.total_steps,
                                        clock['recorder_lag_steps'])
         self.writer = None

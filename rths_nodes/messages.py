@@ -69,7 +69,8 @@ def mooring_answer(msg: FairleadForce) -> MooringAnswer:
 
 def force_command_msg(schedule: Schedule, cmd: ForceCommandOut) -> ForceCommand:
     return ForceCommand(header=header(schedule, cmd.step), step=cmd.step, force=cmd.force,
-                        f_tot=cmd.f_tot, phase=cmd.phase)
+                        f_tot=cmd.f_tot, phase=cmd.phase,
+                        latest_target_step=cmd.latest_target_step)
 
 
 def actuator_state_msg(schedule: Schedule, out: ActuatorOutput) -> ActuatorState:

@@ -41,11 +41,7 @@ class PredictorCorrector:
         self.targets: deque = deque(maxlen=order + 2)
         for m in range(-order, 1):
             self.targets.append((m, initial.copy()))
-        # Precomputed weights for every i in a step, both phases.
-        self._predict = [lagrange_weights(-np.arange(order + 1), i / self.n)
-                         for i in range(self.n)]
-        self._correct = [lagrange_weights(1 - np.arange(order + 1), i / self.n)
-                         for i in range(self.n)]
+        self._weights: dict[tuple[int, int], np.ndarray] = {}
 
     @property
     def latest_time(self) -> int:
@@ -59,17 +55,23 @@ class PredictorCorrector:
         self.targets.append((m, np.asarray(target, dtype=float)))
 
     def command(self, step: int) -> tuple[np.ndarray, int]:
-        """Command at control step k and the phase that produced it."""
+        """Command at control step k and the phase that produced it.
+
+        Corrector when the target for the end of this integration step is known, predictor
+        otherwise (extrapolating further when answers are late, as in real-time mode).
+        """
         j, i = divmod(step, self.n)
         latest = self.latest_time
-        if latest == j + 1:
-            weights, phase = self._correct[i], PHASE_CORRECT
-        elif latest == j:
-            weights, phase = self._predict[i], PHASE_PREDICT
-        else:
-            raise ValueError(f'predictor: step {step} needs targets up to time {j} or {j + 1}, '
-                             f'latest is {latest}')
-        values = [self.targets[-1 - n][1] for n in range(self.order + 1)]
-        if step < self.n and phase == PHASE_PREDICT and j == 0:
+        if latest > j + 1:
+            raise ValueError(f'predictor: step {step} is behind the latest target time {latest}')
+        key = (j - latest, i)
+        weights = self._weights.get(key)
+        if weights is None:
+            # nodes latest, latest-1, ... relative to the evaluation point s = j + i/N
+            weights = lagrange_weights(-np.arange(self.order + 1), (j - latest) + i / self.n)
+            self._weights[key] = weights
+        phase = PHASE_CORRECT if latest == j + 1 else PHASE_PREDICT
+        if latest == 0 and phase == PHASE_PREDICT:
             phase = PHASE_HOLD
+        values = [self.targets[-1 - n][1] for n in range(self.order + 1)]
         return sum(w * v for w, v in zip(weights, values)), phase

@@ -46,6 +46,7 @@ class ForceCommandOut:
     force: np.ndarray       # (3,) lab-scale mooring force f [N]
     f_tot: float            # |f| [N]
     phase: int
+    latest_target_step: int  # newest host target known at this step
 
 
 class RateTransition:
@@ -93,4 +94,5 @@ class RateTransition:
         if self.predictor is None:
             raise ValueError(f'rate_transition: step {step} before the initial mooring force')
         force, phase = self.predictor.command(step)
-        return ForceCommandOut(step, force, float(np.linalg.norm(force)), phase)
+        return ForceCommandOut(step, force, float(np.linalg.norm(force)), phase,
+                               self.predictor.latest_time * self.schedule.exchange_every)

@@ -6,11 +6,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import yaml
 from rclpy.serialization import deserialize_message
 
 from . import topics as t
 from .froude import FroudeScaling
-from .recording.reader import read_messages
+from .recording.reader import read_messages, read_metadata
 
 
 @dataclass
@@ -56,9 +57,15 @@ class RunSummary:
         return '\n'.join(lines)
 
 
-def summarize(path: str | Path, froude: FroudeScaling, wall_time: float | None = None,
-              dt_con: float = 0.002) -> RunSummary:
+def summarize(path: str | Path, froude: FroudeScaling | None = None,
+              wall_time: float | None = None, dt_con: float | None = None) -> RunSummary:
     """Summary of a run from its recording; f_out is the load cell's (lab) tension."""
+    if froude is None or dt_con is None:
+        run = read_metadata(path).get('rths_config')
+        config = yaml.safe_load(run['yaml'])['/**']['ros__parameters'] if run else {}
+        froude = froude or FroudeScaling(config.get('scale', 12.0), config.get('rho_full', 1025.0),
+                                         config.get('rho_lab', 1000.0))
+        dt_con = dt_con or config.get('dt_con_ns', 2_000_000) * 1e-9
     heave, f_out, errors, steps, events = [], [], [], set(), []
     end_reason = 'incomplete recording (no end event)'
     for topic, _, payload in read_messages(path, [t.BODY_STATE, t.ACTUATOR_STATE, t.EVENT]):
@@ -71,6 +78,12 @@ def summarize(path: str | Path, froude: FroudeScaling, wall_time: float | None =
             errors.append(msg.tracking_error)
         elif msg.kind == 'end':
             end_reason = msg.reason
+        elif msg.kind == 'timing':
+            fields = dict(item.split('=') for item in msg.reason.split())
+            if wall_time is None:
+                wall_time = float(fields['wall_time_s'])
+            if int(fields.get('overruns', 0)):
+                events.append(f'{fields["overruns"]} real-time overruns')
         else:
             events.append(f'{msg.kind} at step {msg.step} ({msg.node}): {msg.reason}')
     if not f_out:

@@ -30,8 +30,7 @@ class Topic:
 
 
 TOPICS: dict[str, Topic] = {t.name: t for t in (
-    Topic(STEP, 'rths_interfaces/msg/Step', ('clock',),
-          ('wec_body', 'rate_transition', 'mooring', 'actuator')),
+    Topic(STEP, 'rths_interfaces/msg/Step', ('clock',), ('wec_body',)),
     Topic(STEP_DONE, 'rths_interfaces/msg/StepDone',
           ('wec_body', 'rate_transition', 'mooring', 'actuator', 'recorder'), ('clock',)),
     Topic(EVENT, 'rths_interfaces/msg/RunEvent',

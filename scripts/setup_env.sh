@@ -47,7 +47,7 @@ if [ "$(cat "$stamp_dir/msg_defs" 2>/dev/null)" != "$msg_hash" ]; then
   # directories; point them at this venv's.
   py_inc=$("$py" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
   np_inc=$("$py" -c 'import numpy; print(numpy.get_include())')
-  grep -rl '/opt/python/cp311-cp311' "$venv/share" --include='*.cmake' 2>/dev/null | while read -r f; do
+  { grep -rl '/opt/python/cp311-cp311' "$venv/share" --include='*.cmake' 2>/dev/null || true; } | while read -r f; do
     sed -i -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#$np_inc#g" \
            -e "s#/opt/python/cp311-cp311/include/python3.11#$py_inc#g" "$f"
   done

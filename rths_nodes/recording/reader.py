@@ -8,7 +8,7 @@ from typing import Iterable, Iterator
 
 from mcap.exceptions import McapError
 from mcap.stream_reader import StreamReader
-from mcap.records import Channel, Message, Schema
+from mcap.records import Channel, Message, Metadata
 
 log = logging.getLogger(__name__)
 
@@ -47,3 +47,18 @@ def read_messages(path: str | Path, topics: Iterable[str] | None = None
                               stacklevel=2)
     except OSError as exc:
         raise RecordingError(f'cannot read {path}: {exc.strerror}') from None
+
+
+def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
+    """The file's metadata records (written at the start of a run, so a killed run has them)."""
+    found = {}
+    try:
+        with open(path, 'rb') as stream:
+            for record in StreamReader(stream, skip_magic=False, emit_chunks=False).records:
+                if isinstance(record, Metadata):
+                    found[record.name] = dict(record.metadata)
+    except (McapError, EOFError, ValueError):
+        pass
+    except OSError as exc:
+        raise RecordingError(f'cannot read {path}: {exc.strerror}') from None
+    return found

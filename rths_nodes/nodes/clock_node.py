@@ -1,0 +1,155 @@
+"""`clock` node: the lock-step barrier, /clock for use_sim_time consumers, real-time pacing.
+
+Releases step 0 once every participant has announced it is ready, then step k+1 as soon as
+every participant has reported step k (rths_nodes.clock.LockstepBarrier).  In real-time mode
+it never releases step k before t0 + k·Δt_con of wall time and records an overrun event for
+every step that finished late.  A participant that stays silent for `step_timeout` ends the
+run with a fault naming it and the step; so does a fault or safe stop any node reports.
+"""
+import time
+
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from .. import messages as msgs
+from .. import topics as t
+from ..clock import LockstepBarrier
+from .common import READY, RthsNode, spin_node
+
+EXIT_COMPLETED, EXIT_FAULT, EXIT_SAFE_STOP = 0, 1, 3
+
+
+class ClockNode(RthsNode):
+    def __init__(self):
+        super().__init__('clock')
+        total = self.schedule.steps_for(self.params['duration'])
+        self.barrier = LockstepBarrier(self.participants, self.schedule, total,
+                                       self.params['recorder_lag_steps'])
+        self.realtime = self.params['mode'] == 'realtime'
+        self.step_pub = self.publisher(t.STEP)
+        self.clock_pub = self.create_publisher(
+            Clock, '/clock', QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self.ready_nodes: set[str] = set()
+        self.started = False
+        self.created = time.monotonic()
+        self.last_progress = self.created
+        self.t0 = 0.0
+        self.pending_release = False
+        self.overruns = 0
+        self.exit_code = EXIT_COMPLETED
+        self.spin_timeout = 0.0005 if self.realtime else 0.05
+        self.subscribe(t.STEP_DONE, self.on_step_done)
+
+    def expected_subscribers(self, topic):
+        if topic == t.STEP:
+            return len([n for n in t.TOPICS[t.STEP].subscribers if n in self.participants]) + \
+                (1 if 'recorder' in self.participants else 0)
+        return super().expected_subscribers(topic)
+
+    # -- barrier --------------------------------------------------------------------------
+    def on_step_done(self, msg):
+        if self.finished:
+            return
+        if msg.step == READY:
+            self.ready_nodes.add(msg.node)
+            return
+        if msg.node not in self.barrier.done:
+            return
+        self.barrier.report(msg.step, msg.node)
+        self.last_progress = time.monotonic()
+        self.try_release()
+
+    def release(self, step: int):
+        self.step_pub.publish(msgs.step_msg(self.schedule, step))
+        sec, nanosec = divmod(self.schedule.time_ns(step), 1_000_000_000)
+        stamp = Clock()
+        stamp.clock.sec, stamp.clock.nanosec = sec, nanosec
+        self.clock_pub.publish(stamp)
+
+    def try_release(self):
+        if self.barrier.finished:
+            self.end('completed', EXIT_COMPLETED)
+            return
+        if not self.barrier.can_advance() or self.barrier.current >= self.barrier.total_steps - 1:
+            return
+        if self.realtime:
+            k = self.barrier.current
+            now = time.monotonic()
+            if now > self.t0 + (k + 1) * self.schedule.dt_con:
+                self.overruns += 1
+                late_ms = (now - self.t0 - (k + 1) * self.schedule.dt_con) * 1e3
+                self.event(k, 'overrun', f'step {k} finished {late_ms:.3f} ms after its '
+                                         f'deadline ({self.overruns} overruns so far)')
+            elif now < self.t0 + (k + 1) * self.schedule.dt_con:
+                self.pending_release = True      # poll() releases it on time
+                return
+        self.release(self.barrier.advance())
+
+    # -- polling from the spin loop: start, pacing, timeouts --------------------------------
+    def poll(self):
+        now = time.monotonic()
+        if self.finished:
+            return
+        if not self.started:
+            missing = [p for p in self.participants if p not in self.ready_nodes]
+            if not missing and self.step_pub.get_subscription_count() >= \
+                    self.expected_subscribers(t.STEP):
+                self.started = True
+                self.t0 = self.last_progress = time.monotonic()
+                self.get_logger().info(f'all participants ready; running '
+                                       f'{self.barrier.total_steps} steps')
+                self.release(0)
+            elif now - self.created > self.params['startup_timeout']:
+                who = ', '.join(missing) if missing else (
+                    f'{t.STEP} has {self.step_pub.get_subscription_count()} of '
+                    f'{self.expected_subscribers(t.STEP)} subscribers')
+                self.fault(0, f'participants never became ready within '
+                              f'{self.params["startup_timeout"]} s: {who}')
+            return
+        if self.pending_release and now >= self.t0 + (self.barrier.current + 1) * \
+                self.schedule.dt_con:
+            self.pending_release = False
+            self.release(self.barrier.advance())
+            return
+        if now - self.last_progress > self.params['step_timeout']:
+            k = self.barrier.current
+            missing = self.barrier.missing() or [p for p in self.participants
+                                                 if not self.barrier._has_done(p, k)]
+            self.fault(k, f'no step_done for step {k} from {", ".join(missing)} within '
+                          f'{self.params["step_timeout"]} s')
+
+    # -- the end of a run -----------------------------------------------------------------
+    def _on_event(self, msg):
+        if msg.node == self.get_name() or self.finished:
+            return
+        if msg.kind == 'fault':
+            self.end(f'fault in {msg.node} at step {msg.step}: {msg.reason}', EXIT_FAULT)
+        elif msg.kind == 'safe_stop':
+            self.end(f'safe stop by {msg.node} at step {msg.step}: {msg.reason}',
+                     EXIT_SAFE_STOP)
+
+    def fault(self, step: int, reason: str):
+        self.event(step, 'fault', reason)
+        self.end(f'fault at step {step}: {reason}', EXIT_FAULT)
+
+    def end(self, reason: str, code: int):
+        if self.finished:
+            return
+        self.exit_code = code
+        if self.started:
+            wall = time.monotonic() - self.t0
+            self.event(self.barrier.current, 'timing',
+                       f'wall_time_s={wall:.6f} steps={self.barrier.current + 1} '
+                       f'overruns={self.overruns}')
+        self.event(self.barrier.current, 'end', reason)
+        self.event_pub.wait_for_all_acked()
+        self.get_logger().info(f'run ended at step {self.barrier.current}: {reason}')
+        self.finished = True
+
+
+def main(args=None):
+    return spin_node(ClockNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,162 @@
+"""What every rths node shares: parameters validated against the project's schema, the loop
+QoS, step_done / event publishing, the readiness handshake and the Jazzy main() idiom.
+
+Readiness: before the clock releases step 0, each participant repeats a StepDone with
+step = READY until its publishers have matched every subscriber the graph expects
+(rths_nodes.topics), so no message of step 0 can be published into the void.
+"""
+from __future__ import annotations
+
+import ctypes
+import signal
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from .. import messages as msgs
+from .. import topics as t
+from ..config import GLOBAL, SCHEMA, ConfigError, RunConfig, check_node_files, validate_section
+
+READY = 2 ** 64 - 1          # StepDone.step of the readiness handshake
+
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=t.QOS_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def _die_with_parent() -> None:
+    """Ask Linux to send SIGTERM when the launcher that started us dies (even by SIGKILL)."""
+    try:
+        libc = ctypes.CDLL('libc.so.6', use_errno=True)
+        libc.prctl(1, signal.SIGTERM)       # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+class RthsNode(Node):
+    """Base of the six nodes; subclasses create their cores, subscriptions and publishers."""
+
+    publishes: tuple[str, ...] = ()
+
+    def __init__(self, name: str):
+        super().__init__(name, automatically_declare_parameters_from_overrides=True,
+                         allow_undeclared_parameters=True)
+        self.config = self._validated_config(name)
+        self.params = self.config.node(name)
+        self.schedule = self.config.schedule()
+        self.participants = self.config.sections[GLOBAL]['participants']
+        self.finished = False
+        self.ready = False
+        self._publishers_by_topic = {}
+        self.step_done_pub = self.create_publisher(t.message_class(t.TOPICS[t.STEP_DONE].type_name),
+                                                   t.STEP_DONE, LOOP_QOS)
+        self.event_pub = self.create_publisher(t.message_class(t.TOPICS[t.EVENT].type_name),
+                                               t.EVENT, LOOP_QOS)
+        self.create_subscription(t.message_class(t.TOPICS[t.EVENT].type_name), t.EVENT,
+                                 self._on_event, LOOP_QOS)
+        self._ready_timer = None
+
+    # -- configuration --------------------------------------------------------------------
+    def _validated_config(self, name: str) -> RunConfig:
+        flat = {key: p.value for key, p in self._parameters.items()}
+        shared = {k: v for k, v in flat.items() if k in SCHEMA[GLOBAL]}
+        own = {k: v for k, v in flat.items() if k not in shared}
+        where = f'parameters of node {self.get_name()}'
+        sections = {GLOBAL: validate_section(GLOBAL, shared, where),
+                    name: validate_section(name, own, where)}
+        config = RunConfig(sections, [])
+        check_node_files(config, name, where)
+        return config
+
+    # -- publishing -----------------------------------------------------------------------
+    def publisher(self, topic: str):
+        pub = self.create_publisher(t.message_class(t.TOPICS[topic].type_name), topic, LOOP_QOS)
+        self._publishers_by_topic[topic] = pub
+        return pub
+
+    def subscribe(self, topic: str, callback, raw: bool = False):
+        return self.create_subscription(t.message_class(t.TOPICS[topic].type_name), topic,
+                                        callback, LOOP_QOS, raw=raw)
+
+    def step_done(self, step: int) -> None:
+        self.step_done_pub.publish(msgs.step_done_msg(self.schedule, step, self.get_name()))
+
+    def event(self, step: int, kind: str, reason: str) -> None:
+        if kind in ('fault', 'safe_stop'):
+            self.get_logger().error(f'{kind} at step {step}: {reason}')
+        self.event_pub.publish(msgs.event_msg(self.schedule, step, self.get_name(), kind, reason))
+
+    # -- readiness handshake --------------------------------------------------------------
+    def expected_subscribers(self, topic: str) -> int:
+        listeners = [n for n in t.TOPICS[topic].subscribers if n in self.participants
+                     or n == 'clock']
+        return len(listeners) + (1 if 'recorder' in self.participants
+                                 and self.get_name() != 'recorder' else 0)
+
+    def start_ready_handshake(self) -> None:
+        self._ready_timer = self.create_timer(0.1, self._announce_ready)
+
+    def publishers_matched(self) -> bool:
+        return all(pub.get_subscription_count() >= self.expected_subscribers(topic)
+                   for topic, pub in self._publishers_by_topic.items()) and \
+            self.step_done_pub.get_subscription_count() >= 1
+
+    def _announce_ready(self) -> None:
+        if self.ready:
+            self._ready_timer.cancel()
+            return
+        if self.publishers_matched():
+            self.step_done(READY)
+
+    def mark_started(self) -> None:
+        """Called on the first step: stop repeating the readiness handshake."""
+        self.ready = True
+        if self._ready_timer is not None:
+            self._ready_timer.cancel()
+
+    # -- run end --------------------------------------------------------------------------
+    def _on_event(self, msg) -> None:
+        if msg.kind == 'end':
+            self.on_end(msg)
+
+    def on_end(self, msg) -> None:
+        self.finished = True
+
+    def close(self) -> None:
+        """Release what the core holds (files, MoorDyn); called once on the way out."""
+
+
+def spin_node(node_class, args=None) -> int:
+    """Jazzy idiom: init, spin (EventsExecutor with a timeout) until the run ends, shut down."""
+    _die_with_parent()
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        try:
+            node = node_class()
+        except ConfigError as exc:
+            print(f'configuration error: {exc}', file=sys.stderr)
+            return 2
+        from rclpy.experimental import EventsExecutor
+        executor = EventsExecutor()
+        executor.add_node(node)
+        timeout = getattr(node, 'spin_timeout', 0.1)
+        poll = getattr(node, 'poll', None)
+        while rclpy.ok() and not node.finished:
+            executor.spin_once(timeout_sec=timeout)
+            if poll is not None:
+                poll()
+        code = getattr(node, 'exit_code', 0)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

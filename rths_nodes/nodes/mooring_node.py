@@ -1,0 +1,46 @@
+"""`mooring` node: MoorDyn, one integration step per fairlead state (exchange steps only)."""
+import tempfile
+
+from .. import messages as msgs
+from .. import topics as t
+from ..mooring import Mooring, MooringError
+from .common import RthsNode, spin_node
+
+
+class MooringNode(RthsNode):
+    def __init__(self):
+        super().__init__('mooring')
+        self.core = Mooring(self.config.resolve_path(self.params['input_file']), self.schedule,
+                            self.params['fail_on_tension'],
+                            tempfile.mkdtemp(prefix='rths_mooring_'))
+        self.force_pub = self.publisher(t.FAIRLEAD_FORCE)
+        self.failed = False
+        self.subscribe(t.FAIRLEAD_STATE, self.on_state)
+        self.start_ready_handshake()
+
+    def on_state(self, msg):
+        self.mark_started()
+        if self.failed:
+            return
+        sample = msgs.fairlead_sample(msg)
+        try:
+            answers = [self.core.start(sample)] if sample.exchange == 0 else []
+            answers.append(self.core.step(sample))
+        except MooringError as exc:
+            self.failed = True
+            self.event(sample.step, 'fault', str(exc))
+            return
+        for answer in answers:
+            self.force_pub.publish(msgs.fairlead_force_msg(self.schedule, answer))
+        self.step_done(sample.step)
+
+    def close(self):
+        self.core.close()
+
+
+def main(args=None):
+    return spin_node(MooringNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,47 @@
+"""`wec_body` node: the body proxy.  Step k needs the clock's step and the wrench of k−1."""
+import numpy as np
+
+from .. import messages as msgs
+from .. import topics as t
+from ..body import WecBody
+from ..waves import ExcitationTable
+from .common import RthsNode, spin_node
+
+
+class WecBodyNode(RthsNode):
+    def __init__(self):
+        super().__init__('wec_body')
+        table = ExcitationTable.from_csv(self.config.resolve_path(self.params['excitation_file']))
+        self.core = WecBody(self.params, self.schedule, table)
+        self.state_pub = self.publisher(t.BODY_STATE)
+        self.released = -1
+        self.wrenches: dict[int, np.ndarray] = {}
+        self.subscribe(t.STEP, self.on_step)
+        self.subscribe(t.BODY_WRENCH, self.on_wrench)
+        self.start_ready_handshake()
+
+    def on_step(self, msg):
+        self.mark_started()
+        self.released = max(self.released, msg.step)
+        self.advance()
+
+    def on_wrench(self, msg):
+        self.wrenches[msg.step] = np.array(msg.wrench)
+        self.advance()
+
+    def advance(self):
+        while True:
+            k = 0 if self.core.last_step is None else self.core.last_step + 1
+            if k > self.released or (k > 0 and k - 1 not in self.wrenches):
+                return
+            out = self.core.step(k, self.wrenches.pop(k - 1, None))
+            self.state_pub.publish(msgs.body_state_msg(self.schedule, out))
+            self.step_done(k)
+
+
+def main(args=None):
+    return spin_node(WecBodyNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
