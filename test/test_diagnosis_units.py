@@ -36,7 +36,7 @@ def test_augmented_kernel_without_mechanisms_is_eq3():
 @pytest.mark.parametrize('mech, params, check', [
     # quasi-static checks against hand calculations
     ('offset', {'f0': 2.5}, lambda f0, f1: np.allclose(f1 - f0, 2.5)),
-    # after a rising ramp the motor sticks with friction τ_c = 0.401 N m holding: f = (τ − τ_c)/r
+    # after a rising ramp the motor sticks, friction τ_c = 0.401 N m holding: f = (τ − τ_c)/r
     ('input_saturation', {'tau_max': 26.5},
      lambda f0, f1: abs(f1[-1] - (26.5 - 0.401) / 0.1143) < 0.5 and
      abs(f0[-1] - (28.0 - 0.401) / 0.1143) < 0.5),

@@ -89,7 +89,7 @@ def integrated_autocorrelation(r: np.ndarray, max_lag: int = 200) -> float:
 
 
 def noise_floor(y: np.ndarray, periodic: Periodicity | None) -> tuple[float, str, float]:
-    """Noise floor σ of a measured output [its unit], how it was found, and τ_int of the noise."""
+    """Noise floor σ of a measured output [its unit], how it was found, and τ_int of it."""
     if periodic is not None and periodic.periods >= 2:
         seg = y[periodic.start:periodic.start + periodic.periods * periodic.length]
         per = seg.reshape(periodic.periods, periodic.length)

@@ -263,7 +263,8 @@ class ActuatorFamily(ModelFamily):
         specs = []
         for n in self.calibrate:
             lower = 1e-9 if n in ('inertia', 'cable_stiffness', 'pulley_radius') else 0.0
-            specs.append(ParameterSpec(n, '', lower, float('inf'), max(abs(self.nominal[n]), 1e-3)))
+            scale = max(abs(self.nominal[n]), 1e-3)
+            specs.append(ParameterSpec(n, '', lower, float('inf'), scale))
         return specs
 
     def parameter_specs(self, mechanism, datasets):
@@ -295,7 +296,8 @@ class ActuatorFamily(ModelFamily):
         k = self.nominal['cable_stiffness']
         guesses = {
             'coulomb_friction': [{'delta_tau_c': 0.05}, {'delta_tau_c': -0.05}],
-            'stribeck_friction': [{'tau_s': 0.1, 'v_s': v} for v in (1e-3, 1e-2, 1e-1)],
+            'stribeck_friction': [{'tau_s': ts, 'v_s': v} for ts in (0.1, 0.5)
+                                  for v in (1e-3, 3e-3, 1e-2, 3e-2, 1e-1)],
             'viscous_friction': [{'delta_b': 1.0}, {'delta_b': -1.0}],
             'quadratic_friction': [{'coefficient': 1.0}],
             'cable_damping': [{'coefficient': c} for c in (1e3, 3e4)],

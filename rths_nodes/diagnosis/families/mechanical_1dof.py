@@ -1,4 +1,4 @@
-"""The `mechanical_1dof` family: m·q̈ = g·u − k·q − c·q̇ − F_c·sgn(q̇) − offset (+ mechanisms).
+"""The `mechanical_1dof` family: m·q̈ = g·u − k·q − c·q̇ − F_c·sgn(q̇) − offset + mechanisms.
 
 q [m or rad], u the input [V, N, N m …], g the input gain [N/unit], m the mass [kg or kg m²].
 Any nominal term may be absent (null or omitted).  The output is q·output_gain
@@ -294,7 +294,7 @@ class Mechanical1DofFamily(ModelFamily):
             m, g, k, c, fc, off, fs, vs, cq, k3, umax = v
             u_eff = np.clip(u, -umax, umax)
             sgn = np.sign(qd)
-            friction = fc * sgn + c * qd + cq * qd * np.abs(qd) + fs * np.exp(-(qd / vs) ** 2) * sgn
+            friction = (fc + fs * np.exp(-(qd / vs) ** 2)) * sgn + c * qd + cq * qd * np.abs(qd)
             model = m * qdd + k * q + k3 * q ** 3 + friction + off
             # u enters the measured side; a delay or clipping changes it there
             correction = g * (u_eff - ds.inputs['u'])

@@ -1,0 +1,47 @@
+#!/usr/bin/env python3
+"""Speed benchmark (not a test): one diagnosis of a 3 × 3-period multisine recording at 1 kHz.
+
+Three phase realisations (each a 3 s ramp-in and three 5 s periods, 18 s at 1 kHz) of the
+concealed-effect bench with hidden cable damping; two are estimation data, the third is held
+out.  Prints the wall time of `diagnose` (numba compilation excluded: warmed up first).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..'))
+
+from rths_nodes.diagnosis.concealed import Case, MAGNITUDES, write_case  # noqa: E402
+from rths_nodes.diagnosis.families import load_model  # noqa: E402
+from rths_nodes.diagnosis.selection import diagnose  # noqa: E402
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--mechanism', default='cable_damping')
+    parser.add_argument('--moving', action='store_true', help='moving carriage')
+    args = parser.parse_args(argv)
+    root = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
+    family = load_model(os.path.join(root, 'config', 'actuator.yaml'))
+    hidden = {args.mechanism: MAGNITUDES[args.mechanism][1]} if args.mechanism != 'none' else {}
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = [write_case(Case(f'realisation{i}', hidden, args.moving, 10 + i), tmp)
+                 for i in range(3)]
+        data = [family.load(p) for p in paths]
+        family.predict(data[0], family.nominal, {})          # warm up numba
+        t0 = time.perf_counter()
+        result = diagnose(family, data[:2], data[2:])
+        elapsed = time.perf_counter() - t0
+    r = result['report']
+    print(f'samples: {sum(len(d) for d in data)} at 1 kHz; verdict {r["verdict"]}; findings '
+          f'{[f["mechanism"] for f in r["findings"]]}')
+    print(f'diagnosis wall time: {elapsed:.1f} s (target < 60 s on 2 cores)')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
