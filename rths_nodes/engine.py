@@ -2,7 +2,7 @@
 
 Same configuration and seed as a graph run give the same message payloads, because the
 engine builds its messages with the same functions (rths_nodes.messages) from the same
-cores and serializes them the way rclpy does.  Used by tests, sweeps, fitting and
+cores: the nodes publish those bytes, the engine records them.  Used by tests, sweeps, fitting and
 `rths run`.
 """
 from __future__ import annotations
@@ -12,7 +12,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from rclpy.serialization import serialize_message
 
 from . import messages as msgs
 from . import topics as t
@@ -62,7 +61,7 @@ class Engine:
 
     def _record(self, topic: str, step: int, msg) -> None:
         if self.writer is not None:
-            self.writer.write(topic, self.schedule.time_ns(step), serialize_message(msg))
+            self.writer.write(topic, self.schedule.time_ns(step), msg)
 
     def _done(self, step: int, node: str) -> None:
         self.barrier.report(step, node)

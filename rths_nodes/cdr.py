@@ -1,0 +1,114 @@
+"""Deterministic CDR serialization of the project's messages (little-endian, XCDR1 plain).
+
+Why not rclpy.serialization: its buffers are not cleared, so alignment padding carries
+whatever bytes were in memory, and the same message serializes to different bytes from one
+call to the next.  The determinism contract is about bytes, so every node publishes the bytes
+made here (rclpy publishes `bytes` as a serialized message unchanged), the engine records the
+same bytes, and padding is always zero.  Payloads are padded with zeros to a multiple of 4 bytes, as they arrive from DDS.  It is
+also several times faster: one struct.pack
+per message.
+
+A layout is compiled once per message type and set of string lengths: the message's fields
+in declaration order, each aligned to its size relative to the start of the CDR body.
+"""
+from __future__ import annotations
+
+import struct
+from functools import lru_cache
+
+import numpy as np
+
+from .topics import message_class
+
+ENCAPSULATION = b'\x00\x01\x00\x00'          # CDR_LE, no options
+_PRIMITIVES = {
+    'boolean': ('?', 1), 'octet': ('B', 1), 'uint8': ('B', 1), 'int8': ('b', 1),
+    'uint16': ('H', 2), 'int16': ('h', 2), 'uint32': ('I', 4), 'int32': ('i', 4),
+    'uint64': ('Q', 8), 'int64': ('q', 8), 'float': ('f', 4), 'double': ('d', 8),
+}
+
+
+@lru_cache(maxsize=None)
+def _fields(type_name: str) -> list[tuple[str, str]]:
+    return list(message_class(type_name).get_fields_and_field_types().items())
+
+
+def _nested_name(field_type: str) -> str:
+    package, name = field_type.split('/')
+    return f'{package}/msg/{name}'
+
+
+class _LayoutBuilder:
+    def __init__(self):
+        self.fmt = ['<']
+        self.offset = 0          # relative to the CDR body (after the encapsulation)
+        self.strings = 0
+
+    def align(self, size: int) -> None:
+        pad = (-self.offset) % size
+        if pad:
+            self.fmt.append(f'{pad}x')
+            self.offset += pad
+
+    def primitive(self, code: str, size: int, count: int = 1) -> None:
+        self.align(size)
+        self.fmt.append(f'{count}{code}' if count > 1 else code)
+        self.offset += size * count
+
+    def string(self, length: int) -> None:
+        self.primitive('I', 4)
+        self.fmt.append(f'{length + 1}s')        # the bytes and their terminating NUL
+        self.offset += length + 1
+
+    def message(self, type_name: str, string_lengths: list[int]) -> None:
+        for _, field_type in _fields(type_name):
+            if field_type == 'string':
+                self.string(string_lengths[self.strings])
+                self.strings += 1
+            elif '[' in field_type:
+                base, count = field_type[:-1].split('[')
+                code, size = _PRIMITIVES[base]
+                self.primitive(code, size, int(count))
+            elif field_type in _PRIMITIVES:
+                self.primitive(*_PRIMITIVES[field_type])
+            else:
+                self.message(_nested_name(field_type), string_lengths)
+
+
+@lru_cache(maxsize=None)
+def layout(type_name: str, string_lengths: tuple[int, ...]) -> struct.Struct:
+    """The struct layout of a message type whose strings have these lengths (in order)."""
+    builder = _LayoutBuilder()
+    builder.message(type_name, list(string_lengths))
+    builder.align(4)            # DDS sends a payload padded to 4 bytes; so do we
+    return struct.Struct(''.join(builder.fmt))
+
+
+def _flatten(type_name: str, fields: dict, out: list, strings: list) -> None:
+    for name, field_type in _fields(type_name):
+        value = fields[name]
+        if field_type == 'string':
+            data = value.encode()
+            out.append(len(data) + 1)
+            out.append(data + b'\0')
+            strings.append(value)
+        elif '[' in field_type:
+            array = np.asarray(value, dtype=float if 'double' in field_type else None)
+            expected = int(field_type[:-1].split('[')[1])
+            if array.shape != (expected,):
+                raise ValueError(f'{type_name}.{name} needs {expected} values, got '
+                                 f'shape {array.shape}')
+            out.extend(array.tolist())
+        elif field_type in _PRIMITIVES:
+            out.append(value)
+        else:
+            _flatten(_nested_name(field_type), value, out, strings)
+
+
+def pack(type_name: str, fields: dict) -> bytes:
+    """Serialize a message from {field: value}; nested messages as nested dicts."""
+    values: list = []
+    strings: list = []
+    _flatten(type_name, fields, values, strings)
+    lengths = tuple(len(s.encode()) for s in strings)
+    return ENCAPSULATION + layout(type_name, lengths).pack(*values)

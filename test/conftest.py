@@ -1,0 +1,32 @@
+"""Shared fixtures: the default configuration and small variations of it."""
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from rths_nodes.config import load_config  # noqa: E402
+
+
+@pytest.fixture(scope='session')
+def default_config():
+    return load_config()
+
+
+def config_with(**sections):
+    """load_config with overrides: config_with(clock={'duration': 1.0})."""
+    overrides = {('/**' if k == 'shared' else k): v for k, v in sections.items()}
+    return load_config(overrides=overrides)
+
+
+@pytest.fixture
+def ros_env(tmp_path):
+    """Environment for a graph run that cannot hear any other test's run."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(100 + os.getpid() % 100)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['AMENT_PREFIX_PATH'] = sys.prefix
+    return env

@@ -1,0 +1,80 @@
+"""Motor/cable proxy (Eq. 3) and the actuator's interlocks."""
+import numpy as np
+import pytest
+
+from conftest import config_with
+from rths_nodes.actuator import Actuator
+from rths_nodes.motor_model import MotorCableParams, simulate_force
+
+ZERO3 = np.zeros(3)
+
+
+@pytest.mark.parametrize('torque', [10.0, 26.0, 30.0])
+def test_constant_torque_settles_where_eq3_says(torque):
+    """At rest Eq. 3 gives τ = r·k_cable·(r θ) + r·k_motor·θ, f_out = k_cable·r·θ, so
+    f_out = τ / (r + k_motor / k_cable).  Without dry friction the rest point is unique."""
+    p = MotorCableParams(coulomb_friction=0.0)
+    f, theta, theta_dot = simulate_force(p, np.full(4000, torque), 1e-3, f_initial=100.0)
+    expected = torque / (p.pulley_radius + p.motor_stiffness / p.cable_stiffness)
+    assert f[-1] == pytest.approx(expected, rel=1e-3)
+    assert abs(theta_dot[-1]) < 1e-6
+
+
+def test_dry_friction_stops_the_motor_inside_its_band():
+    p = MotorCableParams()
+    f, _, theta_dot = simulate_force(p, np.full(4000, 26.0), 1e-3, f_initial=150.0)
+    exact = 26.0 / (p.pulley_radius + p.motor_stiffness / p.cable_stiffness)
+    band = p.coulomb_friction / p.pulley_radius
+    assert theta_dot[-1] == 0.0                    # stuck, not creeping
+    assert abs(f[-1] - exact) <= band * 1.0001
+    assert abs(f[-1] - exact) > 1e-3 * exact       # friction really acts
+
+
+def actuator(**params):
+    cfg = config_with(actuator=params) if params else config_with()
+    return Actuator.from_config(cfg), cfg
+
+
+def run_constant(act, f_cmd, steps, z=0.0):
+    out = None
+    for k in range(steps):
+        out = act.step(k, f_cmd, np.array([0, 0, z]), ZERO3, ZERO3, ZERO3)
+        if out.safe_stop:
+            break
+    return out
+
+
+def test_controller_tracks_a_constant_command():
+    act, _ = actuator(load_cell_noise=0.0)
+    out = run_constant(act, 230.0, 500)
+    assert out.safe_stop == ''
+    assert out.f_out == pytest.approx(230.0, abs=0.05)
+    np.testing.assert_allclose(out.wrench[:3], [0, 0, -out.f_out], atol=0.1)
+
+
+def test_command_above_the_load_cell_rating_trips_a_safe_stop():
+    act, cfg = actuator()
+    rating = cfg.node('actuator')['limits.load_cell_rating']
+    out = act.step(0, rating + 1.0, ZERO3, ZERO3, ZERO3, ZERO3)
+    assert 'load cell rating' in out.safe_stop
+
+
+def test_torque_never_exceeds_the_motor_limit():
+    act, _ = actuator(**{'limits.torque_limit': 20.0})
+    out = act.step(0, 230.0, ZERO3, ZERO3, ZERO3, ZERO3)   # needs 26 N m
+    assert 'torque command' in out.safe_stop
+    assert abs(out.tau_in) <= 20.0
+
+
+def test_persistent_tracking_error_trips_a_safe_stop():
+    act, cfg = actuator(**{'limits.tracking_error': 5.0, 'limits.tracking_error_steps': 10})
+    run_constant(act, 230.0, 50)
+    # the fairlead starts rising at 5 cm/s and the motion tracking does not see it
+    out = None
+    rise = np.array([0.0, 0.0, 0.05])
+    for k in range(50, 200):
+        z = rise * (k - 50) * 0.002
+        out = act.step(k, 230.0, z, rise, ZERO3, ZERO3)
+        if out.safe_stop:
+            break
+    assert 'tracking error' in out.safe_stop

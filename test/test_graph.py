@@ -1,0 +1,129 @@
+"""The node graph as six processes: determinism against the engine, faults, shutdown."""
+import os
+import signal
+import time
+
+import pytest
+
+from conftest import config_with
+from graph_tools import launch, node_processes, payloads, signal_group, wait_for
+from rths_nodes.engine import Engine
+from rths_nodes.recording.reader import read_messages
+from rths_nodes.summary import summarize
+from rths_nodes.topics import BODY_STATE, EVENT
+
+pytestmark = pytest.mark.graph
+
+
+@pytest.fixture(scope='module')
+def two_graph_runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp('graph')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    runs = []
+    for name in ('a', 'b'):
+        proc = launch(base / f'{name}.mcap', env, '--duration', 2, '--seed', 3)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        runs.append(base / f'{name}.mcap')
+    return runs, base
+
+
+def test_graph_and_engine_give_bit_identical_payloads(two_graph_runs):
+    (a, _), base = two_graph_runs
+    result = Engine(config_with(clock={'duration': 2.0}, shared={'seed': 3}),
+                    base / 'engine.mcap', base / 'md').run()
+    assert result.end_reason == 'completed'
+    graph, engine = payloads(a), payloads(base / 'engine.mcap')
+    assert set(graph) == set(engine)
+    for topic in engine:
+        assert len(graph[topic]) == len(engine[topic]), topic
+        assert graph[topic] == engine[topic], topic
+    assert len(graph[BODY_STATE]) == 1000
+
+
+def test_two_graph_runs_with_the_same_seed_are_identical(two_graph_runs):
+    (a, b), _ = two_graph_runs
+    assert payloads(a) == payloads(b)
+
+
+def test_a_different_seed_changes_the_waves(two_graph_runs, tmp_path):
+    _, base = two_graph_runs
+    other = Engine(config_with(clock={'duration': 2.0}, shared={'seed': 4}),
+                   tmp_path / 'seed4.mcap', tmp_path).run()
+    assert other.end_reason == 'completed'
+    assert payloads(tmp_path / 'seed4.mcap', [BODY_STATE]) != \
+        payloads(base / 'engine.mcap', [BODY_STATE])
+
+
+def test_summary_reports_the_run(two_graph_runs):
+    (a, _), _ = two_graph_runs
+    s = summarize(a)
+    assert s.steps == 1000 and s.simulated_time == pytest.approx(2.0)
+    assert s.wall_time and s.wall_time > 0
+    assert 150 < s.tension_lab[0] < 300
+    assert s.tension_full[0] == pytest.approx(s.tension_lab[0] * 12 ** 3 * 1.025)
+
+
+def events(path):
+    from rclpy.serialization import deserialize_message
+    from rths_interfaces.msg import RunEvent
+    return [deserialize_message(p, RunEvent) for _, _, p in read_messages(path, [EVENT])]
+
+
+def steps_recorded(path):
+    from graph_tools import payloads as pl
+    return len(pl(path, [BODY_STATE]).get(BODY_STATE, []))
+
+
+def test_a_node_that_dies_stops_the_run_naming_it(tmp_path, ros_env):
+    out = tmp_path / 'dies.mcap'
+    proc = launch(out, ros_env, '--duration', 60, wait=False)
+    params = str(tmp_path / 'dies_logs' / 'parameters.yaml')
+    assert wait_for(lambda: out.exists() and steps_recorded(out) > 0, 60, 0.5), \
+        'the run never started'
+    actuator = [p for p in node_processes(params)
+                if 'actuator' in open(f'/proc/{p}/cmdline').read()]
+    os.kill(actuator[0], signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 1
+    faults = [e for e in events(out) if e.kind == 'fault']
+    assert faults and 'actuator' in faults[0].reason and f'step {faults[0].step}' in \
+        faults[0].reason
+    # every step before the fault is in the file
+    assert steps_recorded(out) >= faults[0].step
+    assert 'actuator' in stdout
+    assert wait_for(lambda: not node_processes(params), 10)
+
+
+def test_a_moordyn_failure_stops_the_run_with_its_message(tmp_path, ros_env):
+    tether = (tmp_path / 'tether.moordyn.txt')
+    from rths_nodes.config import CONFIG_DIR
+    tether.write_text((CONFIG_DIR / 'tether.moordyn.txt').read_text())
+    variant = tmp_path / 'weak.yaml'
+    variant.write_text('mooring:\n  ros__parameters:\n    fail_on_tension: 4.2e+5\n')
+    out = tmp_path / 'md.mcap'
+    proc = launch(out, ros_env, '--duration', 20, '--config',
+                  CONFIG_DIR / 'default.yaml', '--config', variant)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    faults = [e for e in events(out) if e.kind == 'fault']
+    assert faults[0].node == 'mooring' and 'fail_on_tension' in faults[0].reason
+    assert 'fault in mooring' in proc.stdout
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGKILL])
+def test_interrupt_or_kill_leaves_no_orphans_and_a_readable_mcap(tmp_path, ros_env, sig):
+    out = tmp_path / 'stop.mcap'
+    proc = launch(out, ros_env, '--duration', 120, wait=False)
+    params = str(tmp_path / 'stop_logs' / 'parameters.yaml')
+    assert wait_for(lambda: out.exists() and steps_recorded(out) > 200, 60, 0.5)
+    launcher_only = sig == signal.SIGKILL
+    if launcher_only:
+        os.kill(proc.pid, sig)          # the launcher dies; the nodes must notice
+    else:
+        signal_group(proc, sig)         # Ctrl-C in the terminal reaches the whole group
+    proc.communicate(timeout=60)
+    assert wait_for(lambda: not node_processes(params), 20), 'orphan node processes'
+    time.sleep(0.2)
+    n = steps_recorded(out)
+    assert n > 200
+    assert any(e.kind for e in events(out)) or n > 0
