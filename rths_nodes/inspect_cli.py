@@ -43,7 +43,7 @@ def run(args) -> int:
     from .replay.stats import inspect
 
     logging.basicConfig(level=logging.INFO, format='%(message)s')
-    warnings.formatwarning = _warning_line
+    saved, warnings.formatwarning = warnings.formatwarning, _warning_line
     try:
         report = inspect(args.mcap)
         print(report.to_json() if args.json else report.text())
@@ -64,5 +64,7 @@ def run(args) -> int:
     except (RecordingError, ValueError) as exc:
         print(f'rths inspect: {exc}', file=sys.stderr)
         return 2
+    finally:
+        warnings.formatwarning = saved
     flawed = report.truncated or any(s.missing or s.repeated for s in report.topics)
     return 1 if flawed else 0

@@ -63,12 +63,14 @@ def _warning_line(message, category, filename, lineno, file=None, line=None):
 
 def run(args) -> int:
     logging.basicConfig(level=logging.INFO, format='%(message)s')
-    warnings.formatwarning = _warning_line
+    saved, warnings.formatwarning = warnings.formatwarning, _warning_line
     try:
         return _verify(args) if args.verify else _replay(args)
     except (RecordingError, ConfigError, ValueError) as exc:
         print(f'rths replay: {exc}', file=sys.stderr)
         return 2
+    finally:
+        warnings.formatwarning = saved
 
 
 def _verify(args) -> int:

@@ -131,11 +131,11 @@ def step_timing(columns, report, stamps_ns=None) -> Figure:
     latest = _col(columns, t.FORCE_COMMAND, 'latest_target_step')
     if latest is not None:
         ok = ~np.isnan(latest)
-        age = columns['step [-]'][ok] - latest[ok]
+        age = latest[ok] - columns['step [-]'][ok]
         edges = np.arange(age.min() - 0.5, age.max() + 1.5) if age.size else 10
         age_ax.hist(age, bins=edges, color='C1')
-    age_ax.set(xlabel='step - latest_target_step [control steps]', ylabel='commands',
-               title='Host answer age at each command')
+    age_ax.set(xlabel='latest_target_step - step [control steps]', ylabel='commands',
+               title='Lead of the newest host target')
     note = 'no wall-clock timing recorded (engine run)'
     if report is not None and report.wall_time:
         per_step = report.wall_time / max(report.steps, 1) * 1e3
