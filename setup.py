@@ -28,6 +28,7 @@ setup(
             'mooring = rths_nodes.nodes.mooring_node:main',
             'actuator = rths_nodes.nodes.actuator_node:main',
             'recorder = rths_nodes.nodes.recorder_node:main',
+            'composed = rths_nodes.nodes.composed:main',
             'rths = rths_nodes.cli:main',
         ],
     },

@@ -111,4 +111,4 @@ actuator:
 recorder:
   ros__parameters:
     output: ''                   # MCAP path; '' = ./rths_run.mcap (the launcher sets --out)
-    chunk_size: 262144           # MCAP chunk size [bytes]; a killed run loses at most one
+    chunk_size: 65536            # MCAP chunk size [bytes]; a killed run loses at most one (~0.2 s)

@@ -29,7 +29,21 @@ from .timing import Schedule
 GLOBAL = '/**'
 NODES = ('clock', 'wec_body', 'rate_transition', 'mooring', 'actuator', 'recorder')
 ROS_BUILTIN_PARAMETERS = {'use_sim_time', 'start_type_description_service'}
-CONFIG_DIR = Path(__file__).resolve().parent.parent / 'config'
+
+
+def _config_dir() -> Path:
+    """config/ beside the package (source tree, develop install) or the installed share."""
+    here = Path(__file__).resolve().parent.parent / 'config'
+    if (here / 'default.yaml').is_file():
+        return here
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return Path(get_package_share_directory('rths_nodes')) / 'config'
+    except (ImportError, LookupError, OSError):
+        return here
+
+
+CONFIG_DIR = _config_dir()
 
 
 class ConfigError(ValueError):

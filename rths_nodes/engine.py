@@ -35,7 +35,7 @@ class EngineResult:
     mcap: Path | None
     mooring_time: float = 0.0       # wall time spent in MoorDyn [s]
     exchanges: int = 0
-    events: list = field(default_factory=list)
+    step_times: list = field(default_factory=list)   # wall time of each step [s]
 
 
 class Engine:
@@ -82,7 +82,9 @@ class Engine:
         step = 0
         completed = 0
         try:
+            step_times = []
             for step in range(self.total_steps):
+                step_start = time.perf_counter()
                 if step:
                     self.barrier.advance()
                 self._record(t.STEP, step, msgs.step_msg(sch, step))
@@ -125,6 +127,7 @@ class Engine:
                     self._done(step, 'recorder')
                 wrench = out.wrench
                 completed = step + 1
+                step_times.append(time.perf_counter() - step_start)
                 if out.safe_stop:
                     end_reason = f'safe_stop: {out.safe_stop}'
                     break
@@ -140,4 +143,4 @@ class Engine:
                                                     'end_reason': end_reason}})
         return EngineResult(completed, wall, end_reason,
                             self.writer.path if self.writer else None, mooring_time,
-                            self.mooring.exchanges)
+                            self.mooring.exchanges, step_times)

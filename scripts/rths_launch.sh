@@ -2,7 +2,9 @@
 # Start a virtual-RTHS run as six processes (one per node), wait for it, print the summary.
 #
 #   scripts/rths_launch.sh [--duration S] [--config YAML]... [--out RUN.mcap] [--seed N]
-#                          [--mode lockstep|realtime]
+#                          [--mode lockstep|realtime] [--composed]
+#
+# --composed runs the same six nodes in one process (one executor) instead of six.
 #
 # The configuration is validated before any node starts.  Ctrl-C (or SIGTERM) stops every
 # node cleanly and keeps the recording; if this script itself is killed, each node notices
@@ -12,6 +14,7 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 venv=${RTHS_VENV:-$root/.venv}
 py="$venv/bin/python"
 nodes=(recorder mooring actuator rate_transition wec_body clock)
+composed=0
 
 out="runs/rths_$(date +%Y%m%d_%H%M%S).mcap"
 pass=()
@@ -19,10 +22,15 @@ while [ $# -gt 0 ]; do
   case "$1" in
     --out) out="$2"; shift 2 ;;
     --duration|--config|--seed|--mode) pass+=("$1" "$2"); shift 2 ;;
+    --composed) nodes=(clock); composed=1; shift ;;
     -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
     *) echo "rths_launch: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
+# Set up (or check, about a second) everything the run needs; tests skip this.
+if [ "${RTHS_SKIP_SETUP:-0}" != 1 ]; then
+  bash "$root/scripts/setup_env.sh" || exit 1
+fi
 mkdir -p "$(dirname "$out")"
 rundir="${out%.mcap}_logs"
 mkdir -p "$rundir"
@@ -60,11 +68,16 @@ on_signal() {
 trap on_signal INT TERM
 
 echo "rths_launch: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, logs in $rundir" >&2
-for n in "${nodes[@]}"; do
-  "$venv/lib/rths_nodes/$n" --ros-args -r "__node:=$n" --params-file "$params" \
-    >"$rundir/$n.log" 2>&1 &
-  pids[$n]=$!
-done
+if [ $composed = 1 ]; then
+  "$venv/lib/rths_nodes/composed" --ros-args --params-file "$params" >"$rundir/clock.log" 2>&1 &
+  pids[clock]=$!
+else
+  for n in "${nodes[@]}"; do
+    "$venv/lib/rths_nodes/$n" --ros-args -r "__node:=$n" --params-file "$params" \
+      >"$rundir/$n.log" 2>&1 &
+    pids[$n]=$!
+  done
+fi
 
 # The clock decides when the run is over; wait for it (or for an interrupt).
 while kill -0 "${pids[clock]}" 2>/dev/null && [ $interrupted = 0 ]; do sleep 0.1; done

@@ -71,8 +71,15 @@ def events(path):
 
 
 def steps_recorded(path):
-    from graph_tools import payloads as pl
-    return len(pl(path, [BODY_STATE]).get(BODY_STATE, []))
+    """Body states readable in a (possibly still growing) recording."""
+    import warnings
+    from rths_nodes.recording.reader import RecordingError
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore')
+            return len(payloads(path, [BODY_STATE]).get(BODY_STATE, []))
+    except RecordingError:
+        return 0
 
 
 def test_a_node_that_dies_stops_the_run_naming_it(tmp_path, ros_env):

@@ -8,6 +8,8 @@ run with a fault naming it and the step; so does a fault or safe stop any node r
 """
 import time
 
+import numpy as np
+
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
@@ -36,6 +38,7 @@ class ClockNode(RthsNode):
         self.t0 = 0.0
         self.pending_release = False
         self.overruns = 0
+        self.release_times = np.zeros(total)      # wall time of each release [s]
         self.exit_code = EXIT_COMPLETED
         self.spin_timeout = 0.0005 if self.realtime else 0.05
         self.subscribe(t.STEP_DONE, self.on_step_done)
@@ -60,6 +63,7 @@ class ClockNode(RthsNode):
         self.try_release()
 
     def release(self, step: int):
+        self.release_times[step] = time.monotonic()
         self.step_pub.publish(msgs.step_msg(self.schedule, step))
         sec, nanosec = divmod(self.schedule.time_ns(step), 1_000_000_000)
         stamp = Clock()
@@ -138,9 +142,13 @@ class ClockNode(RthsNode):
         self.exit_code = code
         if self.started:
             wall = time.monotonic() - self.t0
+            spacing = np.diff(self.release_times[:self.barrier.current + 1]) * 1e3
+            p50, p99, worst = (np.percentile(spacing, [50, 99, 100]) if spacing.size
+                               else (0.0, 0.0, 0.0))
             self.event(self.barrier.current, 'timing',
                        f'wall_time_s={wall:.6f} steps={self.barrier.current + 1} '
-                       f'overruns={self.overruns}')
+                       f'overruns={self.overruns} step_p50_ms={p50:.4f} '
+                       f'step_p99_ms={p99:.4f} step_max_ms={worst:.4f}')
         self.event(self.barrier.current, 'end', reason)
         self.event_pub.wait_for_all_acked()
         self.get_logger().info(f'run ended at step {self.barrier.current}: {reason}')

@@ -18,7 +18,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from .. import messages as msgs
 from .. import topics as t
-from ..config import GLOBAL, SCHEMA, ConfigError, RunConfig, check_node_files, validate_section
+from ..config import (CONFIG_DIR, GLOBAL, SCHEMA, ConfigError, RunConfig, check_node_files,
+                      read_parameter_file, validate_section)
 
 READY = 2 ** 64 - 1          # StepDone.step of the readiness handshake
 
@@ -61,12 +62,16 @@ class RthsNode(Node):
 
     # -- configuration --------------------------------------------------------------------
     def _validated_config(self, name: str) -> RunConfig:
+        """config/default.yaml, overridden by this node's ROS parameters, validated."""
         flat = {key: p.value for key, p in self._parameters.items()}
         shared = {k: v for k, v in flat.items() if k in SCHEMA[GLOBAL]}
         own = {k: v for k, v in flat.items() if k not in shared}
         where = f'parameters of node {self.get_name()}'
-        sections = {GLOBAL: validate_section(GLOBAL, shared, where),
-                    name: validate_section(name, own, where)}
+        validate_section(GLOBAL, shared, where, partial=True)
+        validate_section(name, own, where, partial=True)
+        defaults = read_parameter_file(CONFIG_DIR / 'default.yaml')
+        sections = {GLOBAL: validate_section(GLOBAL, {**defaults[GLOBAL], **shared}, where),
+                    name: validate_section(name, {**defaults[name], **own}, where)}
         config = RunConfig(sections, [])
         check_node_files(config, name, where)
         return config

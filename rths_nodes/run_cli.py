@@ -1,0 +1,47 @@
+"""`rths run`: the virtual RTHS in one process (the engine), recorded and summarised.
+
+Same configuration, seed and output as the six-process launcher (scripts/rths_launch.sh)
+and the same message bytes; faster, and no DDS.
+"""
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+from .config import ConfigError, load_config
+from .engine import Engine
+from .launch_prep import add_run_arguments, overrides_from
+from .summary import summarize
+
+
+def add_arguments(parser) -> None:
+    add_run_arguments(parser)
+    parser.set_defaults(out=None)
+    for action in parser._actions:
+        if action.dest == 'out':
+            action.required = False
+            action.help = 'MCAP file to write (default: runs/engine_<seed>.mcap)'
+
+
+def run(args) -> int:
+    try:
+        config = load_config(args.config, overrides_from(args))
+    except ConfigError as exc:
+        print(f'rths: refusing to start: {exc}', file=sys.stderr)
+        return 2
+    seed = config.sections['/**']['seed']
+    out = Path(args.out or f'runs/engine_seed{seed}.mcap')
+    total = config.schedule().steps_for(config.node('clock')['duration'])
+
+    def progress(step, _total):
+        print(f'\r  step {step}/{total} ({100 * step / total:.0f} %)', end='', file=sys.stderr,
+              flush=True)
+
+    with tempfile.TemporaryDirectory(prefix='rths_moordyn_') as workdir:
+        result = Engine(config, out, workdir).run(progress if sys.stderr.isatty() else None)
+    if sys.stderr.isatty():
+        print(file=sys.stderr)
+    print(summarize(out, config.froude(), result.wall_time).text())
+    return 0 if result.end_reason == 'completed' else (3 if 'safe_stop' in result.end_reason
+                                                        else 1)
