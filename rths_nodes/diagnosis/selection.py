@@ -334,6 +334,9 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                                    'contribution_correlation': corr,
                                    'separating_experiment': separating_experiment(best, m)})
         located = _where(family, split, current, fbest, location)
+        located['signature'] = LIBRARY[best].signature
+        located['baseline_regimes_above_floor'] = [
+            g['regime'] for g in location['summary']['regime'][:5]]
         params = fbest.mechanisms[best]
         findings.append({
             'mechanism': best,
