@@ -17,7 +17,8 @@ the next step.
 
 Interlock: a force command above the load cell's rating, a torque command above the motor's
 limit, or a tracking error beyond its bound for `tracking_error_steps` steps trips a safe stop:
-the torque is clamped, the step's output carries the reason, and the run ends.
+the applied torque is clamped to the limit, the step's output carries the reason, and the
+run ends.
 """
 from __future__ import annotations
 
@@ -25,9 +26,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .motor_model import MotorCableParams, substep, zoh_matrices
-from .rigid_body import rotation
+from .rigid_body import cross, rotation
 from .timing import Schedule
 
 FRICTION_COMPENSATION_SPEED = 0.05   # ω_f, smoothing of the compensation's sign [rad/s]
@@ -45,6 +47,30 @@ class ActuatorOutput:
     tracking_error: float   # f_command − f_out [N]
     wrench: np.ndarray      # (6,) line wrench on the body about G, held over the next step
     safe_stop: str          # '' or the interlock's reason
+
+
+@njit(cache=True)
+def _inner_loop(theta, theta_dot, integral, f_command, feedforward, z0, z_rate, noise,
+                p, phi_gamma, kp, ki, dt_sub, torque_limit):
+    """The controller's substeps within one control step, each followed by one exact
+    substep of the Eq. 3 plant.  Returns θ, θ̇, ∫e, the last torque applied, the mean line
+    force over the step [N] and the largest |torque| the controller asked for [N m]; the
+    applied torque never exceeds torque_limit."""
+    k_cable, k_motor, r = p[3], p[4], p[5]
+    force_sum, tau, requested = 0.0, 0.0, 0.0
+    n = noise.shape[0]
+    for i in range(n):
+        z = z0 + z_rate * i * dt_sub
+        error = f_command - (k_cable * (z + r * theta) + noise[i])
+        integral += error * dt_sub
+        tau = feedforward + r * k_motor * theta + r * (kp * error + ki * integral)
+        if not np.isfinite(tau):
+            tau, requested = 0.0, np.inf
+        requested = max(requested, abs(tau))
+        tau = max(-torque_limit, min(torque_limit, tau))
+        theta, theta_dot = substep(theta, theta_dot, tau, z, p, phi_gamma)
+        force_sum += k_cable * (z + z_rate * dt_sub + r * theta)
+    return theta, theta_dot, integral, tau, force_sum / n, requested
 
 
 def motor_params_from(params: dict) -> MotorCableParams:
@@ -102,7 +128,7 @@ class Actuator:
             return (f'force command {f_cmd:.1f} N exceeds the load cell rating '
                     f'{self.load_cell_rating:.1f} N')
         if abs(tau) > self.torque_limit:
-            return (f'torque command {tau:.2f} N m exceeds the motor limit '
+            return (f'torque command {abs(tau):.2f} N m exceeds the motor limit '
                     f'{self.torque_limit:.2f} N m')
         if error_tripped:
             return (f'force tracking error beyond {self.tracking_limit:.1f} N for '
@@ -137,21 +163,10 @@ class Actuator:
             feedforward += m.viscous_damping * theta_dot_ref + m.coulomb_friction * math.tanh(
                 theta_dot_ref / FRICTION_COMPENSATION_SPEED)
         noise = self.rng.standard_normal(self.substeps) * self.noise
-        force_sum, reason, tau = 0.0, '', 0.0
-        theta, theta_dot = self.theta, self.theta_dot
-        for i in range(self.substeps):
-            z = z0 + z_rate * i * self.dt_sub
-            f_meas = k_cable * (z + r * theta) + noise[i]
-            error = f_command - f_meas
-            self.integral += error * self.dt_sub
-            tau = feedforward + r * m.motor_stiffness * theta + r * (
-                self.kp * error + self.ki * self.integral)
-            reason = reason or self._interlock(f_command, tau, False)
-            if reason:
-                tau = max(-self.torque_limit, min(self.torque_limit, tau)) \
-                    if math.isfinite(tau) else 0.0
-            theta, theta_dot = substep(theta, theta_dot, tau, z, p, self._phi_gamma)
-            force_sum += k_cable * (z + z_rate * self.dt_sub + r * theta)
+        theta, theta_dot, self.integral, tau, mean_force, requested = _inner_loop(
+            self.theta, self.theta_dot, self.integral, f_command, feedforward, z0, z_rate,
+            noise, p, self._phi_gamma, self.kp, self.ki, self.dt_sub, self.torque_limit)
+        reason = self._interlock(f_command, requested, False)
         self.theta, self.theta_dot = theta, theta_dot
         z_end = z0 + z_rate * self.schedule.dt_con
         f_true = k_cable * (z_end + r * theta)
@@ -161,8 +176,8 @@ class Actuator:
             else 0
         reason = reason or self._interlock(f_command, 0.0,
                                            self.over_limit_steps >= self.tracking_steps)
-        force = max(force_sum / self.substeps, 0.0) * direction   # a line only pulls
+        force = max(mean_force, 0.0) * direction   # a line only pulls
         arm = rotation(*body_angles) @ self.fairlead_from_g
-        wrench = np.concatenate([force, np.cross(arm, force)])
+        wrench = np.concatenate([force, cross(arm, force)])
         return ActuatorOutput(step, f_command, tau, theta, theta_dot, f_out, z_end, error,
                               wrench, reason)

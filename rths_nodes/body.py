@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .filters import TrackingFilter
 from .rigid_body import point_kinematics
@@ -67,6 +68,57 @@ def hydrostatic_stiffness(rho: float, g: float, radius: float, draft: float, vol
     z_b = -draft / 2.0
     c[3, 3] = c[4, 4] = rho * g * (np.pi * radius ** 4 / 4.0 + volume * z_b) - mass * g * z_g
     return c
+
+
+@njit(cache=True)
+def _excitation(t, omega, phase, re, im, ramp_time):
+    """Wave excitation F(t) (6,) [N, N m] with its start-up ramp (see waves.py)."""
+    ramp = 1.0
+    if ramp_time > 0.0 and t < ramp_time:
+        ramp = 0.5 * (1.0 - np.cos(np.pi * t / ramp_time))
+    force = np.zeros(6)
+    for i in range(omega.shape[0]):
+        c, s = np.cos(omega[i] * t + phase[i]), np.sin(omega[i] * t + phase[i])
+        for d in range(6):
+            force[d] += re[d, i] * c + im[d, i] * s
+    return ramp * force
+
+
+@njit(cache=True)
+def _elevation(t, omega, phase, amplitude, ramp_time):
+    """Ramped undisturbed free-surface elevation at the body axis [m]."""
+    ramp = 1.0
+    if ramp_time > 0.0 and t < ramp_time:
+        ramp = 0.5 * (1.0 - np.cos(np.pi * t / ramp_time))
+    eta = 0.0
+    for i in range(omega.shape[0]):
+        eta += amplitude[i] * np.cos(omega[i] * t + phase[i])
+    return ramp * eta
+
+
+@njit(cache=True)
+def _acceleration(f_exc, x, v, w_o, inv_mass, damping, stiffness, net_buoyancy, drag):
+    force = f_exc - damping @ v - stiffness @ x + w_o
+    force[2] += net_buoyancy - drag * abs(v[2]) * v[2]
+    return inv_mass @ force
+
+
+@njit(cache=True)
+def _rk4(t0, dt, x, v, w_o, f_start, inv_mass, damping, stiffness, net_buoyancy, drag,
+         omega, phase, re, im, ramp_time):
+    """One classical Runge-Kutta step of the body with the line wrench w_o held; f_start is
+    the excitation at t0.  Returns x, v and the excitation at t0 + dt (the next f_start)."""
+    f_mid = _excitation(t0 + 0.5 * dt, omega, phase, re, im, ramp_time)
+    f_end = _excitation(t0 + dt, omega, phase, re, im, ramp_time)
+    a1 = _acceleration(f_start, x, v, w_o, inv_mass, damping, stiffness, net_buoyancy, drag)
+    x2, v2 = x + 0.5 * dt * v, v + 0.5 * dt * a1
+    a2 = _acceleration(f_mid, x2, v2, w_o, inv_mass, damping, stiffness, net_buoyancy, drag)
+    x3, v3 = x + 0.5 * dt * v2, v + 0.5 * dt * a2
+    a3 = _acceleration(f_mid, x3, v3, w_o, inv_mass, damping, stiffness, net_buoyancy, drag)
+    x4, v4 = x + dt * v3, v + dt * a3
+    a4 = _acceleration(f_end, x4, v4, w_o, inv_mass, damping, stiffness, net_buoyancy, drag)
+    return (x + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4),
+            v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4), f_end)
 
 
 class WecBody:
@@ -117,6 +169,8 @@ class WecBody:
                                      params['sensor.lowpass_cutoff'], self.dt,
                                      np.concatenate([self.x, self.v]))
         self.last_step: int | None = None
+        self._f_exc: np.ndarray | None = None     # excitation at _f_exc_time, reused
+        self._f_exc_time = 0.0
 
     @classmethod
     def from_config(cls, config) -> 'WecBody':
@@ -128,26 +182,20 @@ class WecBody:
         """The line wrench about G that holds the body at rest in calm water [N, N m]."""
         return np.array([0.0, 0.0, -self.net_buoyancy, 0.0, 0.0, 0.0])
 
-    def _acceleration(self, t: float, x: np.ndarray, v: np.ndarray,
-                      line_wrench_o: np.ndarray) -> np.ndarray:
-        force = self.excitation.force(t) - self.damping @ v - self.stiffness @ x + line_wrench_o
-        force[2] += self.net_buoyancy - self.drag * abs(v[2]) * v[2]
-        return self.inverse_mass @ force
-
     def advance(self, line_wrench_g: np.ndarray, t0: float) -> None:
         """Integrate one Δt_con from t0 [s] with the line wrench about G held constant."""
         w = np.asarray(line_wrench_g, dtype=float)
-        w_o = np.concatenate([w[:3], w[3:] + np.cross(self.centre_of_gravity, w[:3])])
-        dt, x, v = self.dt, self.x, self.v
-        a1 = self._acceleration(t0, x, v, w_o)
-        x2, v2 = x + 0.5 * dt * v, v + 0.5 * dt * a1
-        a2 = self._acceleration(t0 + 0.5 * dt, x2, v2, w_o)
-        x3, v3 = x + 0.5 * dt * v2, v + 0.5 * dt * a2
-        a3 = self._acceleration(t0 + 0.5 * dt, x3, v3, w_o)
-        x4, v4 = x + dt * v3, v + dt * a3
-        a4 = self._acceleration(t0 + dt, x4, v4, w_o)
-        self.x = x + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-        self.v = v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        cg = self.centre_of_gravity
+        w_o = np.array([w[0], w[1], w[2], w[3] + cg[1] * w[2] - cg[2] * w[1],
+                        w[4] + cg[2] * w[0] - cg[0] * w[2], w[5] + cg[0] * w[1] - cg[1] * w[0]])
+        e = self.excitation
+        if self._f_exc is None or self._f_exc_time != t0:
+            self._f_exc = _excitation(t0, e.sea.omega, e.sea.phase, e.re, e.im, e.ramp_time)
+        self.x, self.v, self._f_exc = _rk4(
+            t0, self.dt, self.x, self.v, w_o, self._f_exc, self.inverse_mass, self.damping,
+            self.stiffness, self.net_buoyancy, self.drag, e.sea.omega, e.sea.phase, e.re, e.im,
+            e.ramp_time)
+        self._f_exc_time = t0 + self.dt
 
     def step(self, step: int, line_wrench_g: np.ndarray | None) -> BodyOutput:
         """Produce the state of step k.  For k > 0 the body first advances from t_{k−1} with
@@ -161,10 +209,12 @@ class WecBody:
             self.advance(line_wrench_g, self.schedule.time_s(step - 1))
         self.last_step = step
         t = self.schedule.time_s(step)
+        sea = self.excitation.sea
         noisy = np.concatenate([self.x, self.v]) + self.noise_rng.standard_normal(12) \
             * self.noise_sigma
         measured = self.filter(noisy)
         fp, fv = point_kinematics(self.x, self.v, self.fairlead)
         mfp, mfv = point_kinematics(measured[:6], measured[6:], self.fairlead)
         return BodyOutput(step, self.x.copy(), self.v.copy(), measured[:6], measured[6:],
-                          fp, fv, mfp, mfv, self.excitation.elevation(t))
+                          fp, fv, mfp, mfv, _elevation(t, sea.omega, sea.phase, sea.amplitude,
+                                                       self.excitation.ramp_time))

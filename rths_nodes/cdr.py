@@ -112,3 +112,17 @@ def pack(type_name: str, fields: dict) -> bytes:
     _flatten(type_name, fields, values, strings)
     lengths = tuple(len(s.encode()) for s in strings)
     return ENCAPSULATION + layout(type_name, lengths).pack(*values)
+
+
+def text(value: str) -> tuple[int, bytes]:
+    """A string field as the two struct values its layout takes: length + 1, bytes + NUL."""
+    data = value.encode()
+    return len(data) + 1, data + b'\0'
+
+
+def encode(type_name: str, string_lengths: tuple[int, ...], values) -> bytes:
+    """Serialize from values already flattened in declaration order (strings via `text`).
+
+    The fast path of the hot messages (rths_nodes.messages); `pack` is the general one and
+    the tests check that both give the same bytes."""
+    return ENCAPSULATION + layout(type_name, string_lengths).pack(*values)

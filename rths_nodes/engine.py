@@ -77,7 +77,6 @@ class Engine:
         answers = {}
         wrench = None
         end_reason = 'completed'
-        mooring_time = 0.0
         start = time.perf_counter()
         step = 0
         completed = 0
@@ -96,7 +95,6 @@ class Engine:
                     step, body.measured_fairlead_position, body.measured_fairlead_velocity)
                 if sample is not None:
                     self._record(t.FAIRLEAD_STATE, step, msgs.fairlead_state_msg(sch, sample))
-                    tic = time.perf_counter()
                     try:
                         new = [self.mooring.start(sample)] if step == 0 else []
                         new.append(self.mooring.step(sample))
@@ -104,7 +102,6 @@ class Engine:
                         end_reason = f'fault: {exc}'
                         self._event(step, 'mooring', 'fault', str(exc))
                         break
-                    mooring_time += time.perf_counter() - tic
                     for answer in new:
                         answers[answer.target_step] = answer
                         self._record(t.FAIRLEAD_FORCE, step, msgs.fairlead_force_msg(sch, answer))
@@ -142,5 +139,5 @@ class Engine:
                 self.writer.close({'rths_run_end': {'steps': str(completed),
                                                     'end_reason': end_reason}})
         return EngineResult(completed, wall, end_reason,
-                            self.writer.path if self.writer else None, mooring_time,
+                            self.writer.path if self.writer else None, self.mooring.solve_time,
                             self.mooring.exchanges, step_times)

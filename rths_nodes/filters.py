@@ -6,7 +6,6 @@ the same output in the node and in the engine.
 from __future__ import annotations
 
 import math
-from collections import deque
 
 import numpy as np
 
@@ -18,12 +17,14 @@ class MovingAverage:
         if window < 1:
             raise ValueError(f'moving-average window must be >= 1, got {window}')
         self.window = window
-        self._samples: deque = deque(maxlen=window)
-        self._size = size
+        self._samples = np.zeros((window, size))
+        self._count = 0
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        self._samples.append(np.array(x, dtype=float))
-        return np.sum(self._samples, axis=0) / len(self._samples)
+        self._samples[self._count % self.window] = x
+        self._count += 1
+        n = min(self._count, self.window)
+        return self._samples[:n].sum(axis=0) / n
 
 
 class LowPass:

@@ -10,7 +10,7 @@ import numpy as np
 
 from .actuator import ActuatorOutput
 from .body import BodyOutput
-from .cdr import pack
+from .cdr import encode, pack, text
 from .rate_transition import FairleadSample, ForceCommandOut, MooringAnswer
 from .timing import NS_PER_S, Schedule
 
@@ -18,19 +18,30 @@ LAB_FRAME = 'flume'
 FULL_FRAME = 'mooring'
 
 
+_LAB = text(LAB_FRAME)
+_FULL = text(FULL_FRAME)
+
+
 def header(schedule: Schedule, step: int, frame: str = LAB_FRAME) -> dict:
+    """std_msgs/Header of step k as a field mapping (for cdr.pack)."""
     sec, nanosec = divmod(schedule.time_ns(step), NS_PER_S)
     return {'stamp': {'sec': sec, 'nanosec': nanosec}, 'frame_id': frame}
 
 
+def _stamp(schedule: Schedule, step: int) -> tuple[int, int]:
+    return divmod(schedule.time_ns(step), NS_PER_S)
+
+
 def step_msg(schedule: Schedule, step: int) -> bytes:
-    return pack('rths_interfaces/msg/Step', {'header': header(schedule, step), 'step': step})
+    return encode('rths_interfaces/msg/Step', (5,), (*_stamp(schedule, step), *_LAB, step))
 
 
 def step_done_msg(schedule: Schedule, step: int, node: str) -> bytes:
-    return pack('rths_interfaces/msg/StepDone',
-                {'header': header(schedule, step if step < 2 ** 63 else 0), 'step': step,
-                 'node': node})
+    """StepDone; the readiness handshake's step (2^64 − 1) is stamped 0."""
+    stamp = _stamp(schedule, step) if step < 2 ** 63 else (0, 0)
+    name = text(node)
+    return encode('rths_interfaces/msg/StepDone', (5, name[0] - 1),
+                  (*stamp, *_LAB, step, *name))
 
 
 def event_msg(schedule: Schedule, step: int, node: str, kind: str, reason: str) -> bytes:
@@ -40,47 +51,41 @@ def event_msg(schedule: Schedule, step: int, node: str, kind: str, reason: str) 
 
 
 def body_state_msg(schedule: Schedule, out: BodyOutput) -> bytes:
-    return pack('rths_interfaces/msg/BodyState', {
-        'header': header(schedule, out.step), 'step': out.step,
-        'position': out.position, 'velocity': out.velocity,
-        'measured_position': out.measured_position, 'measured_velocity': out.measured_velocity,
-        'fairlead_position': out.fairlead_position, 'fairlead_velocity': out.fairlead_velocity,
-        'measured_fairlead_position': out.measured_fairlead_position,
-        'measured_fairlead_velocity': out.measured_fairlead_velocity,
-        'wave_elevation': out.wave_elevation})
+    return encode('rths_interfaces/msg/BodyState', (5,), (
+        *_stamp(schedule, out.step), *_LAB, out.step, *out.position.tolist(),
+        *out.velocity.tolist(), *out.measured_position.tolist(),
+        *out.measured_velocity.tolist(), *out.fairlead_position.tolist(),
+        *out.fairlead_velocity.tolist(), *out.measured_fairlead_position.tolist(),
+        *out.measured_fairlead_velocity.tolist(), out.wave_elevation))
 
 
 def fairlead_state_msg(schedule: Schedule, sample: FairleadSample) -> bytes:
-    return pack('rths_interfaces/msg/FairleadState', {
-        'header': header(schedule, sample.step, FULL_FRAME), 'step': sample.step,
-        'exchange': sample.exchange, 'position': sample.position, 'velocity': sample.velocity})
+    return encode('rths_interfaces/msg/FairleadState', (7,), (
+        *_stamp(schedule, sample.step), *_FULL, sample.step, sample.exchange,
+        *sample.position.tolist(), *sample.velocity.tolist()))
 
 
 def fairlead_force_msg(schedule: Schedule, answer: MooringAnswer) -> bytes:
-    return pack('rths_interfaces/msg/FairleadForce', {
-        'header': header(schedule, answer.step, FULL_FRAME), 'step': answer.step,
-        'exchange': answer.exchange, 'target_step': answer.target_step,
-        'force': answer.force, 'tension': answer.tension})
+    return encode('rths_interfaces/msg/FairleadForce', (7,), (
+        *_stamp(schedule, answer.step), *_FULL, answer.step, answer.exchange,
+        answer.target_step, *answer.force.tolist(), answer.tension))
 
 
 def force_command_msg(schedule: Schedule, cmd: ForceCommandOut) -> bytes:
-    return pack('rths_interfaces/msg/ForceCommand', {
-        'header': header(schedule, cmd.step), 'step': cmd.step, 'force': cmd.force,
-        'f_tot': cmd.f_tot, 'latest_target_step': cmd.latest_target_step,
-        'phase': cmd.phase})
+    return encode('rths_interfaces/msg/ForceCommand', (5,), (
+        *_stamp(schedule, cmd.step), *_LAB, cmd.step, *cmd.force.tolist(), cmd.f_tot,
+        cmd.latest_target_step, cmd.phase))
 
 
 def actuator_state_msg(schedule: Schedule, out: ActuatorOutput) -> bytes:
-    return pack('rths_interfaces/msg/ActuatorState', {
-        'header': header(schedule, out.step), 'step': out.step,
-        'f_command': out.f_command, 'tau_in': out.tau_in, 'theta': out.theta,
-        'theta_dot': out.theta_dot, 'f_out': out.f_out, 'z': out.z,
-        'tracking_error': out.tracking_error})
+    return encode('rths_interfaces/msg/ActuatorState', (5,), (
+        *_stamp(schedule, out.step), *_LAB, out.step, out.f_command, out.tau_in, out.theta,
+        out.theta_dot, out.f_out, out.z, out.tracking_error))
 
 
 def body_wrench_msg(schedule: Schedule, out: ActuatorOutput) -> bytes:
-    return pack('rths_interfaces/msg/BodyWrench', {
-        'header': header(schedule, out.step), 'step': out.step, 'wrench': out.wrench})
+    return encode('rths_interfaces/msg/BodyWrench', (5,), (
+        *_stamp(schedule, out.step), *_LAB, out.step, *out.wrench.tolist()))
 
 
 def fairlead_sample(msg) -> FairleadSample:

@@ -17,6 +17,7 @@ import math
 import os
 import shutil
 import tempfile
+import time
 from pathlib import Path
 
 import moordyn
@@ -66,6 +67,7 @@ class Mooring:
         self._system = None
         self.origin: np.ndarray | None = None
         self.exchanges = 0
+        self.solve_time = 0.0            # wall time inside MoorDyn's Step [s]
 
     @classmethod
     def from_config(cls, config, workdir=None) -> 'Mooring':
@@ -103,7 +105,10 @@ class Mooring:
         if self._system is None:
             raise MooringError(f'MoorDyn could not load {self.input_file}; '
                                f'MoorDyn: {self._moordyn_says()}')
+        # quiet on the console from here on; errors still go to the log file
         moordyn.SetVerbosity(self._system, moordyn.LEVEL_ERR)
+        moordyn.SetLogFile(self._system, str(self.log_file))
+        moordyn.SetLogLevel(self._system, moordyn.LEVEL_WRN)
         self.origin = np.array(moordyn.GetPointPos(moordyn.GetPoint(self._system, self._coupled_id())))
         x, v = self.origin + sample.position, np.asarray(sample.velocity, dtype=float)
         with _console_to(self.log_file):
@@ -128,13 +133,15 @@ class Mooring:
         j = sample.exchange
         x = (self.origin + sample.position).tolist()
         v = np.asarray(sample.velocity, dtype=float).tolist()
+        tic = time.perf_counter()
         try:
-            with _console_to(self.log_file):
+            with _console_to(self.log_file):    # MoorDyn prints its progress on stdout
                 force = moordyn.Step(self._system, x, v, self.schedule.host_time(j),
                                      self.schedule.dt_int)
         except Exception as exc:
             raise MooringError(f'MoorDyn failed in integration step {j}: {exc}; '
                                f'MoorDyn: {self._moordyn_says()}') from None
+        self.solve_time += time.perf_counter() - tic
         force = self._check(force, f'integration step {j} (control step {sample.step})')
         self.exchanges += 1
         return MooringAnswer(sample.step, j, (j + 1) * self.schedule.exchange_every, force)

@@ -103,8 +103,8 @@ class WaveExcitation:
     def __init__(self, sea: WaveComponents, table: ExcitationTable, ramp_time: float = 0.0):
         self.sea = sea
         x = table.at(sea.omega) * sea.amplitude[:, None]
-        self._re = np.ascontiguousarray(x.real.T)   # (6, n)
-        self._im = np.ascontiguousarray(x.imag.T)
+        self.re = np.ascontiguousarray(x.real.T)   # (6, n) [N, N m]
+        self.im = np.ascontiguousarray(x.imag.T)
         self.ramp_time = ramp_time
 
     def ramp(self, t: float) -> float:
@@ -117,7 +117,7 @@ class WaveExcitation:
         if self.sea.omega.size == 0:
             return np.zeros(6)
         arg = self.sea.omega * t + self.sea.phase
-        return self.ramp(t) * (self._re @ np.cos(arg) + self._im @ np.sin(arg))
+        return self.ramp(t) * (self.re @ np.cos(arg) + self.im @ np.sin(arg))
 
     def elevation(self, t: float) -> float:
         return self.ramp(t) * self.sea.elevation(t)

@@ -34,6 +34,12 @@ class MooringNode(RthsNode):
             self.force_pub.publish(msgs.fairlead_force_msg(self.schedule, answer))
         self.step_done(sample.step)
 
+    def on_end(self, msg):
+        if self.core.exchanges:
+            self.event(msg.step, 'timing', f'moordyn_exchanges={self.core.exchanges} '
+                       f'moordyn_s_per_exchange={self.core.solve_time / self.core.exchanges:.9f}')
+        self.finished = True
+
     def close(self):
         self.core.close()
 

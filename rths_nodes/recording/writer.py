@@ -9,9 +9,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from mcap.writer import CompressionType, Writer
-
 from ..topics import QOS_DEPTH, TOPICS
+from .mcap_file import McapFileWriter
 from .schema import message_definition
 
 PROFILE = 'ros2'
@@ -31,25 +30,24 @@ class RunWriter:
     """Append-only MCAP writer for the run's topics."""
 
     def __init__(self, path: str | os.PathLike, metadata: dict[str, dict[str, str]] | None = None,
-                 chunk_size: int = 262144, topics=None):
+                 chunk_size: int = 65536, topics=None):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._stream = open(self.path, 'wb')
-        self._writer = Writer(self._stream, chunk_size=chunk_size,
-                              compression=CompressionType.ZSTD)
-        self._writer.start(profile=PROFILE, library='rths_nodes')
+        self._writer = McapFileWriter(self._stream, PROFILE, 'rths_nodes', chunk_size)
         self._channels: dict[str, int] = {}
         self._sequence: dict[str, int] = {}
         schemas: dict[str, int] = {}
         qos = offered_qos_profiles()
         for name in (topics or TOPICS):
-            topic = TOPICS[name]
-            if topic.type_name not in schemas:
-                schema_name = topic.type_name
-                schemas[topic.type_name] = self._writer.register_schema(
-                    schema_name, 'ros2msg', message_definition(topic.type_name).encode())
-            self._channels[name] = self._writer.register_channel(
-                name, 'cdr', schemas[topic.type_name], {'offered_qos_profiles': qos})
+            type_name = TOPICS[name].type_name
+            if type_name not in schemas:
+                schemas[type_name] = len(schemas) + 1
+                self._writer.register_schema(schemas[type_name], type_name, 'ros2msg',
+                                             message_definition(type_name).encode())
+            self._channels[name] = len(self._channels) + 1
+            self._writer.register_channel(self._channels[name], schemas[type_name], name, 'cdr',
+                                          {'offered_qos_profiles': qos})
             self._sequence[name] = 0
         for key, record in (metadata or {}).items():
             self._writer.add_metadata(key, record)
@@ -59,13 +57,13 @@ class RunWriter:
 
     def write(self, topic: str, time_ns: int, payload: bytes) -> None:
         """Record one serialized message with log/publish time = simulated time [ns]."""
-        self._sequence[topic] += 1
-        self._writer.add_message(self._channels[topic], time_ns, payload, time_ns,
-                                 self._sequence[topic])
+        sequence = self._sequence[topic] = self._sequence[topic] + 1
+        self._writer.add_message(self._channels[topic], sequence, time_ns, time_ns, payload)
         self.count += 1
 
     def flush(self) -> None:
-        self._stream.flush()
+        """Write the current chunk out (the recorder calls this every few hundred steps)."""
+        self._writer.flush_chunk()
 
     def close(self, metadata: dict[str, dict[str, str]] | None = None) -> None:
         if self.closed:

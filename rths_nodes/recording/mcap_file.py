@@ -1,0 +1,177 @@
+"""A small, fast MCAP writer for run recordings (MCAP format version 0).
+
+The general-purpose `mcap` writer costs about 20 µs a message in Python; a run writes ten
+messages every 2 ms step, so the recorder and the engine write their own MCAP here: each
+message is one struct.pack into the current chunk.  Layout:
+
+    magic, Header, Schema*, Channel*, Metadata* (un-chunked, so a truncated file can be read
+    as a stream from the start), then Chunk (zstd) + its MessageIndex records, repeated;
+    DataEnd; summary: Schema*, Channel*, Statistics, MetadataIndex*, ChunkIndex*,
+    SummaryOffset*; Footer, magic.
+
+CRC fields are 0 ("not computed"), which the specification allows.  Interoperability with
+the `mcap`, `mcap-ros2-support` and `rosbags` readers is tested.
+"""
+from __future__ import annotations
+
+import struct
+from collections import defaultdict
+from typing import BinaryIO
+
+import zstandard
+
+MAGIC = b'\x89MCAP0\r\n'
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
+OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_STATISTICS, OP_METADATA = 7, 8, 11, 12
+OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 13, 14, 15
+
+_MESSAGE = struct.Struct('<BQHIQQ')       # opcode, length, channel, sequence, log, publish
+_RECORD = struct.Struct('<BQ')
+
+
+def _string(text: str) -> bytes:
+    data = text.encode()
+    return struct.pack('<I', len(data)) + data
+
+
+def _string_map(mapping: dict[str, str]) -> bytes:
+    body = b''.join(_string(k) + _string(v) for k, v in mapping.items())
+    return struct.pack('<I', len(body)) + body
+
+
+def _record(opcode: int, content: bytes) -> bytes:
+    return _RECORD.pack(opcode, len(content)) + content
+
+
+class McapFileWriter:
+    """Chunked MCAP writer; schemas and channels must be registered before messages."""
+
+    def __init__(self, stream: BinaryIO, profile: str, library: str, chunk_size: int = 65536):
+        self._out = stream
+        self._offset = 0
+        self._chunk_size = chunk_size
+        self._compressor = zstandard.ZstdCompressor(level=1)
+        self._schemas: list[bytes] = []
+        self._channels: list[bytes] = []
+        self._metadata_index: list[bytes] = []
+        self._chunk_indexes: list[bytes] = []
+        self._channel_counts: dict[int, int] = defaultdict(int)
+        self._message_count = 0
+        self._start_time: int | None = None
+        self._end_time = 0
+        self._chunk_count = 0
+        self._new_chunk()
+        self._write(MAGIC)
+        self._write(_record(OP_HEADER, _string(profile) + _string(library)))
+
+    def _write(self, data: bytes) -> None:
+        self._out.write(data)
+        self._offset += len(data)
+
+    def _new_chunk(self) -> None:
+        self._chunk = bytearray()
+        self._chunk_index: dict[int, list[int]] = defaultdict(list)
+        self._chunk_start: int | None = None
+        self._chunk_end = 0
+
+    # -- definitions ----------------------------------------------------------------------
+    def register_schema(self, schema_id: int, name: str, encoding: str, data: bytes) -> None:
+        record = _record(OP_SCHEMA, struct.pack('<H', schema_id) + _string(name)
+                         + _string(encoding) + struct.pack('<I', len(data)) + data)
+        self._schemas.append(record)
+        self._write(record)
+
+    def register_channel(self, channel_id: int, schema_id: int, topic: str, encoding: str,
+                         metadata: dict[str, str]) -> None:
+        record = _record(OP_CHANNEL, struct.pack('<HH', channel_id, schema_id) + _string(topic)
+                         + _string(encoding) + _string_map(metadata))
+        self._channels.append(record)
+        self._write(record)
+
+    def add_metadata(self, name: str, metadata: dict[str, str]) -> None:
+        """A metadata record (written between chunks, indexed in the summary)."""
+        self.flush_chunk()
+        record = _record(OP_METADATA, _string(name) + _string_map(metadata))
+        self._metadata_index.append(_record(OP_METADATA_INDEX, struct.pack(
+            '<QQ', self._offset, len(record)) + _string(name)))
+        self._write(record)
+
+    # -- messages -------------------------------------------------------------------------
+    def add_message(self, channel_id: int, sequence: int, log_time: int, publish_time: int,
+                    data: bytes) -> None:
+        chunk = self._chunk
+        self._chunk_index[channel_id].append(log_time)
+        self._chunk_index[channel_id].append(len(chunk))
+        chunk += _MESSAGE.pack(OP_MESSAGE, 22 + len(data), channel_id, sequence, log_time,
+                               publish_time)
+        chunk += data
+        if self._chunk_start is None or log_time < self._chunk_start:
+            self._chunk_start = log_time
+        if log_time > self._chunk_end:
+            self._chunk_end = log_time
+        self._channel_counts[channel_id] += 1
+        if len(chunk) >= self._chunk_size:
+            self.flush_chunk()
+
+    def flush_chunk(self) -> None:
+        """Compress and write the current chunk with its message indexes."""
+        if not self._chunk:
+            return
+        raw = bytes(self._chunk)
+        compressed = self._compressor.compress(raw)
+        start, end = self._chunk_start, self._chunk_end
+        content = struct.pack('<QQQI', start, end, len(raw), 0) + _string('zstd') + \
+            struct.pack('<Q', len(compressed)) + compressed
+        chunk_offset = self._offset
+        self._write(_record(OP_CHUNK, content))
+        chunk_length = self._offset - chunk_offset
+        index_offsets = {}
+        index_start = self._offset
+        for channel_id, entries in sorted(self._chunk_index.items()):
+            index_offsets[channel_id] = self._offset
+            body = struct.pack(f'<{len(entries)}Q', *entries)
+            self._write(_record(OP_MESSAGE_INDEX, struct.pack('<HI', channel_id, len(body))
+                                + body))
+        offsets = b''.join(struct.pack('<HQ', c, o) for c, o in index_offsets.items())
+        self._chunk_indexes.append(_record(OP_CHUNK_INDEX, struct.pack(
+            '<QQQQ', start, end, chunk_offset, chunk_length) + struct.pack('<I', len(offsets))
+            + offsets + struct.pack('<Q', self._offset - index_start) + _string('zstd')
+            + struct.pack('<QQ', len(compressed), len(raw))))
+        n = sum(len(e) for e in self._chunk_index.values()) // 2
+        self._message_count += n
+        self._start_time = start if self._start_time is None else min(self._start_time, start)
+        self._end_time = max(self._end_time, end)
+        self._chunk_count += 1
+        self._new_chunk()
+        self._out.flush()
+
+    # -- end ------------------------------------------------------------------------------
+    def finish(self) -> None:
+        self.flush_chunk()
+        self._write(_record(OP_DATA_END, struct.pack('<I', 0)))
+        summary_start = self._offset
+        groups = []
+
+        def group(opcode, records):
+            if records:
+                groups.append((opcode, self._offset, sum(len(r) for r in records)))
+                for r in records:
+                    self._write(r)
+
+        group(OP_SCHEMA, self._schemas)
+        group(OP_CHANNEL, self._channels)
+        counts = b''.join(struct.pack('<HQ', c, n) for c, n in sorted(self._channel_counts.items()))
+        statistics = _record(OP_STATISTICS, struct.pack(
+            '<QHIIIIQQ', self._message_count, len(self._schemas), len(self._channels), 0,
+            len(self._metadata_index), self._chunk_count, self._start_time or 0,
+            self._end_time) + struct.pack('<I', len(counts)) + counts)
+        group(OP_STATISTICS, [statistics])
+        group(OP_METADATA_INDEX, self._metadata_index)
+        group(OP_CHUNK_INDEX, self._chunk_indexes)
+        summary_offset_start = self._offset
+        for opcode, start, length in groups:
+            self._write(_record(OP_SUMMARY_OFFSET, struct.pack('<BQQ', opcode, start, length)))
+        self._write(_record(OP_FOOTER, struct.pack('<QQI', summary_start,
+                                                   summary_offset_start, 0)))
+        self._write(MAGIC)
+        self._out.flush()

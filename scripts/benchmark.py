@@ -1,0 +1,88 @@
+#!/usr/bin/env python3
+"""Real-time factor of the virtual RTHS three ways, side by side, for the default case.
+
+    .venv/bin/python scripts/benchmark.py [--duration 20] [--skip-graph]
+
+1. engine: the cores stepped in one process, no DDS (recording to MCAP, and without);
+2. composed: the six rclpy nodes in one process on one EventsExecutor;
+3. separate: the six nodes as six processes (scripts/rths_launch.sh).
+For each: real-time factor (lab time / wall time, from step 0 to the last step), per-step
+wall time p50/p99, and MoorDyn's cost per exchange.  Targets on 2 cores: separate >= 1x,
+composed >= 10x, engine >= 50x.
+"""
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from rths_nodes.config import load_config  # noqa: E402
+from rths_nodes.engine import Engine  # noqa: E402
+from rths_nodes.recording.reader import read_messages  # noqa: E402
+
+
+def engine_row(duration, record, workdir):
+    config = load_config(overrides={'clock': {'duration': duration}})
+    out = Path(workdir) / 'engine.mcap' if record else None
+    result = Engine(config, out, workdir).run()
+    times = np.array(result.step_times) * 1e3
+    return {'rtf': result.steps * config.schedule().dt_con / result.wall_time,
+            'p50': np.percentile(times, 50), 'p99': np.percentile(times, 99),
+            'moordyn': result.mooring_time / max(result.exchanges, 1) * 1e6}
+
+
+def timing_events(path):
+    from rclpy.serialization import deserialize_message
+    from rths_interfaces.msg import RunEvent
+    fields = {}
+    for _, _, payload in read_messages(path, ['rths/event']):
+        event = deserialize_message(payload, RunEvent)
+        if event.kind == 'timing':
+            fields.update(dict(item.split('=') for item in event.reason.split()))
+    return fields
+
+
+def graph_row(duration, composed, workdir):
+    out = Path(workdir) / ('composed.mcap' if composed else 'separate.mcap')
+    env = dict(os.environ, RTHS_SKIP_SETUP='1')
+    cmd = ['bash', str(ROOT / 'scripts' / 'rths_launch.sh'), '--duration', str(duration),
+           '--out', str(out)] + (['--composed'] if composed else [])
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f'{" ".join(cmd)} failed:\n{proc.stdout}\n{proc.stderr}')
+    f = timing_events(out)
+    steps = int(f['steps'])
+    return {'rtf': steps * 0.002 / float(f['wall_time_s']), 'p50': float(f['step_p50_ms']),
+            'p99': float(f['step_p99_ms']),
+            'moordyn': float(f.get('moordyn_s_per_exchange', 'nan')) * 1e6}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--duration', type=float, default=20.0, help='lab time per run [s]')
+    parser.add_argument('--skip-graph', action='store_true')
+    args = parser.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory() as workdir:
+        rows.append(('engine (no recording)', 50, engine_row(args.duration, False, workdir)))
+        rows.append(('engine (MCAP)', 50, engine_row(args.duration, True, workdir)))
+        if not args.skip_graph:
+            rows.append(('graph, one process', 10, graph_row(args.duration, True, workdir)))
+            rows.append(('graph, six processes', 1, graph_row(args.duration, False, workdir)))
+    print(f'default case, {args.duration:g} s lab time = {int(args.duration / 0.002)} steps, '
+          f'{os.cpu_count()} cores')
+    print(f'{"configuration":24s} {"RTF":>8s} {"target":>7s} {"p50 ms":>8s} {"p99 ms":>8s} '
+          f'{"MoorDyn us/exch":>16s}')
+    for name, target, r in rows:
+        print(f'{name:24s} {r["rtf"]:7.2f}x {target:6d}x {r["p50"]:8.3f} {r["p99"]:8.3f} '
+              f'{r["moordyn"]:16.1f}')
+
+
+if __name__ == '__main__':
+    main()
