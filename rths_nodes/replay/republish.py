@@ -5,11 +5,16 @@ channel's `offered_qos_profiles`, as `ros2 bag play` does) and every message goe
 exact bytes recorded (rclpy publishes `bytes` as a serialized message).  Messages leave in
 step order, and within a step in the order they were recorded.
 
-Lock-step: after each step the replayer waits until every matched subscription has
-acknowledged everything published (reliable QoS, `wait_for_all_acked`, like
-`ros2 bag play --wait-for-all-acked`), so none can be lost in transit however slow a
-subscriber is; a subscriber that stops acknowledging for `ack_timeout` seconds ends the replay
-with an error.  Paced: steps go out at `rate` times real time, and late steps are counted.
+Lock-step: as fast as the subscribers acknowledge.  Every `ack_every` steps the replayer
+waits until every matched subscription has acknowledged everything published (reliable QoS,
+`wait_for_all_acked`, like `ros2 bag play --wait-for-all-acked`).  `ack_every` times the
+messages per step stays below the QoS depth, so the writer never has to overwrite a sample a
+subscriber has not received, however slow it is: nothing is lost in transit.  (Waiting after
+every single step would cost a DDS heartbeat round trip, ~0.1 s, per step.)  A subscriber
+that stops acknowledging for `ack_timeout` seconds ends the replay with an error.  What a
+subscriber does with the samples once received is its own business: its reader keeps the
+last `depth` of them per topic.  Paced: steps go out at `rate` times real time, and late steps
+are counted.
 """
 from __future__ import annotations
 
@@ -27,6 +32,9 @@ from .selection import Pacing, StepRange
 log = logging.getLogger(__name__)
 
 CLOCK_TOPIC = '/clock'
+# Lock-step acknowledgement window [steps]: at most 2 messages per topic per step, so 2*500
+# unacknowledged samples stay inside the loop QoS depth (2000).
+ACK_EVERY = 500
 
 
 def qos_from_recording(profile: dict) -> QoSProfile:
@@ -101,8 +109,8 @@ class Republisher(Node):
                 raise ReplayError(f'{topic}: a subscriber did not acknowledge within '
                                   f'{timeout:g} s; stopping rather than lose a message')
 
-    def replay(self, selection: StepRange, pacing: Pacing, ack_timeout: float = 10.0
-               ) -> ReplayResult:
+    def replay(self, selection: StepRange, pacing: Pacing, ack_timeout: float = 10.0,
+               ack_every: int = ACK_EVERY) -> ReplayResult:
         result = ReplayResult()
         start = None
         period = pacing.dt_con_ns / 1e9 / pacing.rate if pacing.rate else 0.0   # [s, wall]
@@ -122,18 +130,17 @@ class Republisher(Node):
                     result.max_lag = max(result.max_lag, -delay)
                     result.late_steps += -delay >= period
             self.publish_clock(messages[0].log_time)
-            used = []
             for m in messages:
                 self.pubs[m.topic].publish(m.data)
-                if m.topic not in used:
-                    used.append(m.topic)
-            if pacing.rate is None:
-                self.wait_acked(used, ack_timeout)
+            if pacing.rate is None and (result.steps + 1) % ack_every == 0:
+                self.wait_acked(list(self.pubs), ack_timeout)
             result.messages += len(messages)
             result.steps += 1
             result.first_step = k if result.first_step is None else result.first_step
             result.last_step = k
-        if pacing.rate is not None:       # let the tail reach reliable subscribers
+        if pacing.rate is None:
+            self.wait_acked(list(self.pubs), ack_timeout)
+        else:                             # let the tail reach reliable subscribers
             try:
                 self.wait_acked(list(self.pubs), min(ack_timeout, 2.0))
             except ReplayError as exc:
