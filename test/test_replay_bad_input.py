@@ -82,10 +82,12 @@ def test_truncated_file_verifies_its_complete_steps_and_inspect_flags_it(run, tm
     assert 'TRUNCATED' in capsys.readouterr().out
 
 
-def test_corrupt_chunk_stops_at_the_damage(run, tmp_path):
+@pytest.mark.parametrize('fill', [b'\xff', b'\x00', b'\x5a\xa5'])
+def test_partial_copy_with_garbage_tail_stops_at_the_damage(run, tmp_path, fill):
+    """A copy whose second half is not the file's (preallocated or overwritten blocks)."""
     data = bytearray(run.read_bytes())
     middle = len(data) // 2
-    data[middle:middle + 64] = bytes(64)
+    data[middle:] = (fill * len(data))[:len(data) - middle]
     bad = tmp_path / 'corrupt.mcap'
     bad.write_bytes(bytes(data))
     with pytest.warns(TruncatedRecordingWarning, match='last complete step'):
