@@ -6,7 +6,8 @@ determinism contract, DESIGN §4, makes its output a function of those inputs an
 configuration):
 
     wec_body         step k, body_wrench of k−1          -> body_state k
-    rate_transition  body_state k, fairlead_force        -> fairlead_state (every N), force_command k
+    rate_transition  body_state k, fairlead_force        -> fairlead_state (every N),
+                                                            force_command k
     mooring          fairlead_state                      -> fairlead_force
     actuator         force_command k, body_state k       -> actuator_state k, body_wrench k,
                                                             safe_stop event
@@ -57,7 +58,7 @@ OUTPUTS = {
 
 # -- configuration ------------------------------------------------------------------------
 def launcher_parameters(path: Path) -> Path:
-    """Where scripts/rths_launch.sh leaves a run's full parameter file: RUN_logs/parameters.yaml."""
+    """Where scripts/rths_launch.sh leaves a run's full parameters: RUN_logs/parameters.yaml."""
     return path.with_name(path.stem + '_logs') / 'parameters.yaml'
 
 
