@@ -111,4 +111,6 @@ actuator:
 recorder:
   ros__parameters:
     output: ''                   # MCAP path; '' = ./rths_run.mcap (the launcher sets --out)
+    run_config: ''               # merged parameter file of the whole run, kept in the MCAP
+                                 # metadata (the launcher sets it); '' = the recorder's own
     chunk_size: 65536            # MCAP chunk size [bytes]; a killed run loses at most one (~0.2 s)

@@ -126,3 +126,67 @@ def encode(type_name: str, string_lengths: tuple[int, ...], values) -> bytes:
     The fast path of the hot messages (rths_nodes.messages); `pack` is the general one and
     the tests check that both give the same bytes."""
     return ENCAPSULATION + layout(type_name, string_lengths).pack(*values)
+
+
+# -- decoding (the nodes' inputs arrive as raw bytes: no Python message objects) ----------
+
+@lru_cache(maxsize=None)
+def _plan(type_name: str) -> tuple:
+    """The message's leaf fields in order: (dotted name, kind, code, size, count), with
+    kind 'fixed' or 'string'."""
+    leaves = []
+
+    def walk(name: str, prefix: str):
+        for field, field_type in _fields(name):
+            dotted = prefix + field
+            if field_type == 'string':
+                leaves.append((dotted, 'string', 'I', 4, 1))
+            elif '[' in field_type:
+                base, count = field_type[:-1].split('[')
+                leaves.append((dotted, 'fixed', *_PRIMITIVES[base], int(count)))
+            elif field_type in _PRIMITIVES:
+                leaves.append((dotted, 'fixed', *_PRIMITIVES[field_type], 1))
+            else:
+                walk(_nested_name(field_type), dotted + '.')
+    walk(type_name, '')
+    return tuple(leaves)
+
+
+@lru_cache(maxsize=None)
+def _run_struct(type_name: str, first: int, last: int, start_mod: int):
+    """Struct for the fixed leaves first..last-1 starting at an offset ≡ start_mod (mod 8)."""
+    builder = _LayoutBuilder()
+    builder.offset = start_mod
+    for _, _, code, size, count in _plan(type_name)[first:last]:
+        builder.primitive(code, size, count)
+    return struct.Struct(''.join(builder.fmt)), builder.offset - start_mod
+
+
+def decode(type_name: str, payload: bytes) -> dict:
+    """{dotted leaf name: value} of a serialized message; arrays as tuples."""
+    if payload[:2] != ENCAPSULATION[:2]:
+        raise ValueError(f'{type_name}: not a little-endian CDR payload')
+    plan = _plan(type_name)
+    out = {}
+    offset = 0                                   # relative to the CDR body
+    i = 0
+    while i < len(plan):
+        if plan[i][1] == 'string':
+            offset += (-offset) % 4
+            (length,) = struct.unpack_from('<I', payload, 4 + offset)
+            out[plan[i][0]] = payload[8 + offset:8 + offset + length - 1].decode()
+            offset += 4 + length
+            i += 1
+            continue
+        j = i
+        while j < len(plan) and plan[j][1] == 'fixed':
+            j += 1
+        layout_, size = _run_struct(type_name, i, j, offset % 8)
+        values = layout_.unpack_from(payload, 4 + offset)
+        offset += size
+        k = 0
+        for name, _, _, _, count in plan[i:j]:
+            out[name] = values[k] if count == 1 else values[k:k + count]
+            k += count
+        i = j
+    return out

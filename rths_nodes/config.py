@@ -163,6 +163,7 @@ SCHEMA: dict[str, dict[str, Spec]] = {
     },
     'recorder': {
         'output': Spec('str', 'path'),
+        'run_config': Spec('str', 'path'),
         'chunk_size': _int('bytes', lambda v: v >= 1024, 'must be >= 1024'),
     },
 }

@@ -61,3 +61,15 @@ def test_padding_is_zero():
     # header: stamp 8 bytes, frame_id 4 + 6 ('flume\0'), then 6 pad bytes before uint64 step
     assert payload[4 + 18:4 + 24] == b'\0' * 6
     assert payload[-3:] == b'\0' * 3      # trailing pad after the uint8 phase
+
+
+@pytest.mark.parametrize('name, payload, fields', CASES, ids=[c[0] for c in CASES])
+def test_decode_reads_what_rclpy_reads(name, payload, fields):
+    type_name = f'rths_interfaces/msg/{name}'
+    ours = cdr.decode(type_name, payload)
+    theirs = deserialize_message(payload, message_class(type_name))
+    assert ours['header.stamp.nanosec'] == theirs.header.stamp.nanosec
+    for key in theirs.get_fields_and_field_types():
+        if key == 'header':
+            continue
+        np.testing.assert_array_equal(np.asarray(ours[key]), np.asarray(getattr(theirs, key)))

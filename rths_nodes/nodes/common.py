@@ -16,6 +16,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from .. import cdr
 from .. import messages as msgs
 from .. import topics as t
 from ..config import (CONFIG_DIR, GLOBAL, SCHEMA, ConfigError, RunConfig, check_node_files,
@@ -35,6 +36,12 @@ def _die_with_parent() -> None:
         libc.prctl(1, signal.SIGTERM)       # PR_SET_PDEATHSIG
     except OSError:
         pass
+
+
+class Fields(dict):
+    """A decoded message: fields by attribute, nested ones by dotted key."""
+
+    __getattr__ = dict.__getitem__
 
 
 class RthsNode(Node):
@@ -83,8 +90,17 @@ class RthsNode(Node):
         return pub
 
     def subscribe(self, topic: str, callback, raw: bool = False):
-        return self.create_subscription(t.message_class(t.TOPICS[topic].type_name), topic,
-                                        callback, LOOP_QOS, raw=raw)
+        """Subscribe with the loop QoS.  The callback gets the raw bytes (raw=True) or the
+        message decoded by rths_nodes.cdr as Fields (attribute access, arrays as tuples):
+        several times cheaper than rclpy's Python message objects."""
+        type_name = t.TOPICS[topic].type_name
+        if raw:
+            handler = callback
+        else:
+            def handler(payload):
+                callback(Fields(cdr.decode(type_name, payload)))
+        return self.create_subscription(t.message_class(type_name), topic, handler, LOOP_QOS,
+                                        raw=True)
 
     def step_done(self, step: int) -> None:
         self.step_done_pub.publish(msgs.step_done_msg(self.schedule, step, self.get_name()))

@@ -10,6 +10,7 @@ from collections import defaultdict
 from .. import topics as t
 from ..recording.cdr import stamp_and_step
 from ..recording.writer import RunWriter
+from ..config import load_config
 from ..run_metadata import run_metadata
 from .common import READY, RthsNode, spin_node
 
@@ -22,7 +23,11 @@ class RecorderNode(RthsNode):
         out = self.params['output']
         if not out:
             out = os.path.join(os.getcwd(), 'rths_run.mcap')
-        self.writer = RunWriter(out, run_metadata(self.config, 'graph'),
+        run_config = self.config
+        if self.params['run_config']:
+            # the whole run's configuration, as every node was started with it
+            run_config = load_config([self.params['run_config']])
+        self.writer = RunWriter(out, run_metadata(run_config, 'graph'),
                                 self.params['chunk_size'])
         self.get_logger().info(f'recording to {self.writer.path}')
         self.counts = defaultdict(lambda: defaultdict(int))

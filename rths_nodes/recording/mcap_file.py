@@ -9,12 +9,14 @@ message is one struct.pack into the current chunk.  Layout:
     DataEnd; summary: Schema*, Channel*, Statistics, MetadataIndex*, ChunkIndex*,
     SummaryOffset*; Footer, magic.
 
-CRC fields are 0 ("not computed"), which the specification allows.  Interoperability with
+Each chunk carries the CRC-32 of its uncompressed records; the data-section and summary
+CRCs are 0 ("not computed"), which the specification allows.  Interoperability with
 the `mcap`, `mcap-ros2-support` and `rosbags` readers is tested.
 """
 from __future__ import annotations
 
 import struct
+import zlib
 from collections import defaultdict
 from typing import BinaryIO
 
@@ -120,7 +122,7 @@ class McapFileWriter:
         raw = bytes(self._chunk)
         compressed = self._compressor.compress(raw)
         start, end = self._chunk_start, self._chunk_end
-        content = struct.pack('<QQQI', start, end, len(raw), 0) + _string('zstd') + \
+        content = struct.pack('<QQQI', start, end, len(raw), zlib.crc32(raw)) + _string('zstd') + \
             struct.pack('<Q', len(compressed)) + compressed
         chunk_offset = self._offset
         self._write(_record(OP_CHUNK, content))
