@@ -4,8 +4,8 @@ Why not rclpy.serialization: its buffers are not cleared, so alignment padding c
 whatever bytes were in memory, and the same message serializes to different bytes from one
 call to the next.  The determinism contract is about bytes, so every node publishes the bytes
 made here (rclpy publishes `bytes` as a serialized message unchanged), the engine records the
-same bytes, and padding is always zero.  Payloads are padded with zeros to a multiple of 4 bytes, as they arrive from DDS.  It is
-also several times faster: one struct.pack
+same bytes, and padding is always zero.  Payloads are padded with zeros to a multiple of 4
+bytes, as they arrive from DDS.  It is also several times faster: one struct.pack
 per message.
 
 A layout is compiled once per message type and set of string lengths: the message's fields

@@ -109,7 +109,8 @@ class Mooring:
         moordyn.SetVerbosity(self._system, moordyn.LEVEL_ERR)
         moordyn.SetLogFile(self._system, str(self.log_file))
         moordyn.SetLogLevel(self._system, moordyn.LEVEL_WRN)
-        self.origin = np.array(moordyn.GetPointPos(moordyn.GetPoint(self._system, self._coupled_id())))
+        fairlead = moordyn.GetPoint(self._system, self._coupled_id())
+        self.origin = np.array(moordyn.GetPointPos(fairlead))
         x, v = self.origin + sample.position, np.asarray(sample.velocity, dtype=float)
         with _console_to(self.log_file):
             err = moordyn.Init(self._system, x.tolist(), v.tolist())
@@ -122,7 +123,8 @@ class Mooring:
 
     def _coupled_id(self) -> int:
         for i in range(1, moordyn.GetNumberPoints(self._system) + 1):
-            if moordyn.GetPointType(moordyn.GetPoint(self._system, i)) == moordyn.POINT_TYPE_COUPLED:
+            point = moordyn.GetPoint(self._system, i)
+            if moordyn.GetPointType(point) == moordyn.POINT_TYPE_COUPLED:
                 return i
         raise MooringError(f'{self.input_file} has no Coupled point for the fairlead')
 

@@ -42,8 +42,8 @@ class RunSummary:
             f'run:                 {self.end_reason}',
             f'steps:               {self.steps}',
             f'simulated time:      {self.simulated_time:.3f} s (lab)',
-            f'wall time:           ' + (f'{self.wall_time:.2f} s' if self.wall_time else 'n/a'),
-            f'real-time factor:    ' + (f'{rtf:.2f}x' if rtf else 'n/a'),
+            'wall time:           ' + (f'{self.wall_time:.2f} s' if self.wall_time else 'n/a'),
+            'real-time factor:    ' + (f'{rtf:.2f}x' if rtf else 'n/a'),
             f'body heave range:    {self.heave_min * 1000:+.1f} .. {self.heave_max * 1000:+.1f} mm'
             ' (lab)',
             f'tether tension lab:  mean {lab[0]:.2f} N, max {lab[1]:.2f} N, min {lab[2]:.2f} N',

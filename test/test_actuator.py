@@ -78,3 +78,18 @@ def test_persistent_tracking_error_trips_a_safe_stop():
         if out.safe_stop:
             break
     assert 'tracking error' in out.safe_stop
+
+
+def test_a_safe_stop_ends_the_run_and_is_recorded(tmp_path):
+    from rclpy.serialization import deserialize_message
+    from rths_interfaces.msg import RunEvent
+
+    from rths_nodes.engine import Engine
+    from rths_nodes.recording.reader import read_messages
+    cfg = config_with(clock={'duration': 10.0}, actuator={'limits.load_cell_rating': 235.0})
+    result = Engine(cfg, tmp_path / 'stop.mcap', tmp_path).run()
+    assert result.end_reason.startswith('safe_stop') and result.steps < 5000
+    events = [deserialize_message(p, RunEvent)
+              for _, _, p in read_messages(tmp_path / 'stop.mcap', ['rths/event'])]
+    stops = [e for e in events if e.kind == 'safe_stop']
+    assert stops and 'load cell rating' in stops[0].reason and stops[0].step == result.steps - 1

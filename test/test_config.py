@@ -1,6 +1,5 @@
 """Invalid configurations are refused before anything starts, naming the key."""
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest

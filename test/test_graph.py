@@ -134,3 +134,15 @@ def test_interrupt_or_kill_leaves_no_orphans_and_a_readable_mcap(tmp_path, ros_e
     n = steps_recorded(out)
     assert n > 200
     assert any(e.kind for e in events(out)) or n > 0
+
+
+def test_realtime_mode_paces_steps_at_the_control_rate(tmp_path, ros_env):
+    out = tmp_path / 'rt.mcap'
+    proc = launch(out, ros_env, '--duration', 1, '--mode', 'realtime')
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    timing = [e for e in events(out) if e.kind == 'timing' and e.node == 'clock'][0]
+    fields = dict(item.split('=') for item in timing.reason.split())
+    assert float(fields['wall_time_s']) >= 0.998 * (int(fields['steps']) - 1) * 0.002
+    assert 'overruns' in fields
+    # an overrun, if any, is an event of its own
+    assert len([e for e in events(out) if e.kind == 'overrun']) == int(fields['overruns'])

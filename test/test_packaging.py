@@ -3,7 +3,6 @@ through ament_index_python, each one starts and stops cleanly."""
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 

@@ -59,8 +59,8 @@ class RthsNode(Node):
         self.finished = False
         self.ready = False
         self._publishers_by_topic = {}
-        self.step_done_pub = self.create_publisher(t.message_class(t.TOPICS[t.STEP_DONE].type_name),
-                                                   t.STEP_DONE, LOOP_QOS)
+        self.step_done_pub = self.create_publisher(
+            t.message_class(t.TOPICS[t.STEP_DONE].type_name), t.STEP_DONE, LOOP_QOS)
         self.event_pub = self.create_publisher(t.message_class(t.TOPICS[t.EVENT].type_name),
                                                t.EVENT, LOOP_QOS)
         self.create_subscription(t.message_class(t.TOPICS[t.EVENT].type_name), t.EVENT,
