@@ -52,6 +52,7 @@ def main(argv=None) -> int:
             config.sections[node][key] = str(config.resolve_path(config.sections[node][key]))
     config.sections['recorder']['output'] = str(Path(args.out).resolve())
     config.sections['recorder']['run_config'] = str(Path(args.write).resolve())
+    Path(args.write).parent.mkdir(parents=True, exist_ok=True)
     Path(args.write).write_text(config.to_yaml())
     return 0
 

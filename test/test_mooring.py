@@ -1,5 +1,6 @@
 """The MoorDyn tether against independent numbers: a hand solution and MoorPy."""
 import math
+import re
 import shutil
 
 import numpy as np
@@ -69,7 +70,8 @@ def test_stretching_the_line_raises_the_tension_by_its_axial_stiffness(tmp_path)
 
 def test_instability_stops_with_moordyns_message(tmp_path):
     unstable = tmp_path / 'unstable.txt'
-    text = TETHER.read_text().replace('0.002     dtM', '0.5       dtM')
+    text = re.sub(r'^\S+(\s+dtM)', r'0.5\1', TETHER.read_text(), flags=re.M)
+    assert '0.5     dtM' in text
     unstable.write_text(text)
     mooring, _ = None, None
     with pytest.raises(MooringError) as info:

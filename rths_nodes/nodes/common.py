@@ -133,10 +133,11 @@ class RthsNode(Node):
             self.step_done(READY)
 
     def mark_started(self) -> None:
-        """Called on the first step: stop repeating the readiness handshake."""
-        self.ready = True
-        if self._ready_timer is not None:
-            self._ready_timer.cancel()
+        """Called on every input: the first one stops the readiness handshake."""
+        if not self.ready:
+            self.ready = True
+            if self._ready_timer is not None:
+                self._ready_timer.cancel()
 
     # -- run end --------------------------------------------------------------------------
     def _on_event(self, msg) -> None:
