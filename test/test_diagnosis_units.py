@@ -83,9 +83,31 @@ def test_held_out_test_detects_improvement_only():
     noise = rng.standard_normal(20000)
     before = {('a', 'f'): noise + 0.2 * np.sin(np.arange(20000) / 50)}
     after = {('a', 'f'): noise}
-    assert held_out_test(before, after, 1.0)[1] < 1e-6
+    # the resolution of a Monte-Carlo permutation p is 1/(FLIPS + 1)
+    assert held_out_test(before, after, 1.0)[1] < 1e-3
     assert held_out_test(after, before, 1.0)[1] > 0.5
     assert held_out_test(after, {('a', 'f'): noise + 0.0}, 1.0)[1] == 1.0
+
+
+def test_held_out_sign_flip_test_is_exact_and_robust_to_one_large_block():
+    rng = np.random.default_rng(1)
+    # an improvement everywhere, huge in one output and one block (a t-test loses it there)
+    noise = rng.standard_normal(18000)
+    gain = np.where(np.arange(18000) < 3000, 30.0, 0.5)
+    before = {('v', 'f'): noise + 0.4 * np.sin(np.arange(18000) / 40),
+              ('v', 'theta'): noise + gain * np.sin(np.arange(18000) / 300)}
+    after = {('v', 'f'): noise, ('v', 'theta'): noise}
+    stat, p = held_out_test(before, after, {('v', 'f'): 1.0, ('v', 'theta'): 100.0})
+    assert stat > 0 and p < 1e-3
+    # under H0 (two equally wrong models, correlated noise) the level is kept
+    rejections = 0
+    for seed in range(200):
+        r = np.random.default_rng(100 + seed)
+        n = np.convolve(r.standard_normal(6000), np.ones(5) / np.sqrt(5), 'same')
+        c1 = 0.1 * np.sin(np.arange(6000) / 70.0 + r.uniform(0, 6))
+        c2 = 0.1 * np.sin(np.arange(6000) / 90.0 + r.uniform(0, 6))
+        rejections += held_out_test({('a', 'f'): n + c1}, {('a', 'f'): n + c2}, 5.0)[1] < 0.05
+    assert rejections <= 20          # 5 % of 200 is 10; binomial 99.9 % bound ≈ 20
 
 
 def test_model_file_errors_name_the_key(tmp_path):

@@ -105,7 +105,7 @@ def _markdown(r: dict, figures: dict) -> str:
                   f'Held-out RMSE {_fmt(f["validation_rmse_before"])} → '
                   f'{_fmt(f["validation_rmse_after"])}  ',
                   f'Evidence: ΔBIC = {ev["delta_bic"]:.1f} (threshold {ev["bic_threshold"]}), '
-                  f'held-out t = {ev["held_out_t"]:.2f}, p = {ev["held_out_p"]:.2g}.  ',
+                  f'held-out sign-flip test p = {ev["held_out_p"]:.2g}.  ',
                   f'Why: {ev["why"]}', '']
         for g in f['located']['regimes'][:3]:
             lines.append(f'- acts in {g["where"]}: mean square {g["ms_before"]:.3g} → '

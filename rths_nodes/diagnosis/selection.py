@@ -10,8 +10,8 @@
        Bayesian information criterion with the effective sample count,
            ΔBIC = n_eff·ln(RSS_before / RSS_after) − k·ln n_eff,  n_eff = n / τ_int,
        is accepted only if ΔBIC > BIC_THRESHOLD on the estimation data AND the held-out data
-       improve significantly (one-sided paired t-test on the per-block mean-square residual
-       difference, p < HELD_OUT_ALPHA).  Repeat while a term is accepted.
+       improve significantly (one-sided sign-flip permutation test on the per-block
+       mean-square residual differences, `held_out_test`, p < HELD_OUT_ALPHA).  Repeat while a term is accepted.
     5. Candidates the data cannot tell from the accepted one (ΔBIC within BIC_THRESHOLD, or a
        contribution correlated > 0.9 with it and at least half its ΔBIC) are reported as
        confusable_with, with the experiment that would separate them.
@@ -23,7 +23,6 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import stats
 from scipy.optimize import least_squares
 
 from rths_nodes.diagnosis import locate
@@ -35,7 +34,9 @@ logger = logging.getLogger(__name__)
 BIC_THRESHOLD = 10.0     # "very strong" evidence on the Kass–Raftery scale
 HELD_OUT_ALPHA = 0.01    # one-sided level of the held-out test
 MAX_TERMS = 4
-MIN_BLOCKS = 10
+MIN_BLOCKS = 10         # per held-out series
+MAX_BLOCKS = 20         # per held-out series
+FLIPS = 20000           # random sign assignments of the held-out test
 
 
 @dataclass
@@ -194,27 +195,57 @@ def _tau_eff(split, datasets, res) -> float:
     return float(np.mean(taus)) if taus else 1.0
 
 
-def held_out_test(before: dict, after: dict, tau: float) -> tuple[float, float]:
-    """One-sided paired test that `after` has the smaller mean-square normalised residual.
+def held_out_test(before: dict, after: dict, tau: float | dict,
+                  n_flips: int = FLIPS) -> tuple[float, float]:
+    """One-sided sign-flip (permutation) test that `after` has the smaller mean-square
+    normalised residual on the held-out data.
 
-    Each validation series is cut into blocks of ≥ 50·τ_int samples (at least MIN_BLOCKS in
-    all); the per-block differences of the mean square are tested with a t-test.  Returns
-    (t statistic, p-value)."""
-    diffs = []
-    total = sum(v.size for v in before.values())
-    block = int(max(50 * tau, 20))
-    block = int(min(block, max(total // (MIN_BLOCKS * 2), 20)))
+    Each validation series (dataset, output) is cut into contiguous blocks of
+    max(50·τ_int, n/MAX_BLOCKS) samples, but at least MIN_BLOCKS blocks: long against the noise
+    correlation, so that blocks are close to independent, and no shorter than 1/MAX_BLOCKS of
+    the series, so that slow structure in the residual difference cannot fake many
+    independent pieces of evidence.  The statistic is the weighted sum of the per-block
+    differences d_b = mean(before²) − mean(after²), each series weighted by 1/(N_s·mean|d_b|)
+    so that every output counts equally whatever its unit; |d_b| is unchanged by a sign flip,
+    so the weights keep the test exact.  Under H0 (no held-out improvement) every d_b is
+    symmetric about zero, and p is the share of sign assignments whose statistic reaches the
+    observed one (all 2^B of them for B ≤ 16 blocks, else FLIPS random ones with a fixed seed;
+    the observed one counted, so p ≥ 1/(number of assignments + 1)).
+    `tau` is one τ_int for all series or {series key: τ_int}.  Returns (statistic, p)."""
+    diffs, weights = [], []
     for key in before:
         a, b = before[key], after[key]
-        nb = a.size // block
-        for i in range(nb):
-            s = slice(i * block, (i + 1) * block)
-            diffs.append(np.mean(a[s] ** 2) - np.mean(b[s] ** 2))
-    diffs = np.asarray(diffs)
-    if diffs.size < 3 or np.std(diffs) == 0:
+        t = tau.get(key, 1.0) if isinstance(tau, dict) else tau
+        n = a.size
+        block = int(max(50 * t, n // MAX_BLOCKS, 1))
+        block = int(min(block, max(n // MIN_BLOCKS, 1)))
+        nb = n // block
+        if nb < 1:
+            continue
+        d = np.array([np.mean(a[i * block:(i + 1) * block] ** 2) -
+                      np.mean(b[i * block:(i + 1) * block] ** 2) for i in range(nb)])
+        scale = float(np.mean(np.abs(d)))
+        if scale == 0:
+            continue
+        diffs.append(d)
+        weights.append(np.full(nb, 1.0 / (nb * scale)))
+    if not diffs:
         return 0.0, 1.0
-    t = float(diffs.mean() / (diffs.std(ddof=1) / np.sqrt(diffs.size)))
-    return t, float(stats.t.sf(t, diffs.size - 1))
+    x = np.concatenate(diffs) * np.concatenate(weights)
+    stat = float(x.sum())
+    m = x.size
+    if m <= 16:
+        signs = 1.0 - 2.0 * ((np.arange(2 ** m)[:, None] >> np.arange(m)) & 1)
+        null = signs @ x
+        p = float(np.mean(null >= stat - 1e-12 * np.sum(np.abs(x))))
+    else:
+        rng = np.random.default_rng(20260)
+        null = np.empty(n_flips)
+        for i in range(0, n_flips, 4096):
+            k = min(4096, n_flips - i)
+            null[i:i + k] = rng.choice((-1.0, 1.0), size=(k, m)) @ x
+        p = float((1 + np.sum(null >= stat - 1e-12 * np.sum(np.abs(x)))) / (n_flips + 1))
+    return stat, p
 
 
 def rmse(family, datasets, nominal, mechanisms, output=None) -> dict:
@@ -306,7 +337,7 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                                           current.mechanisms)
         val_after = normalised_residuals(family, split.validation, split, fbest.nominal,
                                          fbest.mechanisms)
-        tstat, p_val = held_out_test(val_before, val_after, tau)
+        tstat, p_val = held_out_test(val_before, val_after, split.tau)
         rm_before = rmse(family, split.validation, current.nominal, current.mechanisms)
         rm_after = rmse(family, split.validation, fbest.nominal, fbest.mechanisms)
         ms_b = float(_stack(val_before) @ _stack(val_before))
@@ -346,7 +377,7 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                 'delta_bic': dbic, 'bic_threshold': BIC_THRESHOLD,
                 'n_eff': n_eff, 'tau_int': tau,
                 'estimation_rss_ratio': float(fbest.cost / current.cost),
-                'held_out_t': tstat, 'held_out_p': p_val, 'held_out_alpha': HELD_OUT_ALPHA,
+                'held_out_statistic': tstat, 'held_out_test': 'sign-flip permutation over blocks', 'held_out_p': p_val, 'held_out_alpha': HELD_OUT_ALPHA,
                 'validation_normalised_ms_ratio': ms_a / ms_b,
                 'why': _why(best, located, dbic, p_val),
                 'ranking': ranking},

@@ -296,8 +296,11 @@ class ActuatorFamily(ModelFamily):
         k = self.nominal['cable_stiffness']
         guesses = {
             'coulomb_friction': [{'delta_tau_c': 0.05}, {'delta_tau_c': -0.05}],
-            'stribeck_friction': [{'tau_s': ts, 'v_s': v} for ts in (0.1, 0.5)
-                                  for v in (1e-3, 3e-3, 1e-2, 3e-2, 1e-1)],
+            # a grid: the cost has local minima along v_s (few samples carry it), and one
+            # evaluation costs milliseconds
+            'stribeck_friction': [{'tau_s': ts, 'v_s': float(v)}
+                                  for ts in (0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
+                                  for v in np.logspace(-3.3, -0.7, 14)],
             'viscous_friction': [{'delta_b': 1.0}, {'delta_b': -1.0}],
             'quadratic_friction': [{'coefficient': 1.0}],
             'cable_damping': [{'coefficient': c} for c in (1e3, 3e4)],
