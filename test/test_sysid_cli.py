@@ -73,3 +73,9 @@ def test_fit_refuses_too_short(bench_dir, tmp_path, capsys):
     short.write_text('\n'.join(lines) + '\n')
     assert main(['sysid', 'fit', str(short), '--out', str(tmp_path / 'o')]) == 1
     assert 'short.csv' in capsys.readouterr().err
+    # the identified file layers over the run configuration unchanged and runs the actuator
+    from rths_nodes.actuator import Actuator
+    from rths_nodes.config import CONFIG_DIR, load_config
+    config = load_config([CONFIG_DIR / 'default.yaml', out / 'actuator_identified.yaml'])
+    assert config.node('actuator')['motor.coulomb_friction'] == params.coulomb_friction
+    Actuator.from_config(config).step(0, 230.0, [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0])
