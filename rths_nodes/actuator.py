@@ -118,7 +118,7 @@ class Actuator:
     def line_geometry(self, fairlead_displacement: np.ndarray):
         """Line length change z [m] and unit direction fairlead -> pulley."""
         to_pulley = self.pulley - (self.fairlead + fairlead_displacement)
-        length = float(np.linalg.norm(to_pulley))
+        length = math.sqrt(to_pulley[0] ** 2 + to_pulley[1] ** 2 + to_pulley[2] ** 2)
         return length - self.rest_length, to_pulley / length
 
     def _interlock(self, f_cmd: float, tau: float, error_tripped: bool) -> str:

@@ -74,4 +74,4 @@ class PredictorCorrector:
         if latest == 0 and phase == PHASE_PREDICT:
             phase = PHASE_HOLD
         values = [self.targets[-1 - n][1] for n in range(self.order + 1)]
-        return sum(w * v for w, v in zip(weights, values)), phase
+        return weights @ np.array(values), phase

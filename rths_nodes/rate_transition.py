@@ -7,6 +7,7 @@ lab-scale force vector f from the predictor-corrector and its magnitude f_tot.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,7 +38,7 @@ class MooringAnswer:
 
     @property
     def tension(self) -> float:
-        return float(np.linalg.norm(self.force))
+        return math.hypot(*self.force)
 
 
 @dataclass(frozen=True)
@@ -94,5 +95,5 @@ class RateTransition:
         if self.predictor is None:
             raise ValueError(f'rate_transition: step {step} before the initial mooring force')
         force, phase = self.predictor.command(step)
-        return ForceCommandOut(step, force, float(np.linalg.norm(force)), phase,
+        return ForceCommandOut(step, force, math.hypot(*force), phase,
                                self.predictor.latest_time * self.schedule.exchange_every)
