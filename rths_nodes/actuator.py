@@ -28,7 +28,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .motor_model import MotorCableParams, substep, zoh_matrices
+from .actuator_mechanisms import (augmented_substep, line_force, mechanism_vector,
+                                  plant_tables, saturate)
+from .motor_model import MotorCableParams
 from .rigid_body import cross, rotation
 from .timing import Schedule
 
@@ -50,27 +52,56 @@ class ActuatorOutput:
 
 
 @njit(cache=True)
-def _inner_loop(theta, theta_dot, integral, f_command, feedforward, z0, z_rate, noise,
-                p, phi_gamma, kp, ki, dt_sub, torque_limit):
+def _inner_loop(state, history, f_command, feedforward, z0, z_rate, noise, p, m, tables,
+                kp, ki, dt_sub, lag, torque_limit):
     """The controller's substeps within one control step, each followed by one exact
-    substep of the Eq. 3 plant.  Returns θ, θ̇, ∫e, the last torque applied, the mean line
-    force over the step [N] and the largest |torque| the controller asked for [N m]; the
-    applied torque never exceeds torque_limit."""
-    k_cable, k_motor, r = p[3], p[4], p[5]
+    substep of the plant (Eq. 3 plus any identified mechanisms).
+
+    state = [θ, θ̇, ∫e, e_v, history head] is updated in place; history holds past torque
+    commands for a time delay of `lag` substeps.  Returns the last torque commanded, the
+    mean true line force over the step [N] and the largest |torque| the controller asked
+    for [N m]; the torque applied never exceeds torque_limit."""
+    p_taut, pg_taut, p_slack, pg_slack, relax = tables
+    r, k_motor = p[5], p[4]
+    theta, theta_dot, integral, e_v = state[0], state[1], state[2], state[3]
+    head = int(state[4])
+    size = history.shape[0]
     force_sum, tau, requested = 0.0, 0.0, 0.0
+    z_dot = z_rate
     n = noise.shape[0]
     for i in range(n):
         z = z0 + z_rate * i * dt_sub
-        error = f_command - (k_cable * (z + r * theta) + noise[i])
+        f_meas = line_force(theta, theta_dot, e_v, z, z_dot, p, m) + m[12] + noise[i]
+        error = f_command - f_meas
         integral += error * dt_sub
         tau = feedforward + r * k_motor * theta + r * (kp * error + ki * integral)
         if not np.isfinite(tau):
             tau, requested = 0.0, np.inf
         requested = max(requested, abs(tau))
         tau = max(-torque_limit, min(torque_limit, tau))
-        theta, theta_dot = substep(theta, theta_dot, tau, z, p, phi_gamma)
-        force_sum += k_cable * (z + z_rate * dt_sub + r * theta)
-    return theta, theta_dot, integral, tau, force_sum / n, requested
+        head = (head + 1) % size
+        history[head] = tau
+        whole = int(lag)
+        frac = lag - whole
+        late = history[(head - whole) % size]
+        later = history[(head - whole - 1) % size]
+        motor_tau = saturate((1.0 - frac) * late + frac * later, m)
+        theta, theta_dot, e_v = augmented_substep(theta, theta_dot, e_v, motor_tau, z, z_dot,
+                                                  p, m, p_taut, pg_taut, p_slack, pg_slack,
+                                                  relax)
+        force_sum += line_force(theta, theta_dot, e_v, z + z_rate * dt_sub, z_dot, p, m)
+    state[0], state[1], state[2], state[3], state[4] = theta, theta_dot, integral, e_v, head
+    return tau, force_sum / n, requested
+
+
+def mechanisms_from(params: dict) -> dict[str, dict[str, float]]:
+    """`mechanisms.<name>.<parameter>` keys -> {name: {parameter: value}}."""
+    found: dict[str, dict[str, float]] = {}
+    for key, value in params.items():
+        if key.startswith('mechanisms.'):
+            _, name, parameter = key.split('.', 2)
+            found.setdefault(name, {})[parameter] = value
+    return found
 
 
 def motor_params_from(params: dict) -> MotorCableParams:
@@ -88,7 +119,12 @@ class Actuator:
         self._p = self.motor.as_array()
         self.substeps = schedule.controller_substeps
         self.dt_sub = schedule.dt_con / self.substeps
-        self._phi_gamma = zoh_matrices(self._p, self.dt_sub)
+        self.mechanisms = mechanisms_from(params)
+        self._m = mechanism_vector(self.mechanisms)
+        self._tables = plant_tables(self._p, self._m, self.dt_sub)
+        self._lag = self._m[10] / self.dt_sub           # time delay [substeps]
+        self._history = np.zeros(int(self._lag) + 3)     # torque commands, for the delay
+        self._state = np.zeros(5)                        # θ, θ̇, ∫e, e_v, history head
         self.kp = params['controller.feedback_gain']
         self.ki = params['controller.integral_gain']
         self.friction_compensation = params['controller.friction_compensation']
@@ -104,10 +140,7 @@ class Actuator:
         self.rest_length = float(np.linalg.norm(self.pulley - self.fairlead))
         self.rng = np.random.Generator(np.random.PCG64(
             np.random.SeedSequence([params['seed'], 2])))
-        self.theta: float | None = None
-        self.theta_dot = 0.0
-        self.integral = 0.0
-        self.previous_command: float | None = None
+        self.previous_command: float | None = None     # None until the first step
         self.over_limit_steps = 0
         self.last_step: int | None = None
 
@@ -150,8 +183,9 @@ class Actuator:
         z0, direction = self.line_geometry(np.asarray(fairlead_displacement))
         z_rate = -float(direction @ fairlead_velocity)
         z_rate_measured = -float(direction @ measured_fairlead_velocity)
-        if self.theta is None:           # start at rest, carrying the first command
-            self.theta = m.equilibrium_angle(f_command, z0)
+        if self.previous_command is None:     # start at rest, carrying the first command
+            self._state[0] = m.equilibrium_angle(f_command, z0)
+            self._history[:] = m.static_torque(f_command, z0)
             self.previous_command = f_command
         f_rate = (f_command - self.previous_command) / self.schedule.dt_con
         self.previous_command = f_command
@@ -163,14 +197,14 @@ class Actuator:
             feedforward += m.viscous_damping * theta_dot_ref + m.coulomb_friction * math.tanh(
                 theta_dot_ref / FRICTION_COMPENSATION_SPEED)
         noise = self.rng.standard_normal(self.substeps) * self.noise
-        theta, theta_dot, self.integral, tau, mean_force, requested = _inner_loop(
-            self.theta, self.theta_dot, self.integral, f_command, feedforward, z0, z_rate,
-            noise, p, self._phi_gamma, self.kp, self.ki, self.dt_sub, self.torque_limit)
+        tau, mean_force, requested = _inner_loop(
+            self._state, self._history, f_command, feedforward, z0, z_rate, noise, p, self._m,
+            self._tables, self.kp, self.ki, self.dt_sub, self._lag, self.torque_limit)
         reason = self._interlock(f_command, requested, False)
-        self.theta, self.theta_dot = theta, theta_dot
+        theta, theta_dot, e_v = self._state[0], self._state[1], self._state[3]
         z_end = z0 + z_rate * self.schedule.dt_con
-        f_true = k_cable * (z_end + r * theta)
-        f_out = f_true + noise[-1]
+        f_out = line_force(theta, theta_dot, e_v, z_end, z_rate, p, self._m) + self._m[12] \
+            + noise[-1]
         error = f_command - f_out
         self.over_limit_steps = self.over_limit_steps + 1 if abs(error) > self.tracking_limit \
             else 0

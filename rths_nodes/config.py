@@ -225,6 +225,23 @@ def _coerce(node: str, key: str, spec: Spec, value: Any, where: str):
     return value
 
 
+def _mechanism_parameter(key: str, value: Any, where: str) -> float:
+    """actuator.mechanisms.<mechanism>.<parameter> (written by `rths diagnose`)."""
+    from .actuator_mechanisms import PARAMS, mechanism_vector
+    parts = key.split('.')
+    if len(parts) != 3 or parts[1] not in PARAMS or parts[2] not in PARAMS[parts[1]]:
+        known = '; '.join(f'{m}: {", ".join(p)}' for m, p in PARAMS.items())
+        raise ConfigError(f'{where}: unknown key actuator.{key} (mechanisms and their '
+                          f'parameters: {known})')
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f'{where}: actuator.{key} = {value!r} is not a number')
+    try:
+        mechanism_vector({parts[1]: {parts[2]: value}})
+    except ValueError as exc:
+        raise ConfigError(f'{where}: actuator.{key}: {exc}') from None
+    return float(value)
+
+
 def validate_section(node: str, flat: dict[str, Any], where: str = 'configuration',
                      partial: bool = False) -> dict[str, Any]:
     """Check one node's flat parameters against SCHEMA; returns coerced values."""
@@ -235,6 +252,9 @@ def validate_section(node: str, flat: dict[str, Any], where: str = 'configuratio
     out = {}
     for key, value in flat.items():
         if key in ROS_BUILTIN_PARAMETERS:
+            continue
+        if node == 'actuator' and key.startswith('mechanisms.'):
+            out[key] = _mechanism_parameter(key, value, where)
             continue
         if key not in schema:
             raise ConfigError(f'{where}: unknown key {node}.{key} (known keys of {node}: '

@@ -93,3 +93,47 @@ def test_a_safe_stop_ends_the_run_and_is_recorded(tmp_path):
               for _, _, p in read_messages(tmp_path / 'stop.mcap', ['rths/event'])]
     stops = [e for e in events if e.kind == 'safe_stop']
     assert stops and 'load cell rating' in stops[0].reason and stops[0].step == result.steps - 1
+
+
+def test_identified_mechanisms_are_accepted_and_simulated(tmp_path):
+    """A model YAML from `rths diagnose` (motor + mechanisms) layers over the run config;
+    a load-cell offset f0 makes the controller hold the *reading* at the command, so the
+    true line force on the body is the command minus f0."""
+    from rths_nodes.config import CONFIG_DIR, load_config
+    model = tmp_path / 'improved.yaml'
+    model.write_text((CONFIG_DIR / 'actuator.yaml').read_text() + (
+        '    mechanisms:\n      offset: {f0: 5.0}\n      cable_damping: {coefficient: 800.0}\n'))
+    config = load_config([CONFIG_DIR / 'default.yaml', model],
+                         overrides={'actuator': {'load_cell_noise': 0.0}})
+    act = Actuator.from_config(config)
+    out = run_constant(act, 230.0, 1000)
+    assert out.f_out == pytest.approx(230.0, abs=0.05)
+    assert -out.wrench[2] == pytest.approx(225.0, abs=0.05)
+
+
+@pytest.mark.parametrize('key, value, message', [
+    ('mechanisms.friction.level', 1.0, 'unknown key actuator.mechanisms.friction.level'),
+    ('mechanisms.slack.delta', 1.0, 'unknown key actuator.mechanisms.slack.delta'),
+    ('mechanisms.cable_damping.coefficient', -3.0, 'not physical'),
+])
+def test_bad_mechanisms_are_refused(key, value, message):
+    from rths_nodes.config import ConfigError
+    with pytest.raises(ConfigError, match=message):
+        config_with(actuator={key: value})
+
+
+def test_no_mechanisms_is_exactly_eq3():
+    """The augmented plant with nothing added is the nominal plant, bit for bit."""
+    from rths_nodes.actuator_mechanisms import (augmented_substep, mechanism_vector,
+                                                plant_tables)
+    from rths_nodes.motor_model import substep, zoh_matrices
+    p = MotorCableParams().as_array()
+    m = mechanism_vector({})
+    tables = plant_tables(p, m, 4e-4)
+    pg = zoh_matrices(p, 4e-4)
+    a = b = (0.006, 0.0)
+    for i in range(2000):
+        tau = 26.0 + 2.0 * np.sin(i / 50)
+        a = substep(a[0], a[1], tau, 0.0, p, pg)
+        b = augmented_substep(b[0], b[1], 0.0, tau, 0.0, 0.0, p, m, *tables)[:2]
+        assert a == b
