@@ -59,17 +59,18 @@ class Engine:
             self.writer = RunWriter(mcap_path, run_metadata(config, 'engine'),
                                     config.node('recorder')['chunk_size'])
 
-    def _record(self, topic: str, step: int, msg) -> None:
+    def _record(self, topic: str, step: int, encode, *args) -> None:
+        """Record encode(*args) on topic at step k; nothing is encoded without a writer."""
         if self.writer is not None:
-            self.writer.write(topic, self.schedule.time_ns(step), msg)
+            self.writer.write(topic, self.schedule.time_ns(step), encode(*args))
 
     def _done(self, step: int, node: str) -> None:
         self.barrier.report(step, node)
-        self._record(t.STEP_DONE, step, msgs.step_done_msg(self.schedule, step, node))
+        self._record(t.STEP_DONE, step, msgs.step_done_msg, self.schedule, step, node)
 
     def _event(self, step: int, node: str, kind: str, reason: str) -> None:
         log.warning('%s at step %d (%s): %s', kind, step, node, reason)
-        self._record(t.EVENT, step, msgs.event_msg(self.schedule, step, node, kind, reason))
+        self._record(t.EVENT, step, msgs.event_msg, self.schedule, step, node, kind, reason)
 
     def run(self, progress=None) -> EngineResult:
         """Run every configured step; `progress(step, total)` is called now and then."""
@@ -86,15 +87,15 @@ class Engine:
                 step_start = time.perf_counter()
                 if step:
                     self.barrier.advance()
-                self._record(t.STEP, step, msgs.step_msg(sch, step))
+                self._record(t.STEP, step, msgs.step_msg, sch, step)
                 body = self.body.step(step, wrench)
-                self._record(t.BODY_STATE, step, msgs.body_state_msg(sch, body))
+                self._record(t.BODY_STATE, step, msgs.body_state_msg, sch, body)
                 self._done(step, 'wec_body')
 
                 sample = self.rate_transition.fairlead_sample(
                     step, body.measured_fairlead_position, body.measured_fairlead_velocity)
                 if sample is not None:
-                    self._record(t.FAIRLEAD_STATE, step, msgs.fairlead_state_msg(sch, sample))
+                    self._record(t.FAIRLEAD_STATE, step, msgs.fairlead_state_msg, sch, sample)
                     try:
                         new = [self.mooring.start(sample)] if step == 0 else []
                         new.append(self.mooring.step(sample))
@@ -104,19 +105,20 @@ class Engine:
                         break
                     for answer in new:
                         answers[answer.target_step] = answer
-                        self._record(t.FAIRLEAD_FORCE, step, msgs.fairlead_force_msg(sch, answer))
+                        self._record(t.FAIRLEAD_FORCE, step, msgs.fairlead_force_msg, sch,
+                                     answer)
                     self._done(step, 'mooring')
                 for target_step in self.rate_transition.needed_answers(step):
                     self.rate_transition.receive(answers.pop(target_step))
                 command = self.rate_transition.command(step)
-                self._record(t.FORCE_COMMAND, step, msgs.force_command_msg(sch, command))
+                self._record(t.FORCE_COMMAND, step, msgs.force_command_msg, sch, command)
                 self._done(step, 'rate_transition')
 
                 out = self.actuator.step(step, command.f_tot, body.fairlead_position,
                                          body.fairlead_velocity, body.measured_fairlead_velocity,
                                          body.position[3:])
-                self._record(t.ACTUATOR_STATE, step, msgs.actuator_state_msg(sch, out))
-                self._record(t.BODY_WRENCH, step, msgs.body_wrench_msg(sch, out))
+                self._record(t.ACTUATOR_STATE, step, msgs.actuator_state_msg, sch, out)
+                self._record(t.BODY_WRENCH, step, msgs.body_wrench_msg, sch, out)
                 if out.safe_stop:
                     self._event(step, 'actuator', 'safe_stop', out.safe_stop)
                 self._done(step, 'actuator')
@@ -134,8 +136,8 @@ class Engine:
             self.mooring.close()
             wall = time.perf_counter() - start
             if self.writer is not None:
-                self._record(t.EVENT, max(completed - 1, 0), msgs.event_msg(
-                    sch, max(completed - 1, 0), 'clock', 'end', end_reason))
+                last = max(completed - 1, 0)
+                self._record(t.EVENT, last, msgs.event_msg, sch, last, 'clock', 'end', end_reason)
                 self.writer.close({'rths_run_end': {'steps': str(completed),
                                                     'end_reason': end_reason}})
         return EngineResult(completed, wall, end_reason,

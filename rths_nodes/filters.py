@@ -1,13 +1,29 @@
 """The motion-tracking filters of the paper: moving average, then first-order low-pass.
 
 Both run sample by sample at Δt_con and hold their state, so the same filter object gives
-the same output in the node and in the engine.
+the same output in the node and in the engine.  The per-sample work is compiled (numba).
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _moving_average(x, ring, count):
+    ring[count % ring.shape[0]] = x
+    n = min(count + 1, ring.shape[0])
+    return ring[:n].sum(axis=0) / n
+
+
+@njit(cache=True)
+def _track(x, ring, count, y, alpha):
+    """Moving average of the last len(ring) samples, then y += α (average − y); y in place."""
+    average = _moving_average(x, ring, count)
+    y += alpha * (average - y)
+    return y.copy()
 
 
 class MovingAverage:
@@ -21,33 +37,31 @@ class MovingAverage:
         self._count = 0
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        self._samples[self._count % self.window] = x
+        out = _moving_average(np.asarray(x, dtype=float), self._samples, self._count)
         self._count += 1
-        n = min(self._count, self.window)
-        return self._samples[:n].sum(axis=0) / n
+        return out
 
 
-class LowPass:
-    """First-order low-pass y' = (x − y)/τ, τ = 1/(2π f_c), discretised exactly for a
-    sample held over dt [s]: y_k = y_{k−1} + α (x_k − y_{k−1}), α = 1 − exp(−dt/τ)."""
-
-    def __init__(self, cutoff_hz: float, dt: float, initial: np.ndarray):
-        if cutoff_hz <= 0 or dt <= 0:
-            raise ValueError('low-pass cutoff and dt must be > 0')
-        self.alpha = 1.0 - math.exp(-2.0 * math.pi * cutoff_hz * dt)
-        self.y = np.array(initial, dtype=float)
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        self.y = self.y + self.alpha * (np.asarray(x, dtype=float) - self.y)
-        return self.y.copy()
+def lowpass_gain(cutoff_hz: float, dt: float) -> float:
+    """α of the first-order low-pass y' = (x − y)/τ, τ = 1/(2π f_c), discretised exactly for
+    a sample held over dt [s]: y_k = y_{k−1} + α (x_k − y_{k−1}), α = 1 − exp(−dt/τ)."""
+    if cutoff_hz <= 0 or dt <= 0:
+        raise ValueError('low-pass cutoff and dt must be > 0')
+    return 1.0 - math.exp(-2.0 * math.pi * cutoff_hz * dt)
 
 
 class TrackingFilter:
-    """Moving average followed by low-pass, as applied to the measured body motion."""
+    """Moving average (window samples) followed by the low-pass (cutoff [Hz] at dt [s])."""
 
     def __init__(self, window: int, cutoff_hz: float, dt: float, initial: np.ndarray):
-        self.average = MovingAverage(window, len(initial))
-        self.lowpass = LowPass(cutoff_hz, dt, initial)
+        if window < 1:
+            raise ValueError(f'moving-average window must be >= 1, got {window}')
+        self.alpha = lowpass_gain(cutoff_hz, dt)
+        self._ring = np.zeros((window, len(initial)))
+        self._count = 0
+        self.y = np.array(initial, dtype=float)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        return self.lowpass(self.average(x))
+        out = _track(np.asarray(x, dtype=float), self._ring, self._count, self.y, self.alpha)
+        self._count += 1
+        return out

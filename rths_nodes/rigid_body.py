@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 
 def rotation(roll: float, pitch: float, yaw: float) -> np.ndarray:
@@ -24,16 +25,27 @@ def cross(a, b) -> np.ndarray:
                      a[0] * b[1] - a[1] * b[0]])
 
 
+@njit(cache=True)
 def point_kinematics(position: np.ndarray, velocity: np.ndarray, point: np.ndarray):
-    """Displacement [m] and velocity [m/s] of a body point from its equilibrium position.
+    """Displacement [m] and velocity [m/s] of a body point from its equilibrium position
+    (the rotation is `rotation`'s, written out so that it compiles).
 
     position, velocity: 6-vectors of the reference point (surge, sway, heave [m]; roll,
     pitch, yaw [rad]) and their rates; point: the point in body coordinates [m].  Angular
     velocity is taken as the Euler-angle rates (small angles).
     """
-    r = rotation(position[3], position[4], position[5]) @ point
+    roll, pitch, yaw = position[3], position[4], position[5]
+    cr, sr, cp, sp = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    px, py, pz = point[0], point[1], point[2]
+    r = np.array([cy * cp * px + (cy * sp * sr - sy * cr) * py + (cy * sp * cr + sy * sr) * pz,
+                  sy * cp * px + (sy * sp * sr + cy * cr) * py + (sy * sp * cr - cy * sr) * pz,
+                  -sp * px + cp * sr * py + cp * cr * pz])
+    w = velocity[3:]
     displacement = position[:3] + r - point
-    point_velocity = velocity[:3] + cross(velocity[3:], r)
+    point_velocity = velocity[:3] + np.array([w[1] * r[2] - w[2] * r[1],
+                                              w[2] * r[0] - w[0] * r[2],
+                                              w[0] * r[1] - w[1] * r[0]])
     return displacement, point_velocity
 
 
