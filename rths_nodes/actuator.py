@@ -208,8 +208,8 @@ class Actuator:
         error = f_command - f_out
         self.over_limit_steps = self.over_limit_steps + 1 if abs(error) > self.tracking_limit \
             else 0
-        reason = reason or self._interlock(f_command, 0.0,
-                                           self.over_limit_steps >= self.tracking_steps)
+        if not reason and self.over_limit_steps >= self.tracking_steps:
+            reason = self._interlock(f_command, 0.0, True)
         force = max(mean_force, 0.0) * direction   # a line only pulls
         arm = rotation(*body_angles) @ self.fairlead_from_g
         wrench = np.concatenate([force, cross(arm, force)])

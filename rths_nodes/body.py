@@ -24,7 +24,7 @@ from numba import njit
 
 from .filters import TrackingFilter
 from .rigid_body import point_kinematics
-from .timing import Schedule
+from .timing import NS_PER_S, Schedule
 from .waves import ExcitationTable, WaveComponents, WaveExcitation
 
 
@@ -70,30 +70,24 @@ def hydrostatic_stiffness(rho: float, g: float, radius: float, draft: float, vol
     return c
 
 
-@njit(cache=True)
-def _excitation(t, omega, phase, re, im, ramp_time):
-    """Wave excitation F(t) (6,) [N, N m] with its start-up ramp (see waves.py)."""
-    ramp = 1.0
-    if ramp_time > 0.0 and t < ramp_time:
-        ramp = 0.5 * (1.0 - np.cos(np.pi * t / ramp_time))
-    force = np.zeros(6)
-    for i in range(omega.shape[0]):
-        c, s = np.cos(omega[i] * t + phase[i]), np.sin(omega[i] * t + phase[i])
-        for d in range(6):
-            force[d] += re[d, i] * c + im[d, i] * s
-    return ramp * force
+EXCITATION_BLOCK = 2048      # half steps of wave excitation computed at a time
 
 
 @njit(cache=True)
-def _elevation(t, omega, phase, amplitude, ramp_time):
-    """Ramped undisturbed free-surface elevation at the body axis [m]."""
-    ramp = 1.0
-    if ramp_time > 0.0 and t < ramp_time:
-        ramp = 0.5 * (1.0 - np.cos(np.pi * t / ramp_time))
-    eta = 0.0
-    for i in range(omega.shape[0]):
-        eta += amplitude[i] * np.cos(omega[i] * t + phase[i])
-    return ramp * eta
+def _project(re, im, amplitude, cos_arg, sin_arg, ramp):
+    """F (n, 6) and η (n,) from cos/sin of ω_i t + φ_i at n instants, summed in fixed order."""
+    n = cos_arg.shape[1]
+    force = np.zeros((n, 6))
+    eta = np.zeros(n)
+    for j in range(n):
+        for i in range(cos_arg.shape[0]):
+            c, s = cos_arg[i, j], sin_arg[i, j]
+            for d in range(6):
+                force[j, d] += re[d, i] * c + im[d, i] * s
+            eta[j] += amplitude[i] * c
+        force[j] *= ramp[j]
+        eta[j] *= ramp[j]
+    return force, eta
 
 
 @njit(cache=True)
@@ -104,12 +98,10 @@ def _acceleration(f_exc, x, v, w_o, inv_mass, damping, stiffness, net_buoyancy, 
 
 
 @njit(cache=True)
-def _rk4(t0, dt, x, v, w_o, f_start, inv_mass, damping, stiffness, net_buoyancy, drag,
-         omega, phase, re, im, ramp_time):
-    """One classical Runge-Kutta step of the body with the line wrench w_o held; f_start is
-    the excitation at t0.  Returns x, v and the excitation at t0 + dt (the next f_start)."""
-    f_mid = _excitation(t0 + 0.5 * dt, omega, phase, re, im, ramp_time)
-    f_end = _excitation(t0 + dt, omega, phase, re, im, ramp_time)
+def _rk4(dt, x, v, w_o, f_start, f_mid, f_end, inv_mass, damping, stiffness, net_buoyancy,
+         drag):
+    """One classical Runge-Kutta step of the body with the line wrench w_o held and the wave
+    excitation at the start, middle and end of the step."""
     a1 = _acceleration(f_start, x, v, w_o, inv_mass, damping, stiffness, net_buoyancy, drag)
     x2, v2 = x + 0.5 * dt * v, v + 0.5 * dt * a1
     a2 = _acceleration(f_mid, x2, v2, w_o, inv_mass, damping, stiffness, net_buoyancy, drag)
@@ -118,7 +110,7 @@ def _rk4(t0, dt, x, v, w_o, f_start, inv_mass, damping, stiffness, net_buoyancy,
     x4, v4 = x + dt * v3, v + dt * a3
     a4 = _acceleration(f_end, x4, v4, w_o, inv_mass, damping, stiffness, net_buoyancy, drag)
     return (x + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4),
-            v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4), f_end)
+            v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4))
 
 
 class WecBody:
@@ -169,8 +161,8 @@ class WecBody:
                                      params['sensor.lowpass_cutoff'], self.dt,
                                      np.concatenate([self.x, self.v]))
         self.last_step: int | None = None
-        self._f_exc: np.ndarray | None = None     # excitation at _f_exc_time, reused
-        self._f_exc_time = 0.0
+        self._block_index = -1                  # which block of wave excitation is cached
+        self._wave_force = self._wave_elevation = None
 
     @classmethod
     def from_config(cls, config) -> 'WecBody':
@@ -182,20 +174,34 @@ class WecBody:
         """The line wrench about G that holds the body at rest in calm water [N, N m]."""
         return np.array([0.0, 0.0, -self.net_buoyancy, 0.0, 0.0, 0.0])
 
-    def advance(self, line_wrench_g: np.ndarray, t0: float) -> None:
-        """Integrate one Δt_con from t0 [s] with the line wrench about G held constant."""
+    def _wave(self, half_step: int) -> int:
+        """Make sure the cached block of wave excitation and elevation covers half steps
+        half_step .. half_step + 2 (lab time h·Δt_con/2, from integer nanoseconds); returns
+        the row of half_step in it.  Blocks hold EXCITATION_BLOCK + 2 half steps, so one
+        step never straddles two."""
+        block = half_step // EXCITATION_BLOCK
+        if block != self._block_index:
+            e = self.excitation
+            h = np.arange(block * EXCITATION_BLOCK, (block + 1) * EXCITATION_BLOCK + 3)
+            t = (h * self.schedule.dt_con_ns) / (2 * NS_PER_S)
+            arg = np.outer(e.sea.omega, t) + e.sea.phase[:, None]
+            ramp = np.array([e.ramp(x) for x in t])
+            self._wave_force, self._wave_elevation = _project(
+                e.re, e.im, e.sea.amplitude, np.cos(arg), np.sin(arg), ramp)
+            self._block_index = block
+        return half_step - block * EXCITATION_BLOCK
+
+    def advance(self, line_wrench_g: np.ndarray, step: int) -> None:
+        """Integrate one Δt_con from step k−1 to step k with the line wrench about G held."""
         w = np.asarray(line_wrench_g, dtype=float)
         cg = self.centre_of_gravity
         w_o = np.array([w[0], w[1], w[2], w[3] + cg[1] * w[2] - cg[2] * w[1],
                         w[4] + cg[2] * w[0] - cg[0] * w[2], w[5] + cg[0] * w[1] - cg[1] * w[0]])
-        e = self.excitation
-        if self._f_exc is None or self._f_exc_time != t0:
-            self._f_exc = _excitation(t0, e.sea.omega, e.sea.phase, e.re, e.im, e.ramp_time)
-        self.x, self.v, self._f_exc = _rk4(
-            t0, self.dt, self.x, self.v, w_o, self._f_exc, self.inverse_mass, self.damping,
-            self.stiffness, self.net_buoyancy, self.drag, e.sea.omega, e.sea.phase, e.re, e.im,
-            e.ramp_time)
-        self._f_exc_time = t0 + self.dt
+        row = self._wave(2 * (step - 1))
+        f = self._wave_force
+        self.x, self.v = _rk4(self.dt, self.x, self.v, w_o, f[row], f[row + 1], f[row + 2],
+                              self.inverse_mass, self.damping, self.stiffness,
+                              self.net_buoyancy, self.drag)
 
     def step(self, step: int, line_wrench_g: np.ndarray | None) -> BodyOutput:
         """Produce the state of step k.  For k > 0 the body first advances from t_{k−1} with
@@ -206,15 +212,13 @@ class WecBody:
         if step > 0:
             if line_wrench_g is None:
                 raise ValueError(f'wec_body: step {step} needs the line wrench of step {step - 1}')
-            self.advance(line_wrench_g, self.schedule.time_s(step - 1))
+            self.advance(line_wrench_g, step)
         self.last_step = step
-        t = self.schedule.time_s(step)
-        sea = self.excitation.sea
         noisy = np.concatenate([self.x, self.v]) + self.noise_rng.standard_normal(12) \
             * self.noise_sigma
         measured = self.filter(noisy)
+        row = self._wave(2 * step)
         fp, fv = point_kinematics(self.x, self.v, self.fairlead)
         mfp, mfv = point_kinematics(measured[:6], measured[6:], self.fairlead)
         return BodyOutput(step, self.x.copy(), self.v.copy(), measured[:6], measured[6:],
-                          fp, fv, mfp, mfv, _elevation(t, sea.omega, sea.phase, sea.amplitude,
-                                                       self.excitation.ramp_time))
+                          fp, fv, mfp, mfv, float(self._wave_elevation[row]))
