@@ -387,8 +387,7 @@ def check_consistency(config: RunConfig, where: str) -> None:
         raise ConfigError(f'{where}: wec_body.mass = {body["mass"]} kg leaves no net buoyancy '
                           f'(rho_lab*displaced_volume = {g["rho_lab"] * body["displaced_volume"]} '
                           'kg): a taut tether needs a buoyant body')
-    waves = body
-    if waves['waves.min_frequency'] >= waves['waves.max_frequency']:
+    if body['waves.min_frequency'] >= body['waves.max_frequency']:
         raise ConfigError(f'{where}: wec_body.waves.min_frequency must be below '
                           'wec_body.waves.max_frequency')
     for node in ('wec_body', 'mooring'):
