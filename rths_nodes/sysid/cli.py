@@ -16,10 +16,11 @@ import numpy as np
 
 from rths_nodes.bench_io import (RecordingError, read_bench_recording,
                                  write_bench_recording_csv, write_bench_recording_mcap)
+from rths_nodes.config import CONFIG_DIR
 
 logger = logging.getLogger(__name__)
 
-DEFAULT_MODEL = os.path.join('config', 'actuator.yaml')
+DEFAULT_MODEL = str(CONFIG_DIR / 'actuator.yaml')   # Table 1, wherever rths runs from
 _ALIASES = {'I': 'inertia', 'b': 'viscous_damping', 'tau_c': 'coulomb_friction',
             'k_cable': 'cable_stiffness', 'k_motor': 'motor_stiffness', 'r': 'pulley_radius'}
 
