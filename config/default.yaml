@@ -61,7 +61,7 @@ wec_body:
     excitation_file: cylinder_excitation.csv  # Capytaine excitation per unit amplitude
     waves:
       spectrum: jonswap          # jonswap | regular | calm
-      significant_height: 0.1667 # Hs [m] (2.0 m full scale)
+      significant_height: 0.0833 # Hs [m] (1.0 m full scale; at 2 m this body pitches > 30 deg)
       peak_period: 2.309         # Tp [s] (8.0 s full scale)
       gamma: 3.3                 # JONSWAP peak enhancement [-]
       components: 200            # [-], equal-energy-free: equally spaced, random phases
@@ -102,7 +102,7 @@ actuator:
       velocity_feedforward: true     # reel the line at the rate the fairlead moves
     limits:
       load_cell_rating: 4000.0   # Sensing Systems submersible load cell [N] (paper)
-      torque_limit: 80.0         # motor peak torque [N m]
+      torque_limit: 150.0        # winch motor peak torque (assumed; the paper gives none) [N m]
       tracking_error: 60.0       # |f_command - f_out| that trips the interlock [N]
       tracking_error_steps: 25   # ... when it persists this many control steps [steps]
     pulley_position: [0.0, 0.0, -4.6]  # floor pulley below the body (flume 4.6 m deep), flume frame [m]
