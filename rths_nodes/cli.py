@@ -24,8 +24,13 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
     for name, (_, help_text) in SUBCOMMANDS.items():
         sub.add_parser(name, help=help_text, add_help=False)
-    if not argv or argv[0] in ('-h', '--help') or argv[0] not in SUBCOMMANDS:
-        parser.parse_args(argv or ['--help'])
+    if not argv or argv[0] in ('-h', '--help'):
+        parser.print_help()
+        return 0 if argv else 2
+    if argv[0] not in SUBCOMMANDS:
+        parser.print_usage(sys.stderr)
+        print(f'rths: unknown command {argv[0]!r} (choose from {", ".join(SUBCOMMANDS)})',
+              file=sys.stderr)
         return 2
     module_name, help_text = SUBCOMMANDS[argv[0]]
     try:
