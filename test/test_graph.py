@@ -146,3 +146,11 @@ def test_realtime_mode_paces_steps_at_the_control_rate(tmp_path, ros_env):
     assert 'overruns' in fields
     # an overrun, if any, is an event of its own
     assert len([e for e in events(out) if e.kind == 'overrun']) == int(fields['overruns'])
+
+
+def test_the_composed_graph_gives_the_same_bytes(two_graph_runs, tmp_path, ros_env):
+    (a, _), _ = two_graph_runs
+    out = tmp_path / 'composed.mcap'
+    proc = launch(out, ros_env, '--duration', 2, '--seed', 3, '--composed')
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert payloads(out) == payloads(a)
