@@ -7,7 +7,8 @@ substeps) and returns the line force on the body at the end of the step, Δt_int
 
 MoorDyn writes its output files next to its input file, so the input is copied into a work
 directory first; its log goes there too, and a failure raises MooringError with MoorDyn's
-own last messages.
+own last messages.  (Set `disableOutTime 1` in an input file's OPTIONS, as
+config/tether.moordyn.txt does, or MoorDyn prints the time on stdout at every step.)
 """
 from __future__ import annotations
 
@@ -137,9 +138,8 @@ class Mooring:
         v = np.asarray(sample.velocity, dtype=float).tolist()
         tic = time.perf_counter()
         try:
-            with _console_to(self.log_file):    # MoorDyn prints its progress on stdout
-                force = moordyn.Step(self._system, x, v, self.schedule.host_time(j),
-                                     self.schedule.dt_int)
+            force = moordyn.Step(self._system, x, v, self.schedule.host_time(j),
+                                 self.schedule.dt_int)
         except Exception as exc:
             raise MooringError(f'MoorDyn failed in integration step {j}: {exc}; '
                                f'MoorDyn: {self._moordyn_says()}') from None

@@ -6,8 +6,9 @@
 1. engine: the cores stepped in one process, no DDS (recording to MCAP, and without);
 2. composed: the six rclpy nodes in one process on one EventsExecutor;
 3. separate: the six nodes as six processes (scripts/rths_launch.sh).
-For each: real-time factor (lab time / wall time, from step 0 to the last step), per-step
-wall time p50/p99, and MoorDyn's cost per exchange.  Targets on 2 cores: separate >= 1x,
+For each: real-time factor (lab time / wall time of the stepping), per-step wall time
+p50/p99, and MoorDyn's cost per exchange; the engine's step 0 (MoorDyn's initial static
+solve, numba's cached-code load) is listed apart.  Targets on 2 cores: separate >= 1x,
 composed >= 10x, engine >= 50x.
 """
 import argparse
@@ -32,7 +33,9 @@ def engine_row(duration, record, workdir):
     out = Path(workdir) / 'engine.mcap' if record else None
     result = Engine(config, out, workdir).run()
     times = np.array(result.step_times) * 1e3
-    return {'rtf': result.steps * config.schedule().dt_con / result.wall_time,
+    # stepping wall time; step 0 includes MoorDyn's initial static solve, reported apart
+    return {'rtf': result.steps * config.schedule().dt_con / (times.sum() / 1e3),
+            'start': times[0],
             'p50': np.percentile(times, 50), 'p99': np.percentile(times, 99),
             'moordyn': result.mooring_time / max(result.exchanges, 1) * 1e6}
 
@@ -58,14 +61,15 @@ def graph_row(duration, composed, workdir):
         raise RuntimeError(f'{" ".join(cmd)} failed:\n{proc.stdout}\n{proc.stderr}')
     f = timing_events(out)
     steps = int(f['steps'])
-    return {'rtf': steps * 0.002 / float(f['wall_time_s']), 'p50': float(f['step_p50_ms']),
+    return {'rtf': steps * 0.002 / float(f['wall_time_s']), 'start': float('nan'),
+            'p50': float(f['step_p50_ms']),
             'p99': float(f['step_p99_ms']),
             'moordyn': float(f.get('moordyn_s_per_exchange', 'nan')) * 1e6}
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--duration', type=float, default=20.0, help='lab time per run [s]')
+    parser.add_argument('--duration', type=float, default=60.0, help='lab time per run [s]')
     parser.add_argument('--skip-graph', action='store_true')
     args = parser.parse_args()
     rows = []
@@ -78,10 +82,12 @@ def main():
     print(f'default case, {args.duration:g} s lab time = {int(args.duration / 0.002)} steps, '
           f'{os.cpu_count()} cores')
     print(f'{"configuration":24s} {"RTF":>8s} {"target":>7s} {"p50 ms":>8s} {"p99 ms":>8s} '
-          f'{"MoorDyn us/exch":>16s}')
+          f'{"MoorDyn us/exch":>16s} {"step 0 ms":>10s}')
     for name, target, r in rows:
         print(f'{name:24s} {r["rtf"]:7.2f}x {target:6d}x {r["p50"]:8.3f} {r["p99"]:8.3f} '
-              f'{r["moordyn"]:16.1f}')
+              f'{r["moordyn"]:16.1f} {r["start"]:10.1f}')
+    print('RTF = lab time / wall time of the stepping (engine: sum of step times; graph: the '
+          "clock's wall time from releasing step 0 to the end); p50/p99: wall time per step.")
 
 
 if __name__ == '__main__':
