@@ -1,6 +1,9 @@
 """The lock-step barrier (DESIGN §4): step k+1 is released only when every participant has
-reported step k.  The mooring only takes part on exchange steps; the recorder may trail by
-`recorder_lag_steps` so that writing to disk is off the critical path."""
+reported step k.  Two participants may trail, because nothing needs them sooner: the
+mooring takes part on exchange steps only and must have finished exchange j by step
+jN + host_latency_steps, when its answer is used (so MoorDyn runs alongside the target's
+next steps, as the host does in a real rig); the recorder may trail by
+`recorder_lag_steps`, keeping the disk off the critical path."""
 from __future__ import annotations
 
 from .timing import Schedule
@@ -23,10 +26,13 @@ class LockstepBarrier:
         self.current = 0                          # the step released last
         self.done: dict[str, int] = {p: -1 for p in self.participants}   # last step reported
 
-    def required(self, step: int) -> list[str]:
-        """Participants that must report step k (the mooring only on exchange steps)."""
-        return [p for p in self.participants
-                if p != MOORING or self.schedule.is_exchange(step)]
+    def lag(self, node: str) -> int:
+        """How many steps a participant may trail the barrier."""
+        if node == RECORDER:
+            return self.recorder_lag
+        if node == MOORING:
+            return self.schedule.host_latency_steps
+        return 0
 
     def report(self, step: int, node: str) -> None:
         if node not in self.done:
@@ -49,8 +55,8 @@ class LockstepBarrier:
         """Who has not yet reported what the barrier waits for at step k (default current)."""
         step = self.current if step is None else step
         missing = []
-        for node in self.required(step):
-            needed = step - self.recorder_lag if node == RECORDER else step
+        for node in self.participants:
+            needed = step - self.lag(node)
             if needed >= 0 and not self._has_done(node, needed):
                 missing.append(node)
         return missing

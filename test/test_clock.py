@@ -1,0 +1,73 @@
+"""The lock-step barrier: who must have reported what before the next step is released."""
+import pytest
+
+from rths_nodes.clock import LockstepBarrier
+from rths_nodes.timing import Schedule
+
+NODES = ['wec_body', 'rate_transition', 'mooring', 'actuator', 'recorder']
+
+
+def barrier(latency=2, recorder_lag=3, total=40):
+    return LockstepBarrier(NODES, Schedule(host_latency_steps=latency), total, recorder_lag)
+
+
+def report_all(b, step, but=()):
+    for node in NODES:
+        if node in but or (node == 'mooring' and step % 5):
+            continue
+        b.report(step, node)
+
+
+def test_step_is_released_only_when_everyone_reported():
+    b = barrier(recorder_lag=0)
+    report_all(b, 0, but=('actuator',))
+    assert not b.can_advance() and b.missing() == ['actuator']
+    with pytest.raises(RuntimeError, match='actuator'):
+        b.advance()
+    b.report(0, 'actuator')
+    assert b.advance() == 1
+
+
+def test_mooring_may_trail_by_the_host_latency():
+    b = barrier(latency=2, recorder_lag=0)
+    report_all(b, 0, but=('mooring',))
+    assert b.missing() == []          # exchange 0 is only needed by step 2
+    b.advance()
+    report_all(b, 1)
+    b.advance()
+    report_all(b, 2)
+    assert b.missing() == ['mooring']
+    b.report(0, 'mooring')
+    assert b.advance() == 3
+
+
+def test_recorder_may_trail_by_its_lag():
+    b = barrier(recorder_lag=3)
+    for k in range(4):
+        report_all(b, k, but=('recorder',))
+        if k < 3:
+            b.advance()
+    assert b.missing() == ['recorder']   # step 3 needs the recorder's step 0
+    b.report(0, 'recorder')
+    assert b.can_advance()
+
+
+def test_the_run_is_finished_when_everyone_has_the_last_step():
+    b = barrier(total=3)
+    for k in range(3):
+        report_all(b, k, but=('recorder',))
+        if k < 2:
+            b.advance()
+    assert not b.finished
+    b.report(2, 'recorder')
+    assert b.finished
+    with pytest.raises(RuntimeError, match='no more steps'):
+        b.advance()
+
+
+def test_reports_that_cannot_be_true_are_refused():
+    b = barrier()
+    with pytest.raises(ValueError, match='not a participant'):
+        b.report(0, 'stranger')
+    with pytest.raises(ValueError, match='before it was released'):
+        b.report(5, 'wec_body')
