@@ -1,9 +1,12 @@
 #!/usr/bin/env python3
 """Concealed-effects sweep: run `diagnose` blind on truth-plant recordings and print the table.
 
-FULL SWEEP (default): every library mechanism the actuator bench can reveal, near the detection
-limit and well above it, seeds 0–2, fixed and moving carriage where each can show, two-effect
-combinations, and null cases.  About 130 recordings; ~15 min on 2 cores.
+FULL SWEEP (default): every library mechanism the actuator bench can reveal, on each carriage
+(fixed, moving) that can show it: near the detection limit (magnitude from
+`concealed.near_limit`: expected ΔBIC = NEAR_LIMIT_DBIC) with seeds 0–2, and well above it
+with seed 0 (there detection does not hinge on the noise realisation; the parameter errors of
+those fits are printed); two-effect combinations; 5 null cases per carriage.  95 recordings of
+18 s at 1 kHz; about 8 min with --jobs 2 on a shared 2-core machine.
 `--quick` runs the reduced set the test suite uses (strong magnitudes, one seed).
 
 The tool sees only the CSV and config/actuator.yaml.  Columns: detection rate (the hidden
@@ -38,7 +41,7 @@ def run_case(args) -> dict:
     r = diagnose(family, [family.load(path)])['report']
     found = [f['mechanism'] for f in r['findings']]
     confusable = {c['mechanism'] for f in r['findings'] for c in f['confusable_with']}
-    return {'case': case.name, 'hidden': sorted(case.hidden), 'found': found,
+    return {'case': case.name, 'hidden': sorted(case.hidden), 'truth': case.hidden, 'found': found,
             'confusable': sorted(confusable), 'verdict': r['verdict'],
             'rmse_over_floor': r['final']['validation_rmse']['f_out'] / r['noise_floor_primary'],
             'parameters': {f['mechanism']: {k: v['value'] for k, v in f['parameters'].items()}
@@ -55,6 +58,10 @@ def quick_cases() -> list[Case]:
             out.append(Case(f'null-{carriage}-s{seed}', {}, carriage == 'moving', seed))
     out.append(Case('cable_damping+slack-moving', {'cable_damping': MAGNITUDES['cable_damping'][1],
                                                    'slack': MAGNITUDES['slack'][1]}, True, 7))
+    # forward selection first takes viscous friction for this pair; pruning must remove it
+    out.append(Case('coulomb_friction+quadratic_friction-moving',
+                    {'coulomb_friction': MAGNITUDES['coulomb_friction'][1],
+                     'quadratic_friction': MAGNITUDES['quadratic_friction'][1]}, True, 7))
     return out
 
 
@@ -83,21 +90,56 @@ def table(results: list[dict]) -> str:
     return '\n'.join(lines)
 
 
+def summary(results: list[dict]) -> str:
+    """Detection rate per mechanism and level (carriages pooled), false alarms on the nulls,
+    and held-out RMSE after modelling over the noise floor."""
+    lines = [f'{"mechanism":22s} {"near: detected":>15s} {"strong: detected":>17s} '
+             f'{"RMSE/floor (detected)":>22s}']
+    single = [r for r in results if len(r['hidden']) == 1]
+    for mech in dict.fromkeys(r['hidden'][0] for r in single):
+        cols = []
+        for level in ('near', 'strong'):
+            rs = [r for r in single if r['hidden'] == [mech] and f'-{level}-' in r['case']]
+            k = sum(mech in r['found'] for r in rs)
+            cols.append(f'{k}/{len(rs)} = {k / len(rs):.2f}' if rs else '-')
+        det = [r['rmse_over_floor'] for r in single if r['hidden'] == [mech] and
+               mech in r['found']]
+        rm = f'{np.mean(det):.3f} (max {np.max(det):.3f})' if det else '-'
+        lines.append(f'{mech:22s} {cols[0]:>15s} {cols[1]:>17s} {rm:>22s}')
+    nulls = [r for r in results if not r['hidden']]
+    fa = sum(r['verdict'] != 'adequate' for r in nulls)
+    lines.append(f'false alarms on nulls: {fa}/{len(nulls)}; null RMSE/floor '
+                 f'{np.mean([r["rmse_over_floor"] for r in nulls]):.3f}')
+    multi = [r for r in results if len(r['hidden']) > 1]
+    both = sum(all(h in r['found'] for h in r['hidden']) for r in multi)
+    if multi:
+        lines.append(f'two-effect cases with both effects found: {both}/{len(multi)}')
+    return '\n'.join(lines)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--quick', action='store_true', help='the reduced test-suite set')
     parser.add_argument('--jobs', type=int, default=2)
     parser.add_argument('--only', nargs='*', help='mechanisms to include (full sweep)')
     args = parser.parse_args(argv)
-    todo = quick_cases() if args.quick else cases(mechanisms=args.only, pairs=PAIRS)
+    if args.quick:
+        todo = quick_cases()
+    else:
+        from rths_nodes.diagnosis.families import load_model
+        root = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
+        family = load_model(os.path.join(root, 'config', 'actuator.yaml'))
+        todo = cases(family, mechanisms=args.only, pairs=PAIRS)
     with tempfile.TemporaryDirectory() as tmp:
         with ProcessPoolExecutor(args.jobs) as pool:
             results = list(pool.map(run_case, [(c, tmp) for c in todo]))
     for r in results:
-        print(f'{r["case"]:44s} found {r["found"]} confusable {r["confusable"]} '
-              f'{r["parameters"]}')
+        print(f'{r["case"]:44s} truth {r["truth"]} found {r["found"]} confusable '
+              f'{r["confusable"]} {r["parameters"]}')
     print()
     print(table(results))
+    print()
+    print(summary(results))
     return 0
 
 

@@ -52,3 +52,22 @@ def test_hidden_effect_is_found_and_modelled(results, name):
             assert abs(got - value) <= 0.4 * abs(value), (mech, key, got, value)
     assert set(r['found']) == set(hidden), r   # no extra term
     assert r['rmse_over_floor'] < 1.5
+
+
+def test_multi_file_held_out_accepts_cable_damping(tmp_path):
+    """Two estimation recordings and one held-out recording (three phase realisations): the
+    held-out test must confirm what the estimation data show (a t-test over blocks did not:
+    a few blocks dominate the improvement)."""
+    from rths_nodes.diagnosis.concealed import Case, MAGNITUDES, write_case
+    from rths_nodes.diagnosis.families import load_model
+    from rths_nodes.diagnosis.selection import diagnose
+    family = load_model(os.path.join(os.path.dirname(__file__), '..', 'config', 'actuator.yaml'))
+    hidden = {'cable_damping': MAGNITUDES['cable_damping'][1]}
+    data = [family.load(write_case(Case(f'realisation{i}', hidden, False, 10 + i),
+                                   str(tmp_path))) for i in range(3)]
+    r = diagnose(family, data[:2], data[2:])['report']
+    assert [f['mechanism'] for f in r['findings']] == ['cable_damping']
+    f = r['findings'][0]
+    assert f['evidence']['held_out_p'] < 0.01
+    assert abs(f['parameters']['coefficient']['value'] - 20000.0) < 0.1 * 20000.0
+    assert r['final']['validation_rmse']['f_out'] < 1.2 * r['noise_floor_primary']

@@ -8,10 +8,17 @@ paper's test), the carriage fixed (z = 0) or moving (a periodic 0.2/0.4/0.6 Hz m
 ±20 mm, the "varying loading rates" test), and load-cell force, encoder angle and carriage
 position with measurement noise.  The diagnosis sees only the written CSV and the nominal.
 
-`MAGNITUDES` gives, per library mechanism, one value near the detection limit and one well
-above it (found with this generator and the default noise; see
-scripts/concealed_effects_table.py), and the carriage conditions under which the bench can
-reveal it at all.
+`MAGNITUDES` gives, per library mechanism, a reference magnitude well above the detection limit
+and the carriage conditions under which the bench can reveal it at all (its first entry, a
+rough small value, is kept for the unit tests).  The magnitude near the detection limit is
+not a guess: `near_limit` scales the strong magnitude down, per carriage, to the smallest
+value at which the evidence the diagnosis would expect from the noise-free contribution of
+the effect (against the noise floor and the nominal's residual on a noisy null recording,
+with the tool's own n_eff) reaches expected ΔBIC NEAR_LIMIT_DBIC (threshold 10) and an ideal
+held-out z of NEAR_LIMIT_Z.  The ideal z is that of a matched filter on the held-out sum of
+squares; the tool's block sign-flip test reaches about 2/3 of it, and p < 0.01 needs z ≈ 2.4,
+so NEAR_LIMIT_Z = 4.5 puts the effect where the noise realisation decides whether it is found
+(checked by the sweep: the near-limit detection rates it prints).
 """
 from __future__ import annotations
 
@@ -35,6 +42,17 @@ TAU_SPAN = 2.0         # multisine peak deviation [N m] (24–28 N m)
 Z_AMPLITUDE = 0.02     # carriage peak displacement, moving carriage [m]
 NOISE = {'f_out': 0.5, 'theta': 2e-6, 'z': 1e-6}   # [N], [rad], [m] standard deviations
 TRUTH_SUBSTEPS = 8
+NEAR_LIMIT_DBIC = 16.0  # expected ΔBIC of a near-limit effect (acceptance needs > 10)
+NEAR_LIMIT_Z = 4.5      # ideal held-out z; the block sign-flip test reaches about 2/3 of it
+# Mechanisms the tool needs more of than the ideal detector (set from the pilot sweep, where
+# they were found in 0/6 cases at NEAR_LIMIT_Z): Stribeck friction this small is taken for
+# Coulomb friction (on the fixed carriage all speeds are below v_s); viscous and quadratic
+# friction, which act through θ̇ only on the moving carriage, are taken for Coulomb friction
+# when this small.  A shallow input clip acts only where the multisine's positive peak
+# reaches it (a phase realisation whose peak excursion is negative has none) and on one or
+# two blocks of the single held-out period, too few for a block sign-flip test at 1 %.
+NEAR_LIMIT_Z_FACTOR = {'stribeck_friction': 3.0, 'viscous_friction': 2.0,
+                       'quadratic_friction': 1.4, 'input_saturation': 2.0}
 
 # mechanism: (near-limit parameters, well-above parameters, carriages that reveal it)
 MAGNITUDES = {
@@ -118,20 +136,26 @@ def write_case(case: Case, directory: str) -> str:
     return path
 
 
-def cases(mechanisms=None, seeds=(0, 1, 2), carriages=('fixed', 'moving'),
-          levels=('near', 'strong'), nulls: int = 3, pairs=None) -> list[Case]:
-    """The sweep: each mechanism at each level/seed/revealing carriage, nulls, and pairs."""
+def cases(family=None, mechanisms=None, near_seeds=(0, 1, 2), strong_seeds=(0,),
+          carriages=('fixed', 'moving'), nulls: int = 5, pairs=None) -> list[Case]:
+    """The sweep: each mechanism near its detection limit (`near_limit`, needs the nominal
+    `family`; several seeds: there noise decides) and well above it (fewer seeds: there
+    detection does not depend on the noise realisation), on every carriage that reveals it;
+    null cases; two-effect combinations at the strong magnitudes."""
     out = []
     for mech in mechanisms or MAGNITUDES:
-        near, strong, where = MAGNITUDES[mech]
-        for level in levels:
-            for carriage in carriages:
-                if carriage not in where:
-                    continue
-                for seed in seeds:
-                    out.append(Case(f'{mech}-{level}-{carriage}-s{seed}',
-                                    {mech: near if level == 'near' else strong},
+        _, strong, where = MAGNITUDES[mech]
+        for carriage in carriages:
+            if carriage not in where:
+                continue
+            if near_seeds:
+                near = near_limit(family, mech, carriage == 'moving')
+                for seed in near_seeds:
+                    out.append(Case(f'{mech}-near-{carriage}-s{seed}', {mech: near},
                                     carriage == 'moving', seed))
+            for seed in strong_seeds:
+                out.append(Case(f'{mech}-strong-{carriage}-s{seed}', {mech: strong},
+                                carriage == 'moving', seed))
     for i in range(nulls):
         for carriage in carriages:
             out.append(Case(f'null-{carriage}-s{i}', {}, carriage == 'moving', 100 + i))
@@ -142,3 +166,71 @@ def cases(mechanisms=None, seeds=(0, 1, 2), carriages=('fixed', 'moving'),
                                                         b: MAGNITUDES[b][1]},
                                 carriage == 'moving', 7))
     return out
+
+
+def _scaled(mech: str, s: float) -> dict:
+    """The strong magnitude of `mech` scaled by s ∈ (0, 1] (s = 1: the strong magnitude)."""
+    strong = MAGNITUDES[mech][1]
+    if mech == 'stribeck_friction':
+        return {'tau_s': strong['tau_s'] * s, 'v_s': strong['v_s']}
+    if mech == 'cable_viscoelastic':
+        return {'k2': strong['k2'] * s, 'tau_v': strong['tau_v']}
+    if mech == 'input_saturation':
+        peak = TAU_MEAN + TAU_SPAN
+        return {'tau_max': peak - (peak - strong['tau_max']) * s}
+    return {k: v * s for k, v in strong.items()}
+
+
+def expected_evidence(family, mech: str, moving: bool, s: float, _cache={}):
+    """(expected ΔBIC, expected held-out z) the diagnosis would see for `mech` at strength s
+    on a single recording: the effect's noise-free contribution, as a sum of squares over the
+    noise floor, on the estimation and validation parts of a noisy null recording; ΔBIC
+    against the nominal's residual there with the tool's n_eff; z = Σc²/(2·√Σc²) of the
+    held-out mean-square difference (white noise)."""
+    import tempfile
+    from rths_nodes.diagnosis import selection
+    key = (id(family), moving)
+    if key not in _cache:
+        with tempfile.TemporaryDirectory() as tmp:
+            ds = family.load(write_case(Case('calibration-null', {}, moving, 999), tmp))
+        split = selection.split_data(family, [ds], None)
+        res = selection.normalised_residuals(family, split.estimation, split, family.nominal, {})
+        rss = float(sum(v @ v for v in res.values()))
+        n = sum(v.size for v in res.values())
+        tau = float(np.mean([split.tau[k] for k in res]))
+        base = {d.name: family.predict(d, family.nominal, {}).outputs
+                for d in split.estimation + split.validation}
+        _cache[key] = (split, rss, n / tau, base)
+    split, rss, n_eff, base = _cache[key]
+    gain = {'est': 0.0, 'val': 0.0}
+    for part, datasets in (('est', split.estimation), ('val', split.validation)):
+        for d in datasets:
+            pred = family.predict(d, family.nominal, {mech: _scaled(mech, s)}).outputs
+            for out in d.measured:
+                c = (pred[out] - base[d.name][out]) / split.sigma[(d.name, out)]
+                gain[part] += float(c @ c)
+    k = len(MAGNITUDES[mech][1])
+    dbic = float(n_eff * np.log((rss + gain['est']) / rss) - k * np.log(n_eff))
+    return dbic, 0.5 * float(np.sqrt(gain['val']))
+
+
+def near_limit(family, mech: str, moving: bool, dbic: float = NEAR_LIMIT_DBIC,
+               z: float | None = None) -> dict:
+    """Smallest magnitude of `mech` (bisection on log strength) whose expected evidence
+    reaches both targets: ΔBIC ≥ `dbic` and held-out z ≥ `z` (default NEAR_LIMIT_Z times
+    NEAR_LIMIT_Z_FACTOR of the mechanism)."""
+    if z is None:
+        z = NEAR_LIMIT_Z * NEAR_LIMIT_Z_FACTOR.get(mech, 1.0)
+    def enough(strength):
+        e = expected_evidence(family, mech, moving, strength)
+        return e[0] >= dbic and e[1] >= z
+    if not enough(1.0):
+        return _scaled(mech, 1.0)
+    lo, hi = -5.0, 0.0
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        if enough(10 ** mid):
+            hi = mid
+        else:
+            lo = mid
+    return _scaled(mech, 10 ** hi)

@@ -115,13 +115,17 @@ def _markdown(r: dict, figures: dict) -> str:
                          f'(ΔBIC {c["delta_bic"]:.1f}, contribution correlation '
                          f'{c["contribution_correlation"]:.2f}); to separate them: '
                          f'{c["separating_experiment"]}')
-        if f'overlay_{i}' in figures:
-            lines += ['', f'![overlay {i}]({os.path.basename(figures[f"overlay_{i}"])})']
+        key = f'overlay_{f.get("step", i)}'
+        if key in figures:
+            lines += ['', f'![overlay {i}]({os.path.basename(figures[key])})']
         lines.append('')
     if r['rejected']:
         rj = r['rejected'][0]
         lines += [f'Next best candidate, rejected: {rj["mechanism"]} (ΔBIC '
                   f'{rj["delta_bic"]:.1f}, held-out p = {rj["held_out_p"]:.2g}).', '']
+    for pr in r.get('pruned', []):
+        lines += [f'Removed again after later terms were in: {pr["mechanism"]} ({pr["why"]}).',
+                  '']
     if r['not_revealable']:
         lines += ['Not revealable by these recordings: ' + '; '.join(
             f'{k} ({v})' for k, v in r['not_revealable'].items()), '']

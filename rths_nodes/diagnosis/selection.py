@@ -8,11 +8,18 @@
        the current model (bounded least squares on the residual normalised by the noise floor,
        all earlier terms and the calibrated nominal re-fitted with it).  The best by the
        Bayesian information criterion with the effective sample count,
-           ΔBIC = n_eff·ln(RSS_before / RSS_after) − k·ln n_eff,  n_eff = n / τ_int,
+           ΔBIC = Σ_s n_eff,s·ln(RSS_s,before / RSS_s,after) − k·ln Σ_s n_eff,s,
+       n_eff,s = n_s / τ_int,s per series s (dataset, output): a series whose floor is
+       correlated counts for fewer independent samples without discounting the others,
        is accepted only if ΔBIC > BIC_THRESHOLD on the estimation data AND the held-out data
-       improve significantly (one-sided sign-flip permutation test on the per-block
-       mean-square residual differences, `held_out_test`, p < HELD_OUT_ALPHA).  Repeat while a term is accepted.
-    5. Candidates the data cannot tell from the accepted one (ΔBIC within BIC_THRESHOLD, or a
+       improve significantly (one-sided sign-flip permutation test on the signed ranks of the
+       per-block mean-square residual differences, `held_out_test`, p < HELD_OUT_ALPHA).
+       Repeat while a term is accepted.
+    5. Backward elimination (`_prune`): once no further term is accepted, every accepted term
+       is removed in turn with the rest re-fitted; a term that is no longer worth
+       ΔBIC > BIC_THRESHOLD (it stood in for terms found later) is dropped and reported under
+       `pruned`.
+    6. Candidates the data cannot tell from the accepted one (ΔBIC within BIC_THRESHOLD, or a
        contribution correlated > 0.9 with it and at least half its ΔBIC) are reported as
        confusable_with, with the experiment that would separate them.
 """
@@ -23,6 +30,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import stats
 from scipy.optimize import least_squares
 
 from rths_nodes.diagnosis import locate
@@ -189,13 +197,7 @@ NONSMOOTH = ('time_delay', 'input_saturation', 'slack', 'stribeck_friction',
              'cable_viscoelastic')
 
 
-def _tau_eff(split, datasets, res) -> float:
-    """Pooled integrated autocorrelation time of the noise (from the floor estimates)."""
-    taus = [split.tau[k] for k in res]
-    return float(np.mean(taus)) if taus else 1.0
-
-
-def held_out_test(before: dict, after: dict, tau: float | dict,
+def held_out_test(before: dict, after: dict, tau: float | dict, weights: dict | None = None,
                   n_flips: int = FLIPS) -> tuple[float, float]:
     """One-sided sign-flip (permutation) test that `after` has the smaller mean-square
     normalised residual on the held-out data.
@@ -204,48 +206,75 @@ def held_out_test(before: dict, after: dict, tau: float | dict,
     max(50·τ_int, n/MAX_BLOCKS) samples, but at least MIN_BLOCKS blocks: long against the noise
     correlation, so that blocks are close to independent, and no shorter than 1/MAX_BLOCKS of
     the series, so that slow structure in the residual difference cannot fake many
-    independent pieces of evidence.  The statistic is the weighted sum of the per-block
-    differences d_b = mean(before²) − mean(after²), each series weighted by 1/(N_s·mean|d_b|)
-    so that every output counts equally whatever its unit; |d_b| is unchanged by a sign flip,
-    so the weights keep the test exact.  Under H0 (no held-out improvement) every d_b is
-    symmetric about zero, and p is the share of sign assignments whose statistic reaches the
-    observed one (all 2^B of them for B ≤ 16 blocks, else FLIPS random ones with a fixed seed;
-    the observed one counted, so p ≥ 1/(number of assignments + 1)).
-    `tau` is one τ_int for all series or {series key: τ_int}.  Returns (statistic, p)."""
-    diffs, weights = [], []
+    independent pieces of evidence.  Per series, the statistic is the signed-rank sum of the
+    block differences d_b = mean(before²) − mean(after²), Σ sign(d_b)·rank|d_b|, over its
+    maximum N(N+1)/2: robust to a few blocks that dominate (where a t-test on the d_b loses
+    its power), unit-free, and unchanged in distribution whatever the output.  Series are
+    combined with `weights` (e.g. from the estimation data, which are independent of the
+    held-out noise; default 1).  Under H0 (no held-out improvement) every d_b is symmetric
+    about zero; the ranks depend only on |d_b|, so flipping signs gives the exact null
+    distribution: p is the share of sign assignments whose statistic reaches the observed
+    one (all 2^B for B ≤ 16 blocks, else FLIPS random ones with a fixed seed, the observed one
+    counted, so p ≥ 1/(FLIPS + 1)).  `tau` is one τ_int for all series or {series: τ_int}.
+    Returns (statistic, p)."""
+    scores, coefs = [], []
     for key in before:
         a, b = before[key], after[key]
         t = tau.get(key, 1.0) if isinstance(tau, dict) else tau
+        w = 1.0 if weights is None else float(weights.get(key, 0.0))
         n = a.size
         block = int(max(50 * t, n // MAX_BLOCKS, 1))
         block = int(min(block, max(n // MIN_BLOCKS, 1)))
         nb = n // block
-        if nb < 1:
+        if nb < 1 or not w > 0:
             continue
         d = np.array([np.mean(a[i * block:(i + 1) * block] ** 2) -
                       np.mean(b[i * block:(i + 1) * block] ** 2) for i in range(nb)])
-        scale = float(np.mean(np.abs(d)))
-        if scale == 0:
+        live = d != 0
+        if not live.any():
             continue
-        diffs.append(d)
-        weights.append(np.full(nb, 1.0 / (nb * scale)))
-    if not diffs:
+        d = d[live]
+        ranks = stats.rankdata(np.abs(d))
+        scores.append(np.sign(d) * ranks)
+        coefs.append(np.full(d.size, w / (d.size * (d.size + 1) / 2)))
+    if not scores:
         return 0.0, 1.0
-    x = np.concatenate(diffs) * np.concatenate(weights)
-    stat = float(x.sum())
+    x = np.abs(np.concatenate(scores)) * np.concatenate(coefs)
+    sign = np.sign(np.concatenate(scores))
+    stat = float(x @ sign)
     m = x.size
+    tol = 1e-12 * float(np.sum(x))
     if m <= 16:
         signs = 1.0 - 2.0 * ((np.arange(2 ** m)[:, None] >> np.arange(m)) & 1)
-        null = signs @ x
-        p = float(np.mean(null >= stat - 1e-12 * np.sum(np.abs(x))))
+        p = float(np.mean(signs @ x >= stat - tol))
     else:
         rng = np.random.default_rng(20260)
-        null = np.empty(n_flips)
+        hits = 0
         for i in range(0, n_flips, 4096):
             k = min(4096, n_flips - i)
-            null[i:i + k] = rng.choice((-1.0, 1.0), size=(k, m)) @ x
-        p = float((1 + np.sum(null >= stat - 1e-12 * np.sum(np.abs(x)))) / (n_flips + 1))
+            hits += int(np.sum(rng.choice((-1.0, 1.0), size=(k, m)) @ x >= stat - tol))
+        p = float((1 + hits) / (n_flips + 1))
     return stat, p
+
+
+def held_out_weights(family, split, before: Fit, after: Fit) -> dict:
+    """Weight of every validation series in `held_out_test`: √(expected held-out gain), the
+    estimation data's RSS reduction per sample for that output (≥ 0) times the series'
+    length.  The estimation data are independent of the held-out noise, so the test stays
+    exact; an output on which the term does nothing gets no weight and adds no noise."""
+    gain, count = {}, {}
+    for ds in split.estimation:
+        pb = family.predict(ds, before.nominal, before.mechanisms)
+        pa = family.predict(ds, after.nominal, after.mechanisms)
+        for out, y in ds.measured.items():
+            sigma = split.sigma[(ds.name, out)]
+            rb = (y - pb.outputs[out]) / sigma
+            ra = (y - pa.outputs[out]) / sigma
+            gain[out] = gain.get(out, 0.0) + float(rb @ rb - ra @ ra)
+            count[out] = count.get(out, 0) + y.size
+    return {(ds.name, out): float(np.sqrt(max(gain.get(out, 0.0), 0.0) / count[out] *
+                                          ds.measured[out].size))
+            for ds in split.validation for out in ds.measured if out in count}
 
 
 def rmse(family, datasets, nominal, mechanisms, output=None) -> dict:
@@ -294,8 +323,9 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                                    base.mechanisms)
     res_val = normalised_residuals(family, split.validation, split, base.nominal,
                                    base.mechanisms)
-    tau = _tau_eff(split, split.estimation, res_est)
-    n_eff = sum(v.size for v in res_est.values()) / tau
+    n_eff = sum(v.size / split.tau[key] for key, v in res_est.items())
+    tau = sum(v.size for v in res_est.values()) / n_eff
+    rss_current = {key: float(v @ v) for key, v in res_est.items()}
     baseline = {'rmse': rmse(family, split.estimation, base.nominal, base.mechanisms),
                 'validation_rmse': rmse(family, split.validation, base.nominal, base.mechanisms),
                 'validation_rmse_nominal_as_given': raw_val,
@@ -324,8 +354,11 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                 logger.warning('fitting %s failed: %s', m, exc)
                 continue
             k = len(family.parameter_specs(m, split.estimation))
-            dbic = n_eff * np.log(max(current.cost, 1e-300) / max(f.cost, 1e-300)) - \
-                k * np.log(n_eff)
+            res_f = normalised_residuals(family, split.estimation, split, f.nominal,
+                                         f.mechanisms)
+            dbic = sum(v.size / split.tau[key] *
+                       np.log(max(rss_current[key], 1e-300) / max(float(v @ v), 1e-300))
+                       for key, v in res_f.items()) - k * np.log(n_eff)
             cand[m] = (float(dbic), f)
         if not cand:
             break
@@ -337,7 +370,8 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                                           current.mechanisms)
         val_after = normalised_residuals(family, split.validation, split, fbest.nominal,
                                          fbest.mechanisms)
-        tstat, p_val = held_out_test(val_before, val_after, split.tau)
+        tstat, p_val = held_out_test(val_before, val_after, split.tau,
+                                     held_out_weights(family, split, current, fbest))
         rm_before = rmse(family, split.validation, current.nominal, current.mechanisms)
         rm_after = rmse(family, split.validation, fbest.nominal, fbest.mechanisms)
         ms_b = float(_stack(val_before) @ _stack(val_before))
@@ -377,7 +411,9 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                 'delta_bic': dbic, 'bic_threshold': BIC_THRESHOLD,
                 'n_eff': n_eff, 'tau_int': tau,
                 'estimation_rss_ratio': float(fbest.cost / current.cost),
-                'held_out_statistic': tstat, 'held_out_test': 'sign-flip permutation over blocks', 'held_out_p': p_val, 'held_out_alpha': HELD_OUT_ALPHA,
+                'held_out_test': 'sign-flip permutation, signed ranks of block differences',
+                'held_out_statistic': tstat, 'held_out_p': p_val,
+                'held_out_alpha': HELD_OUT_ALPHA,
                 'validation_normalised_ms_ratio': ms_a / ms_b,
                 'why': _why(best, located, dbic, p_val),
                 'ranking': ranking},
@@ -387,10 +423,14 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
             'validation_rmse_before': rm_before,
             'validation_rmse_after': rm_after,
             'confusable_with': confusable,
+            'step': len(steps),
         })
         steps.append({'model': best, 'nominal': fbest.nominal, 'mechanisms': fbest.mechanisms})
         current = fbest
+        rss_current = {key: float(v @ v) for key, v in normalised_residuals(
+            family, split.estimation, split, current.nominal, current.mechanisms).items()}
         remaining.remove(best)
+    current, pruned = _prune(family, split, current, findings, steps, n_eff)
     final_res = normalised_residuals(family, split.validation, split, current.nominal,
                                      current.mechanisms)
     verdict = 'missing_physics' if findings else 'adequate'
@@ -411,6 +451,7 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
         'location': location['summary'],
         'findings': findings,
         'rejected': rejected,
+        'pruned': pruned,
         'not_revealable': hidden,
         'final_model': {'nominal': current.nominal, 'mechanisms': current.mechanisms,
                         'document': family.to_document(current.nominal, current.mechanisms)},
@@ -423,6 +464,48 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
     }
     return {'report': report, 'split': split, 'steps': steps, 'location': location,
             'family': family}
+
+
+def _delta_bic(split, res_small: dict, res_big: dict, k: int, n_eff: float) -> float:
+    """ΔBIC of the bigger model over the smaller (per-series n_eff, see the module text)."""
+    return float(sum(v.size / split.tau[key] *
+                     np.log(max(float(res_small[key] @ res_small[key]), 1e-300) /
+                            max(float(v @ v), 1e-300)) for key, v in res_big.items())
+                 - k * np.log(n_eff))
+
+
+def _prune(family, split, current: Fit, findings: list, steps: list, n_eff: float):
+    """Backward elimination after the forward search: a term accepted early can become
+    redundant once later terms are in (a viscous term standing in for Coulomb plus quadratic
+    friction until both are found).  Every accepted term is dropped in turn, the rest
+    re-fitted; the term whose removal costs least is removed if keeping it is not worth
+    ΔBIC > BIC_THRESHOLD; repeat.  Removed terms leave `findings` and are listed with the
+    evidence."""
+    pruned = []
+    while len(findings) >= 2:
+        res_full = normalised_residuals(family, split.estimation, split, current.nominal,
+                                        current.mechanisms)
+        costs = []
+        for f in findings:
+            m = f['mechanism']
+            rest = {k: v for k, v in current.mechanisms.items() if k != m}
+            reduced = fit(family, split, current.nominal, rest)
+            res_red = normalised_residuals(family, split.estimation, split, reduced.nominal,
+                                           reduced.mechanisms)
+            k = len(family.parameter_specs(m, split.estimation))
+            costs.append((_delta_bic(split, res_red, res_full, k, n_eff), m, reduced))
+        keep, m, reduced = min(costs, key=lambda c: c[0])
+        if keep > BIC_THRESHOLD:
+            break
+        logger.info('pruning %s: keeping it is worth only ΔBIC %.1f', m, keep)
+        pruned.append({'mechanism': m, 'delta_bic_keep': keep,
+                       'why': f'once the other accepted terms are in, {m} is worth only '
+                              f'ΔBIC = {keep:.1f} ≤ {BIC_THRESHOLD} on the estimation data'})
+        findings[:] = [f for f in findings if f['mechanism'] != m]
+        current = reduced
+        steps.append({'model': f'without {m}', 'nominal': reduced.nominal,
+                      'mechanisms': reduced.mechanisms})
+    return current, pruned
 
 
 def locate_all(family, split: Split, fit_: Fit) -> dict:

@@ -308,7 +308,9 @@ class ActuatorFamily(ModelFamily):
             'slack': [{'length': d} for d in (1e-4, 1e-3, 5e-3)],
             'stiffness_hardening': [{'k3': 1e9}, {'k3': 1e11}],
             'time_delay': [{'delay': d} for d in (0.001, 0.005, 0.02)],
-            'input_saturation': [{'tau_max': f * tau_peak} for f in (0.97, 0.9, 0.75)],
+            # the cost is flat while τ_max is above the peak: start just below it too
+            'input_saturation': [{'tau_max': f * tau_peak}
+                                 for f in (0.9995, 0.999, 0.997, 0.99, 0.97, 0.9, 0.75)],
             'offset': [{'f0': 0.0}],
         }
         return guesses[mechanism]
