@@ -57,6 +57,12 @@ def test_fit_command_outputs(bench_dir, tmp_path, capsys):
     assert 'motor_stiffness' in report['identifiability']['flagged']
     assert (out / 'fit_trajectory.png').stat().st_size > 10000
     assert (out / 'ramp_force_deformation.png').exists()
+    # the identified file layers over the run configuration unchanged and runs the actuator
+    from rths_nodes.actuator import Actuator
+    from rths_nodes.config import CONFIG_DIR, load_config
+    config = load_config([CONFIG_DIR / 'default.yaml', out / 'actuator_identified.yaml'])
+    assert config.node('actuator')['motor.coulomb_friction'] == params.coulomb_friction
+    Actuator.from_config(config).step(0, 230.0, [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0])
 
 
 def test_fit_refuses_bad_file(tmp_path, capsys):
@@ -73,9 +79,3 @@ def test_fit_refuses_too_short(bench_dir, tmp_path, capsys):
     short.write_text('\n'.join(lines) + '\n')
     assert main(['sysid', 'fit', str(short), '--out', str(tmp_path / 'o')]) == 1
     assert 'short.csv' in capsys.readouterr().err
-    # the identified file layers over the run configuration unchanged and runs the actuator
-    from rths_nodes.actuator import Actuator
-    from rths_nodes.config import CONFIG_DIR, load_config
-    config = load_config([CONFIG_DIR / 'default.yaml', out / 'actuator_identified.yaml'])
-    assert config.node('actuator')['motor.coulomb_friction'] == params.coulomb_friction
-    Actuator.from_config(config).step(0, 230.0, [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0])
