@@ -4,6 +4,9 @@
 Three phase realisations (each a 3 s ramp-in and three 5 s periods, 18 s at 1 kHz) of the
 concealed-effect bench with hidden cable damping; two are estimation data, the third is held
 out.  Prints the wall time of `diagnose` (numba compilation excluded: warmed up first).
+
+Last run (commit b45f982, 2 cores shared with other jobs, load ≈ 3): 10.6 s, verdict
+missing_physics, findings ['cable_damping'] (target < 60 s).
 """
 from __future__ import annotations
 
