@@ -76,6 +76,7 @@ def mechanism_vector(mechanisms: dict[str, dict]) -> np.ndarray:
     return m
 
 
+@njit(cache=True)
 def plant_tables(p: np.ndarray, m: np.ndarray, h: float):
     """Parameter vectors and ZOH matrices of the taut and the slack line for substep h [s],
     and the Maxwell arm's relaxation factor over h."""
@@ -86,7 +87,7 @@ def plant_tables(p: np.ndarray, m: np.ndarray, h: float):
     p_slack[1] = p[1] + m[3]
     p_slack[3] = 0.0
     return (p_taut, zoh_matrices(p_taut, h), p_slack, zoh_matrices(p_slack, h),
-            float(np.exp(-h / m[7])))
+            np.exp(-h / m[7]))
 
 
 @njit(cache=True)
@@ -123,6 +124,38 @@ def augmented_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, p_taut, pg_tau
         theta, theta_dot = substep(theta, theta_dot, tau, 0.0, q, pg_slack)
     e_new = z + r * theta - delta
     return theta, theta_dot, e_new + (e_v - e_new) * relax
+
+
+@njit(cache=True)
+def simulate(tau_in, z, z_dot, dt, substeps, p, m, theta0, theta_dot0=0.0):
+    """Eq. 3 with the mechanisms m over a sampled record: τ_in [N m] (delayed and
+    saturated here), z [m] and ż [m/s] held over each interval of dt [s], `substeps`
+    substeps each.  Returns θ [rad], θ̇ [rad/s], f_out [N] (with the load-cell offset) and
+    the line stretch z + r·θ [m] at the sample instants."""
+    n = tau_in.shape[0]
+    p_taut, pg_taut, p_slack, pg_slack, relax = plant_tables(p, m, dt / substeps)
+    r = p[5]
+    theta, theta_dot = np.empty(n), np.empty(n)
+    f_out, stretch = np.empty(n), np.empty(n)
+    th, w = theta0, theta_dot0
+    e_v = z[0] + r * theta0 - m[8]
+    lag = m[10] / dt
+    for i in range(n):
+        j = i - lag
+        if j <= 0.0:
+            tau = tau_in[0]
+        else:
+            j0 = int(j)
+            frac = j - j0
+            tau = tau_in[j0] if j0 + 1 >= n else (1.0 - frac) * tau_in[j0] + frac * tau_in[j0 + 1]
+        tau = saturate(tau, m)
+        theta[i], theta_dot[i] = th, w
+        f_out[i] = line_force(th, w, e_v, z[i], z_dot[i], p, m) + m[12]
+        stretch[i] = z[i] + r * th
+        for _ in range(substeps):
+            th, w, e_v = augmented_substep(th, w, e_v, tau, z[i], z_dot[i], p, m, p_taut,
+                                           pg_taut, p_slack, pg_slack, relax)
+    return theta, theta_dot, f_out, stretch
 
 
 @njit(cache=True)

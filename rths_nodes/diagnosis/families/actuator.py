@@ -1,8 +1,9 @@
 """The `actuator` family: Eq. 3 (τ_in → f_out, with θ and z when recorded) plus mechanisms.
 
 The nominal plant is `rths_nodes.motor_model` (exact ZOH of the linear part, set-valued
-Coulomb friction); this module composes it with the library's mechanisms by calling the same
-compiled `substep` with modified inputs and parameters, substep by substep:
+Coulomb friction); the mechanisms and their simulation live in
+`rths_nodes.actuator_mechanisms`, shared with the `actuator` node, so an improved model
+written here runs unchanged in the virtual rig:
 
     coulomb_friction    Δτ_c [N m] added to the friction level (total ≥ 0)
     stribeck_friction   τ_s [N m], v_s [rad/s]: level += τ_s·exp(−(θ̇/v_s)²)
@@ -46,132 +47,20 @@ from __future__ import annotations
 import logging
 
 import numpy as np
-from numba import njit
 from scipy.signal import savgol_filter
 
 from rths_nodes.bench_io import read_bench_recording
 from rths_nodes.diagnosis.families import Dataset, ModelFamily, Prediction
 from rths_nodes.diagnosis.mechanisms import ParameterSpec
-from rths_nodes.motor_model import MotorCableParams, substep, zoh_matrices
+from rths_nodes.actuator_mechanisms import PARAMS, mechanism_vector
+from rths_nodes.actuator_mechanisms import simulate as simulate_augmented
+from rths_nodes.motor_model import MotorCableParams
 
 logger = logging.getLogger(__name__)
 
 MOTOR_KEYS = ('inertia', 'viscous_damping', 'coulomb_friction', 'cable_stiffness',
               'motor_stiffness', 'pulley_radius')
-# Mechanism parameter names as written in the YAML, in kernel-vector order.
-PARAMS = {
-    'coulomb_friction': ('delta_tau_c',),
-    'stribeck_friction': ('tau_s', 'v_s'),
-    'viscous_friction': ('delta_b',),
-    'quadratic_friction': ('coefficient',),
-    'cable_damping': ('coefficient',),
-    'cable_viscoelastic': ('k2', 'tau_v'),
-    'slack': ('length',),
-    'stiffness_hardening': ('k3',),
-    'time_delay': ('delay',),
-    'input_saturation': ('tau_max',),
-    'offset': ('f0',),
-}
-# Index of each mechanism parameter in the kernel vector m.
-_SLOT = {('coulomb_friction', 'delta_tau_c'): 0, ('stribeck_friction', 'tau_s'): 1,
-         ('stribeck_friction', 'v_s'): 2, ('viscous_friction', 'delta_b'): 3,
-         ('quadratic_friction', 'coefficient'): 4, ('cable_damping', 'coefficient'): 5,
-         ('cable_viscoelastic', 'k2'): 6, ('cable_viscoelastic', 'tau_v'): 7,
-         ('slack', 'length'): 8, ('stiffness_hardening', 'k3'): 9,
-         ('time_delay', 'delay'): 10, ('input_saturation', 'tau_max'): 11,
-         ('offset', 'f0'): 12}
-_N_SLOTS = 14   # slot 13: slack on/off
 Z_WINDOW = 41   # Savitzky–Golay window (cubic) smoothing/differentiating z [samples]
-
-
-def mechanism_vector(mechanisms: dict[str, dict]) -> np.ndarray:
-    """Kernel vector of mechanism parameters (absent terms have no effect)."""
-    m = np.zeros(_N_SLOTS)
-    m[2] = 1.0          # v_s (irrelevant while τ_s = 0)
-    m[7] = 1.0          # τ_v (irrelevant while k_2 = 0)
-    m[11] = np.inf      # τ_max
-    for mech, values in mechanisms.items():
-        if mech not in PARAMS:
-            raise ValueError(f'actuator model: unknown mechanism {mech!r}; known: '
-                             f'{", ".join(PARAMS)}')
-        for key, value in values.items():
-            if (mech, key) not in _SLOT:
-                raise ValueError(f'actuator model: mechanism {mech!r} has no parameter {key!r} '
-                                 f'(expected {", ".join(PARAMS[mech])})')
-            m[_SLOT[(mech, key)]] = float(value)
-        if mech == 'slack':
-            m[13] = 1.0
-    return m
-
-
-@njit(cache=True)
-def simulate_augmented(tau_in, z, z_dot, dt, substeps, p, m, theta0, theta_dot0=0.0):
-    """Eq. 3 with the mechanisms of vector m.  Returns (θ [rad], θ̇ [rad/s], f_out [N],
-    line stretch e [m]) at the sample instants (state at the start of each interval)."""
-    n = tau_in.shape[0]
-    h = dt / substeps
-    r = p[5]
-    k = p[3]
-    d_tau_c, tau_s, v_s, d_b, c_q, c_line = m[0], m[1], m[2], m[3], m[4], m[5]
-    k2, tau_v, delta, k3, delay, tau_max, f0 = m[6], m[7], m[8], m[9], m[10], m[11], m[12]
-    slack_on = m[13] > 0.5
-    p_taut = p.copy()
-    p_taut[1] = p[1] + d_b + r * r * c_line
-    pg_taut = zoh_matrices(p_taut, h)
-    p_slack = p.copy()
-    p_slack[1] = p[1] + d_b
-    p_slack[3] = 0.0
-    pg_slack = zoh_matrices(p_slack, h)
-    relax = np.exp(-h / tau_v)
-    theta = np.empty(n)
-    theta_dot = np.empty(n)
-    f_out = np.empty(n)
-    stretch = np.empty(n)
-    th, w = theta0, theta_dot0
-    ev = z[0] + r * theta0 - delta
-    lag = delay / dt
-    for i in range(n):
-        j = i - lag
-        if j <= 0.0:
-            tau = tau_in[0]
-        else:
-            j0 = int(j)
-            frac = j - j0
-            tau = tau_in[j0] if j0 + 1 >= n else (1.0 - frac) * tau_in[j0] + frac * tau_in[j0 + 1]
-        if tau > tau_max:
-            tau = tau_max
-        elif tau < -tau_max:
-            tau = -tau_max
-        e = z[i] + r * th - delta
-        taut = (not slack_on) or e > 0.0
-        if taut:
-            f = k * e + c_line * (z_dot[i] + r * w) + k2 * (e - ev) + k3 * e * e * e
-        else:
-            f = k2 * (e - ev) if not slack_on else 0.0
-        theta[i] = th
-        theta_dot[i] = w
-        f_out[i] = f + f0
-        stretch[i] = e + delta
-        for _ in range(substeps):
-            e = z[i] + r * th - delta
-            level = p[2] + d_tau_c + c_q * w * w
-            if tau_s > 0.0:
-                level += tau_s * np.exp(-(w / v_s) ** 2)
-            if level < 0.0:
-                level = 0.0
-            taut = (not slack_on) or e > 0.0
-            if taut:
-                ext = r * k2 * (e - ev) + r * k3 * e * e * e + r * c_line * z_dot[i]
-                q = p_taut.copy()
-                q[2] = level
-                th, w = substep(th, w, tau - ext, z[i] - delta, q, pg_taut)
-            else:
-                q = p_slack.copy()
-                q[2] = level
-                th, w = substep(th, w, tau, 0.0, q, pg_slack)
-            e_new = z[i] + r * th - delta
-            ev = e_new + (ev - e_new) * relax
-    return theta, theta_dot, f_out, stretch
 
 
 class ActuatorFamily(ModelFamily):
