@@ -18,6 +18,11 @@ SUBCOMMANDS = {
 }
 
 
+def warning_line(message, category, filename, lineno, file=None, line=None) -> str:
+    """warnings.formatwarning for the command line: one line, no source location."""
+    return f'rths: warning: {message}\n'
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(prog='rths', description=__doc__.splitlines()[0])

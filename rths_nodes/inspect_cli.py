@@ -15,6 +15,8 @@ import sys
 import warnings
 from pathlib import Path
 
+from .cli import warning_line
+
 log = logging.getLogger(__name__)
 
 
@@ -34,16 +36,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='--export: these topics (default: every data topic)')
 
 
-def _warning_line(message, category, filename, lineno, file=None, line=None):
-    return f'rths: warning: {message}\n'
-
-
 def run(args) -> int:
     from .recording.reader import RecordingError
     from .replay.stats import inspect
 
     logging.basicConfig(level=logging.INFO, format='%(message)s')
-    saved, warnings.formatwarning = warnings.formatwarning, _warning_line
+    saved, warnings.formatwarning = warnings.formatwarning, warning_line
     try:
         report = inspect(args.mcap)
         print(report.to_json() if args.json else report.text())

@@ -17,6 +17,7 @@ import os
 import sys
 import warnings
 
+from .cli import warning_line
 from .config import ConfigError
 from .recording.reader import RecordingError
 
@@ -57,13 +58,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         'for S seconds (default 10)')
 
 
-def _warning_line(message, category, filename, lineno, file=None, line=None):
-    return f'rths: warning: {message}\n'
-
-
 def run(args) -> int:
     logging.basicConfig(level=logging.INFO, format='%(message)s')
-    saved, warnings.formatwarning = warnings.formatwarning, _warning_line
+    saved, warnings.formatwarning = warnings.formatwarning, warning_line
     try:
         return _verify(args) if args.verify else _replay(args)
     except (RecordingError, ConfigError, ValueError) as exc:
