@@ -74,19 +74,31 @@ EXCITATION_BLOCK = 2048      # half steps of wave excitation computed at a time
 
 
 @njit(cache=True)
-def _project(re, im, amplitude, cos_arg, sin_arg, ramp):
-    """F (n, 6) and η (n,) from cos/sin of ω_i t + φ_i at n instants, summed in fixed order."""
-    n = cos_arg.shape[1]
+def _wave_block(t0, dt_half, n, omega, phase, amplitude, re, im, ramp_time):
+    """Excitation F (n, 6) [N, N m] and elevation η (n,) [m] at t0 + j·dt_half [s].
+
+    cos/sin of ω_i t + φ_i are exact at t0 and advanced by the rotation e^{i ω_i dt_half}
+    (relative error ~1e-16 per half step, re-anchored every block); sums in fixed order."""
+    m = omega.shape[0]
+    c = np.cos(omega * t0 + phase)
+    s = np.sin(omega * t0 + phase)
+    rc = np.cos(omega * dt_half)
+    rs = np.sin(omega * dt_half)
     force = np.zeros((n, 6))
     eta = np.zeros(n)
     for j in range(n):
-        for i in range(cos_arg.shape[0]):
-            c, s = cos_arg[i, j], sin_arg[i, j]
+        t = t0 + j * dt_half
+        ramp = 1.0
+        if ramp_time > 0.0 and t < ramp_time:
+            ramp = 0.5 * (1.0 - np.cos(np.pi * t / ramp_time))
+        for i in range(m):
             for d in range(6):
-                force[j, d] += re[d, i] * c + im[d, i] * s
-            eta[j] += amplitude[i] * c
-        force[j] *= ramp[j]
-        eta[j] *= ramp[j]
+                force[j, d] += re[d, i] * c[i] + im[d, i] * s[i]
+            eta[j] += amplitude[i] * c[i]
+            c[i], s[i] = c[i] * rc[i] - s[i] * rs[i], s[i] * rc[i] + c[i] * rs[i]
+        for d in range(6):
+            force[j, d] *= ramp
+        eta[j] *= ramp
     return force, eta
 
 
@@ -182,12 +194,11 @@ class WecBody:
         block = half_step // EXCITATION_BLOCK
         if block != self._block_index:
             e = self.excitation
-            h = np.arange(block * EXCITATION_BLOCK, (block + 1) * EXCITATION_BLOCK + 3)
-            t = (h * self.schedule.dt_con_ns) / (2 * NS_PER_S)
-            arg = np.outer(e.sea.omega, t) + e.sea.phase[:, None]
-            ramp = np.array([e.ramp(x) for x in t])
-            self._wave_force, self._wave_elevation = _project(
-                e.re, e.im, e.sea.amplitude, np.cos(arg), np.sin(arg), ramp)
+            first = block * EXCITATION_BLOCK
+            self._wave_force, self._wave_elevation = _wave_block(
+                (first * self.schedule.dt_con_ns) / (2 * NS_PER_S),
+                self.schedule.dt_con_ns / (2 * NS_PER_S), EXCITATION_BLOCK + 3, e.sea.omega,
+                e.sea.phase, e.sea.amplitude, e.re, e.im, e.ramp_time)
             self._block_index = block
         return half_step - block * EXCITATION_BLOCK
 
