@@ -171,3 +171,13 @@ def test_cli_end_to_end_and_improved_model_is_adequate(tmp_path, capsys):
     assert rths_main(['diagnose', path, '--model', str(out / 'model.yaml'), '--out', str(out2),
                       '--no-plots']) == 0
     assert json.loads((out2 / 'report.json').read_text())['verdict'] == 'adequate'
+    # ... and by the actuator node: it layers over the run configuration and simulates it
+    from rths_nodes.actuator import Actuator
+    from rths_nodes.config import CONFIG_DIR, load_config
+    config = load_config([CONFIG_DIR / 'default.yaml', out / 'model.yaml'],
+                         overrides={'actuator': {'load_cell_noise': 0.0}})
+    act = Actuator.from_config(config)
+    assert act.mechanisms['offset']['f0'] == improved.mechanisms['offset']['f0']
+    for k in range(500):
+        reading = act.step(k, 230.0, [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0])
+    assert -reading.wrench[2] == pytest.approx(230.0 - act.mechanisms['offset']['f0'], abs=0.05)
