@@ -151,10 +151,20 @@ class RthsNode(Node):
         """Release what the core holds (files, MoorDyn); called once on the way out."""
 
 
+def prepare_process() -> None:
+    """A node process ends cleanly on Ctrl-C, on SIGTERM and when its launcher dies."""
+    _die_with_parent()
+    signal.signal(signal.SIGTERM, _stop_like_ctrl_c)
+
+
+def _stop_like_ctrl_c(signum, frame):
+    """SIGTERM (the launcher's, or the parent-death signal) ends a node as Ctrl-C does."""
+    raise KeyboardInterrupt
+
+
 def spin_node(node_class, args=None) -> int:
     """Jazzy idiom: init, spin (EventsExecutor with a timeout) until the run ends, shut down."""
-    _die_with_parent()
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    prepare_process()
     rclpy.init(args=args)
     node = None
     code = 0

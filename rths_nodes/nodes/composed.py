@@ -8,6 +8,7 @@ from rclpy.experimental import EventsExecutor
 from ..config import ConfigError
 from .actuator_node import ActuatorNode
 from .clock_node import ClockNode
+from .common import prepare_process
 from .mooring_node import MooringNode
 from .rate_transition_node import RateTransitionNode
 from .recorder_node import RecorderNode
@@ -18,6 +19,7 @@ NODE_CLASSES = (RecorderNode, MooringNode, ActuatorNode, RateTransitionNode, Wec
 
 
 def main(args=None):
+    prepare_process()
     rclpy.init(args=args)
     nodes = []
     code = 0
