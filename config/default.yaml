@@ -13,6 +13,10 @@
     host_latency_steps: 2        # lock-step host latency [control steps]; < N
     controller_substeps: 5       # actuator inner-loop substeps per control step (paper)
     seed: 1                      # waves and sensor noise [-]
+    # lockstep: as fast as the machine allows, host answers used host_latency_steps after
+    # the exchange (deterministic).  realtime: steps paced at dt_con of wall time, every
+    # overrun recorded, host answers used when they arrive (latency measured and recorded).
+    mode: lockstep
     # Body geometry every node needs, in the body frame from the waterline centre O (the
     # flume frame's origin at equilibrium, z up):
     fairlead: [0.0, 0.0, -0.6282024]  # keel centre, where the line attaches [m]
@@ -23,7 +27,6 @@
 clock:
   ros__parameters:
     duration: 60.0               # lab time to simulate [s]
-    mode: lockstep               # lockstep (as fast as possible) | realtime (paced at dt_con)
     step_timeout: 5.0            # wall time a participant may take for one step [s]
     startup_timeout: 60.0        # wall time to wait for every participant to appear [s]
     recorder_lag_steps: 50       # steps the recorder may trail the barrier [steps]

@@ -16,13 +16,16 @@ class LockstepBarrier:
     """Bookkeeping of who has finished which step.  No ROS, no wall clock."""
 
     def __init__(self, participants: list[str], schedule: Schedule, total_steps: int,
-                 recorder_lag: int = 0):
+                 recorder_lag: int = 0, host_lag: int | None = None):
         if total_steps < 1:
             raise ValueError(f'a run needs at least one step, got {total_steps}')
         self.participants = list(participants)
         self.schedule = schedule
         self.total_steps = total_steps
         self.recorder_lag = recorder_lag if RECORDER in participants else 0
+        # lock-step: the answer is used host_latency_steps after the exchange; real time:
+        # whenever it arrives, but before the next exchange (host_lag = N - 1)
+        self.host_lag = schedule.host_latency_steps if host_lag is None else host_lag
         self.current = 0                          # the step released last
         self.done: dict[str, int] = {p: -1 for p in self.participants}   # last step reported
 
@@ -31,7 +34,7 @@ class LockstepBarrier:
         if node == RECORDER:
             return self.recorder_lag
         if node == MOORING:
-            return self.schedule.host_latency_steps
+            return self.host_lag
         return 0
 
     def report(self, step: int, node: str) -> None:

@@ -94,6 +94,8 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'host_latency_steps': _int('steps', _non_negative, 'must be >= 0'),
         'controller_substeps': _int('-', lambda v: v >= 1, 'must be >= 1'),
         'seed': _int('-', _non_negative, 'must be >= 0'),
+        'mode': Spec('str', '-', lambda v: v in ('lockstep', 'realtime'),
+                     "must be 'lockstep' or 'realtime'"),
         'fairlead': Spec('vector', 'm', None, '', (3,)),
         'centre_of_gravity_z': _f('m', lambda v: v < 0, 'must be below the waterline (< 0)'),
         'participants': Spec('strings', '-', lambda v: len(v) > 0 and len(set(v)) == len(v),
@@ -101,8 +103,6 @@ SCHEMA: dict[str, dict[str, Spec]] = {
     },
     'clock': {
         'duration': _pos('s'),
-        'mode': Spec('str', '-', lambda v: v in ('lockstep', 'realtime'),
-                     "must be 'lockstep' or 'realtime'"),
         'step_timeout': _pos('s'),
         'startup_timeout': _pos('s'),
         'recorder_lag_steps': _int('steps', _non_negative, 'must be >= 0'),

@@ -18,7 +18,7 @@ def overrides_from(args) -> dict:
     if args.duration is not None:
         overrides.setdefault('clock', {})['duration'] = args.duration
     if getattr(args, 'mode', None):
-        overrides.setdefault('clock', {})['mode'] = args.mode
+        overrides.setdefault('/**', {})['mode'] = args.mode
     if args.seed is not None:
         overrides.setdefault('/**', {})['seed'] = args.seed
     return overrides

@@ -52,7 +52,11 @@ class RunSummary:
             f'force tracking:      RMS error {self.tracking_rms:.3f} N, '
             f'max {self.tracking_max:.3f} N',
         ]
-        lines += [f'event:               {e}' for e in self.events]
+        shown = self.events[:8]
+        lines += [f'event:               {e}' for e in shown]
+        if len(self.events) > len(shown):
+            lines.append(f'event:               ... and {len(self.events) - len(shown)} more '
+                         '(rths inspect lists them all)')
         lines.append(f'recording:           {self.path}')
         return '\n'.join(lines)
 

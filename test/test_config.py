@@ -34,7 +34,7 @@ def params(data, node):
     (lambda d: params(d, 'wec_body').update(mass='heavy'), 'wec_body.mass'),
     (lambda d: params(d, '/**').update(host_latency_steps=5), 'host_latency_steps'),
     (lambda d: params(d, 'wec_body').update(mass=300.0), 'no net buoyancy'),
-    (lambda d: params(d, 'clock').update(mode='fast'), "clock.mode = 'fast'"),
+    (lambda d: params(d, '/**').update(mode='fast'), "/**.mode = 'fast'"),
     (lambda d: params(d, 'mooring').update(input_file='missing.txt'), 'mooring.input_file'),
     (lambda d: params(d, 'wec_body').update(added_mass=[1.0, 2.0]), 'wec_body.added_mass'),
     (lambda d: d.pop('recorder'), "missing section 'recorder'"),

@@ -146,6 +146,11 @@ def test_realtime_mode_paces_steps_at_the_control_rate(tmp_path, ros_env):
     assert 'overruns' in fields
     # an overrun, if any, is an event of its own
     assert len([e for e in events(out) if e.kind == 'overrun']) == int(fields['overruns'])
+    # the host's answers were used when they arrived, and how late that was is recorded
+    host = [e for e in events(out) if e.kind == 'timing' and e.node == 'rate_transition'][0]
+    latency = dict(item.split('=') for item in host.reason.split())
+    assert 0 <= int(latency['host_latency_steps_min']) <= int(latency['host_latency_steps_max'])
+    assert int(latency['host_latency_steps_max']) < 5 and int(latency['exchanges']) >= 90
 
 
 def test_the_composed_graph_gives_the_same_bytes(two_graph_runs, tmp_path, ros_env):

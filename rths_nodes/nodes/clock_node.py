@@ -2,8 +2,9 @@
 
 Releases step 0 once every participant has announced it is ready, then step k+1 as soon as
 every participant has reported step k (rths_nodes.clock.LockstepBarrier).  In real-time mode
-it never releases step k before t0 + k·Δt_con of wall time and records an overrun event for
-every step that finished late.  A participant that stays silent for `step_timeout` ends the
+it never releases step k before its slot of Δt_con wall time (counted from the end of step
+0, which carries the start-up) and records an overrun event for every step that finished
+after its slot; pacing then continues from that moment.  A participant that stays silent for `step_timeout` ends the
 run with a fault naming it and the step; so does a fault or safe stop any node reports.
 """
 import time
@@ -25,9 +26,10 @@ class ClockNode(RthsNode):
     def __init__(self):
         super().__init__('clock')
         total = self.schedule.steps_for(self.params['duration'])
-        self.barrier = LockstepBarrier(self.participants, self.schedule, total,
-                                       self.params['recorder_lag_steps'])
         self.realtime = self.params['mode'] == 'realtime'
+        self.barrier = LockstepBarrier(
+            self.participants, self.schedule, total, self.params['recorder_lag_steps'],
+            self.schedule.exchange_every - 1 if self.realtime else None)
         self.step_pub = self.publisher(t.STEP)
         self.clock_pub = self.create_publisher(
             Clock, '/clock', QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
@@ -35,12 +37,13 @@ class ClockNode(RthsNode):
         self.started = False
         self.created = time.monotonic()
         self.last_progress = self.created
-        self.t0 = 0.0
+        self.t0 = 0.0                            # wall time of releasing step 0 [s]
+        self.rt_origin = 0.0                     # real time: wall time of step 0's deadline
         self.pending_release = False
         self.overruns = 0
         self.release_times = np.zeros(total)      # wall time of each release [s]
         self.exit_code = EXIT_COMPLETED
-        self.spin_timeout = 0.0005 if self.realtime else 0.05
+        self.spin_timeout = 0.05                 # [s]; shortened to the next slot when waiting
         self.subscribe(t.STEP_DONE, self.on_step_done)
 
     def expected_subscribers(self, topic):
@@ -79,14 +82,25 @@ class ClockNode(RthsNode):
         if self.realtime:
             k = self.barrier.current
             now = time.monotonic()
-            if now > self.t0 + (k + 1) * self.schedule.dt_con:
+            if k == 0:
+                # step 0 carries the start-up (MoorDyn's static solve, loading compiled
+                # code): the wall clock starts when it is done
+                self.rt_origin = now - self.schedule.dt_con
+            deadline = self.rt_origin + (k + 1) * self.schedule.dt_con
+            if now > deadline:
                 self.overruns += 1
-                late_ms = (now - self.t0 - (k + 1) * self.schedule.dt_con) * 1e3
-                self.event(k, 'overrun', f'step {k} finished {late_ms:.3f} ms after its '
-                                         f'deadline ({self.overruns} overruns so far)')
-            elif now < self.t0 + (k + 1) * self.schedule.dt_con:
+                self.event(k, 'overrun', f'step {k} finished {(now - deadline) * 1e3:.3f} ms '
+                                         f'after its deadline ({self.overruns} overruns so far)')
+                self.rt_origin = now - (k + 1) * self.schedule.dt_con   # pace on from here
+            elif now < deadline:
                 self.pending_release = True      # poll() releases it on time
+                self.spin_timeout = deadline - now
                 return
+        self.release_next()
+
+    def release_next(self):
+        self.pending_release = False
+        self.spin_timeout = 0.05
         self.release(self.barrier.advance())
 
     # -- polling from the spin loop: start, pacing, timeouts --------------------------------
@@ -110,10 +124,9 @@ class ClockNode(RthsNode):
                 self.fault(0, f'participants never became ready within '
                               f'{self.params["startup_timeout"]} s: {who}')
             return
-        if self.pending_release and now >= self.t0 + (self.barrier.current + 1) * \
+        if self.pending_release and now >= self.rt_origin + (self.barrier.current + 1) * \
                 self.schedule.dt_con:
-            self.pending_release = False
-            self.release(self.barrier.advance())
+            self.release_next()
             return
         if now - self.last_progress > self.params['step_timeout']:
             k = self.barrier.current

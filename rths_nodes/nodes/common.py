@@ -177,10 +177,9 @@ def spin_node(node_class, args=None) -> int:
         from rclpy.experimental import EventsExecutor
         executor = EventsExecutor()
         executor.add_node(node)
-        timeout = getattr(node, 'spin_timeout', 0.1)
         poll = getattr(node, 'poll', None)
         while rclpy.ok() and not node.finished:
-            executor.spin_once(timeout_sec=timeout)
+            executor.spin_once(timeout_sec=getattr(node, 'spin_timeout', 0.1))
             if poll is not None:
                 poll()
         code = getattr(node, 'exit_code', 0)

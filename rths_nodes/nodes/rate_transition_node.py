@@ -1,4 +1,12 @@
-"""`rate_transition` node: sends the fairlead state every N steps, commands every step."""
+"""`rate_transition` node: sends the fairlead state every N steps, commands every step.
+
+Lock-step mode: step k waits for the host answers the schedule says it uses (deterministic
+host latency).  Real-time mode: step k uses whatever answers have arrived and predicts past
+the late ones; the latency each answer really had (in control steps) is published as a
+'timing' event at the end of the run, and every force command carries latest_target_step.
+"""
+import numpy as np
+
 from .. import messages as msgs
 from .. import topics as t
 from ..rate_transition import RateTransition
@@ -10,10 +18,13 @@ class RateTransitionNode(RthsNode):
         super().__init__('rate_transition')
         self.core = RateTransition(self.schedule, self.config.froude(),
                                    self.params['predictor_order'])
+        self.realtime = self.params['mode'] == 'realtime'
         self.state_pub = self.publisher(t.FAIRLEAD_STATE)
         self.command_pub = self.publisher(t.FORCE_COMMAND)
         self.bodies = {}
         self.answers = {}
+        self.next_target = 0                 # target_step of the next answer to take in
+        self.latencies: list[int] = []       # control steps from exchange to use [steps]
         self.next_step = 0
         self.subscribe(t.BODY_STATE, self.on_body)
         self.subscribe(t.FAIRLEAD_FORCE, self.on_answer)
@@ -32,18 +43,40 @@ class RateTransitionNode(RthsNode):
         self.answers[msg.target_step] = msgs.mooring_answer(msg)
         self.advance()
 
+    def take_answer(self, step: int) -> None:
+        answer = self.answers.pop(self.next_target)
+        self.core.receive(answer)
+        if self.next_target:
+            self.latencies.append(step - answer.step)
+        self.next_target += self.schedule.exchange_every
+
     def advance(self):
         while self.next_step in self.bodies:
             k = self.next_step
-            needed = self.core.needed_answers(k)
-            if any(n not in self.answers for n in needed):
-                return
-            for n in needed:
-                self.core.receive(self.answers.pop(n))
+            if self.realtime:
+                if k == 0 and 0 not in self.answers:
+                    return                   # nothing to command with before the first force
+                while self.next_target in self.answers and self.next_target <= k + \
+                        self.schedule.exchange_every:
+                    self.take_answer(k)
+            else:
+                needed = self.core.needed_answers(k)
+                if any(n not in self.answers for n in needed):
+                    return
+                for _ in needed:
+                    self.take_answer(k)
             self.bodies.pop(k)
             self.command_pub.publish(msgs.force_command_msg(self.schedule, self.core.command(k)))
             self.step_done(k)
             self.next_step += 1
+
+    def on_end(self, msg):
+        if self.latencies:
+            lat = np.array(self.latencies)
+            self.event(msg.step, 'timing', f'host_latency_steps_min={lat.min()} '
+                       f'host_latency_steps_p50={np.median(lat):g} '
+                       f'host_latency_steps_max={lat.max()} exchanges={lat.size}')
+        self.finished = True
 
 
 def main(args=None):
