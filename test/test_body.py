@@ -67,3 +67,17 @@ def test_irregular_sea_has_the_significant_height_asked(default_config):
     hs = default_config.node('wec_body')['waves.significant_height']
     assert 4 * math.sqrt(np.sum(body.excitation.sea.amplitude ** 2) / 2) == \
         pytest.approx(hs, rel=0.02)
+
+
+def test_block_wave_excitation_matches_the_direct_sum(default_config):
+    """The body's blocks (rotation recurrence, re-anchored each block) against
+    waves.WaveExcitation evaluated term by term at the same instants."""
+    body = WecBody.from_config(default_config)
+    dt = default_config.schedule().dt_con
+    for step in (0, 1023, 1024, 2500, 20_000):
+        row = body._wave(2 * step)
+        direct = body.excitation.force(step * dt)
+        scale = np.abs(direct).max() + 1e-9
+        np.testing.assert_allclose(body._wave_force[row], direct, rtol=0, atol=1e-11 * scale)
+        assert body._wave_elevation[row] == pytest.approx(body.excitation.elevation(step * dt),
+                                                          abs=1e-12)

@@ -1,7 +1,6 @@
 """The node graph as six processes: determinism against the engine, faults, shutdown."""
 import os
 import signal
-import time
 
 import pytest
 
@@ -130,10 +129,13 @@ def test_interrupt_or_kill_leaves_no_orphans_and_a_readable_mcap(tmp_path, ros_e
         signal_group(proc, sig)         # Ctrl-C in the terminal reaches the whole group
     proc.communicate(timeout=60)
     assert wait_for(lambda: not node_processes(params), 20), 'orphan node processes'
-    time.sleep(0.2)
     n = steps_recorded(out)
     assert n > 200
-    assert any(e.kind for e in events(out)) or n > 0
+    # the recorder closed the file properly: a complete MCAP with its summary section
+    from mcap.reader import make_reader
+    with open(out, 'rb') as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None and summary.statistics.message_count > 5 * n
 
 
 def test_realtime_mode_paces_steps_at_the_control_rate(tmp_path, ros_env):
