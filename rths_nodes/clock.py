@@ -67,11 +67,14 @@ class LockstepBarrier:
     def can_advance(self) -> bool:
         return not self.missing()
 
+    def unfinished(self) -> list[str]:
+        """Participants not yet done with the current step, lag or no lag."""
+        return [p for p in self.participants if not self._has_done(p, self.current)]
+
     @property
     def finished(self) -> bool:
         """Every step released and every participant (the recorder too) done with the last."""
-        last = self.total_steps - 1
-        return self.current == last and all(self._has_done(p, last) for p in self.participants)
+        return self.current == self.total_steps - 1 and not self.unfinished()
 
     def advance(self) -> int:
         """Release the next step; returns its index."""

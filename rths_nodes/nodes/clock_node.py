@@ -130,8 +130,7 @@ class ClockNode(RthsNode):
             return
         if now - self.last_progress > self.params['step_timeout']:
             k = self.barrier.current
-            missing = self.barrier.missing() or [p for p in self.participants
-                                                 if not self.barrier._has_done(p, k)]
+            missing = self.barrier.missing() or self.barrier.unfinished()
             self.fault(k, f'no step_done for step {k} from {", ".join(missing)} within '
                           f'{self.params["step_timeout"]} s')
 
