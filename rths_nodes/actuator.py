@@ -13,7 +13,10 @@ and the motor/cable plant of Eq. 3 (rths_nodes.motor_model) advances with τ_in 
 end of the line at z = the change of the fairlead-to-floor-pulley distance.  The line force
 f = k_cable·(z + r·θ) acts on the body at the fairlead along the line towards the pulley; its
 mean over the step, as a wrench about the centre of gravity, is what the body holds over
-the next step.
+the next step.  A model identified by `rths diagnose` may add mechanisms to the plant
+(`actuator.mechanisms.*`: friction terms, cable damping, slack, a load-cell offset, ...);
+they are simulated by rths_nodes.actuator_mechanisms, which is Eq. 3 exactly when none is
+given.  The controller's feed-forward keeps using the nominal Eq. 3 parameters.
 
 Interlock: a force command above the load cell's rating, a torque command above the motor's
 limit, or a tracking error beyond its bound for `tracking_error_steps` steps trips a safe stop:

@@ -189,7 +189,7 @@ class WecBody:
     def _wave(self, half_step: int) -> int:
         """Make sure the cached block of wave excitation and elevation covers half steps
         half_step .. half_step + 2 (lab time h·Δt_con/2, from integer nanoseconds); returns
-        the row of half_step in it.  Blocks hold EXCITATION_BLOCK + 2 half steps, so one
+        the row of half_step in it.  Blocks hold EXCITATION_BLOCK + 3 half steps, so one
         step never straddles two."""
         block = half_step // EXCITATION_BLOCK
         if block != self._block_index:
