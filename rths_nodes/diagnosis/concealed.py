@@ -30,6 +30,7 @@ import numpy as np
 
 from rths_nodes.bench_io import BenchRecording, write_bench_recording_csv
 from rths_nodes.diagnosis.families.actuator import mechanism_vector, simulate_augmented
+from rths_nodes.diagnosis.selection import HELD_OUT_ALPHA, MAX_BLOCKS
 from rths_nodes.motor_model import MotorCableParams
 
 logger = logging.getLogger(__name__)
@@ -48,11 +49,17 @@ NEAR_LIMIT_Z = 4.5      # ideal held-out z; the block sign-flip test reaches abo
 # they were found in 0/6 cases at NEAR_LIMIT_Z): Stribeck friction this small is taken for
 # Coulomb friction (on the fixed carriage all speeds are below v_s); viscous and quadratic
 # friction, which act through θ̇ only on the moving carriage, are taken for Coulomb friction
-# when this small.  A shallow input clip acts only where the multisine's positive peak
-# reaches it (a phase realisation whose peak excursion is negative has none) and on one or
-# two blocks of the single held-out period, too few for a block sign-flip test at 1 %.
-NEAR_LIMIT_Z_FACTOR = {'stribeck_friction': 3.0, 'viscous_friction': 2.0,
+# when this small (viscous friction: found 0/3 at 1.4, 3/3 at 2.0, 2/3 at 1.7).
+# A shallow input clip acts on one or two blocks of the single held-out period, too few for a
+# block sign-flip test at 1 %; its near-limit depth is therefore measured below each
+# recording's own `clip_reference`, so that every seed has CLIP_BLOCKS blocks clipped.
+NEAR_LIMIT_Z_FACTOR = {'stribeck_friction': 3.0, 'viscous_friction': 1.7,
                        'quadratic_friction': 1.4, 'input_saturation': 2.0}
+# held-out blocks a near-limit input clip touches: the fewest with which the block sign-flip
+# test can reach p < HELD_OUT_ALPHA (two held-out series, f_out and θ, so k clipped blocks
+# give 2k changed block differences and p ≥ 2^-2k; 0.01 needs k ≥ 4)
+CLIP_BLOCKS = int(np.ceil(np.log2(1.0 / HELD_OUT_ALPHA) / 2))
+CALIBRATION_SEED = 999  # seed of the noisy null recording `expected_evidence` calibrates on
 
 # mechanism: (near-limit parameters, well-above parameters, carriages that reveal it)
 MAGNITUDES = {
@@ -109,6 +116,20 @@ def excitation(periods: int, rng: np.random.Generator, moving: bool):
     return tau, z
 
 
+def clip_reference(seed: int, moving: bool = False, periods: int = 3) -> float:
+    """Torque [N m] below which a clip touches CLIP_BLOCKS blocks of the held-out (last)
+    period of the recording of this seed: the CLIP_BLOCKS-th highest block peak, with the
+    tool's block length (n // MAX_BLOCKS samples).  The multisine's positive peak differs
+    between seeds (it is normalised on its largest |excursion|, which may be negative), and a
+    clip that touches fewer blocks cannot pass the block sign-flip test: with k blocks
+    changed per series, p ≥ 2^-2k."""
+    tau, _ = excitation(periods, np.random.default_rng(seed), moving)
+    n_per = int(round(PERIOD / DT))
+    block = n_per // MAX_BLOCKS
+    held_out = tau[-n_per:][:MAX_BLOCKS * block].reshape(MAX_BLOCKS, block)
+    return float(np.sort(held_out.max(axis=1))[::-1][CLIP_BLOCKS - 1])
+
+
 def generate(case: Case, params: MotorCableParams | None = None) -> BenchRecording:
     """Simulate the truth plant for `case` and return the noisy bench recording."""
     params = params or MotorCableParams()
@@ -149,10 +170,12 @@ def cases(family=None, mechanisms=None, near_seeds=(0, 1, 2), strong_seeds=(0,),
             if carriage not in where:
                 continue
             if near_seeds:
-                near = near_limit(family, mech, carriage == 'moving')
+                moving = carriage == 'moving'
+                s = near_limit_strength(family, mech, moving)
                 for seed in near_seeds:
+                    near = _scaled(mech, s, clip_reference(seed, moving))
                     out.append(Case(f'{mech}-near-{carriage}-s{seed}', {mech: near},
-                                    carriage == 'moving', seed))
+                                    moving, seed))
             for seed in strong_seeds:
                 out.append(Case(f'{mech}-strong-{carriage}-s{seed}', {mech: strong},
                                 carriage == 'moving', seed))
@@ -168,16 +191,19 @@ def cases(family=None, mechanisms=None, near_seeds=(0, 1, 2), strong_seeds=(0,),
     return out
 
 
-def _scaled(mech: str, s: float) -> dict:
-    """The strong magnitude of `mech` scaled by s ∈ (0, 1] (s = 1: the strong magnitude)."""
+def _scaled(mech: str, s: float, peak: float | None = None) -> dict:
+    """The strong magnitude of `mech` scaled by s ∈ (0, 1] (s = 1: the strong magnitude).
+    Input saturation: the clip depth below the nominal peak TAU_MEAN + TAU_SPAN, scaled by s,
+    is taken below `peak` (the recording's `clip_reference`) when given."""
     strong = MAGNITUDES[mech][1]
     if mech == 'stribeck_friction':
         return {'tau_s': strong['tau_s'] * s, 'v_s': strong['v_s']}
     if mech == 'cable_viscoelastic':
         return {'k2': strong['k2'] * s, 'tau_v': strong['tau_v']}
     if mech == 'input_saturation':
-        peak = TAU_MEAN + TAU_SPAN
-        return {'tau_max': peak - (peak - strong['tau_max']) * s}
+        nominal_peak = TAU_MEAN + TAU_SPAN
+        peak = nominal_peak if peak is None else peak
+        return {'tau_max': peak - (nominal_peak - strong['tau_max']) * s}
     return {k: v * s for k, v in strong.items()}
 
 
@@ -192,7 +218,8 @@ def expected_evidence(family, mech: str, moving: bool, s: float, _cache={}):
     key = (id(family), moving)
     if key not in _cache:
         with tempfile.TemporaryDirectory() as tmp:
-            ds = family.load(write_case(Case('calibration-null', {}, moving, 999), tmp))
+            ds = family.load(write_case(Case('calibration-null', {}, moving,
+                                             CALIBRATION_SEED), tmp))
         split = selection.split_data(family, [ds], None)
         res = selection.normalised_residuals(family, split.estimation, split, family.nominal, {})
         rss = float(sum(v @ v for v in res.values()))
@@ -200,12 +227,12 @@ def expected_evidence(family, mech: str, moving: bool, s: float, _cache={}):
         tau = float(np.mean([split.tau[k] for k in res]))
         base = {d.name: family.predict(d, family.nominal, {}).outputs
                 for d in split.estimation + split.validation}
-        _cache[key] = (split, rss, n / tau, base)
-    split, rss, n_eff, base = _cache[key]
+        _cache[key] = (split, rss, n / tau, base, clip_reference(CALIBRATION_SEED, moving))
+    split, rss, n_eff, base, peak = _cache[key]
     gain = {'est': 0.0, 'val': 0.0}
     for part, datasets in (('est', split.estimation), ('val', split.validation)):
         for d in datasets:
-            pred = family.predict(d, family.nominal, {mech: _scaled(mech, s)}).outputs
+            pred = family.predict(d, family.nominal, {mech: _scaled(mech, s, peak)}).outputs
             for out in d.measured:
                 c = (pred[out] - base[d.name][out]) / split.sigma[(d.name, out)]
                 gain[part] += float(c @ c)
@@ -215,8 +242,17 @@ def expected_evidence(family, mech: str, moving: bool, s: float, _cache={}):
 
 
 def near_limit(family, mech: str, moving: bool, dbic: float = NEAR_LIMIT_DBIC,
-               z: float | None = None) -> dict:
-    """Smallest magnitude of `mech` (bisection on log strength) whose expected evidence
+               z: float | None = None, seed: int | None = None) -> dict:
+    """Smallest magnitude of `mech` whose expected evidence reaches both targets (see
+    `near_limit_strength`); for input saturation the clip sits that depth below the
+    `clip_reference` of the recording of `seed` (below the nominal peak if None)."""
+    s = near_limit_strength(family, mech, moving, dbic, z)
+    return _scaled(mech, s, None if seed is None else clip_reference(seed, moving))
+
+
+def near_limit_strength(family, mech: str, moving: bool, dbic: float = NEAR_LIMIT_DBIC,
+                        z: float | None = None) -> float:
+    """Smallest strength s of `mech` (`_scaled`; bisection on log s) whose expected evidence
     reaches both targets: ΔBIC ≥ `dbic` and held-out z ≥ `z` (default NEAR_LIMIT_Z times
     NEAR_LIMIT_Z_FACTOR of the mechanism)."""
     if z is None:
@@ -225,7 +261,7 @@ def near_limit(family, mech: str, moving: bool, dbic: float = NEAR_LIMIT_DBIC,
         e = expected_evidence(family, mech, moving, strength)
         return e[0] >= dbic and e[1] >= z
     if not enough(1.0):
-        return _scaled(mech, 1.0)
+        return 1.0
     lo, hi = -5.0, 0.0
     for _ in range(30):
         mid = 0.5 * (lo + hi)
@@ -233,4 +269,4 @@ def near_limit(family, mech: str, moving: bool, dbic: float = NEAR_LIMIT_DBIC,
             hi = mid
         else:
             lo = mid
-    return _scaled(mech, 10 ** hi)
+    return 10 ** hi
