@@ -34,7 +34,6 @@ from numba import njit
 from .actuator_mechanisms import (augmented_substep, line_force, mechanism_vector,
                                   plant_tables, saturate)
 from .motor_model import MotorCableParams
-from .rigid_body import cross, rotation
 from .timing import Schedule
 
 FRICTION_COMPENSATION_SPEED = 0.05   # ω_f, smoothing of the compensation's sign [rad/s]
@@ -97,6 +96,45 @@ def _inner_loop(state, history, f_command, feedforward, z0, z_rate, noise, p, m,
     return tau, force_sum / n, requested
 
 
+@njit(cache=True)
+def _control_step(state, history, f_command, f_rate, disp, vel, mvel, angles, noise, p, m,
+                  tables, gains, pulley, fairlead, rest_length, arm_g, dt_con, dt_sub, lag,
+                  torque_limit, velocity_feedforward, friction_compensation):
+    """One control step from the line geometry to the wrench (see the module docstring).
+    gains = (K_p, K_i).  Returns (τ_in, f_out, z_end, requested |τ|, wrench (6,))."""
+    r, k_cable, b, tau_c = p[5], p[3], p[1], p[2]
+    to_pulley = pulley - (fairlead + disp)
+    length = np.sqrt(to_pulley[0] ** 2 + to_pulley[1] ** 2 + to_pulley[2] ** 2)
+    direction = to_pulley / length
+    z0 = length - rest_length
+    z_rate = -(direction[0] * vel[0] + direction[1] * vel[1] + direction[2] * vel[2])
+    z_rate_measured = -(direction[0] * mvel[0] + direction[1] * mvel[1]
+                        + direction[2] * mvel[2])
+    theta_dot_ref = (f_rate / k_cable - z_rate_measured) / r if velocity_feedforward else 0.0
+    feedforward = r * f_command
+    if friction_compensation:
+        feedforward += b * theta_dot_ref + tau_c * np.tanh(
+            theta_dot_ref / FRICTION_COMPENSATION_SPEED)
+    tau, mean_force, requested = _inner_loop(state, history, f_command, feedforward, z0,
+                                             z_rate, noise, p, m, tables, gains[0], gains[1],
+                                             dt_sub, lag, torque_limit)
+    z_end = z0 + z_rate * dt_con
+    f_out = line_force(state[0], state[1], state[3], z_end, z_rate, p, m) + m[12] + noise[-1]
+    force = max(mean_force, 0.0) * direction            # a line only pulls
+    cr, sr = np.cos(angles[0]), np.sin(angles[0])
+    cp, sp = np.cos(angles[1]), np.sin(angles[1])
+    cy, sy = np.cos(angles[2]), np.sin(angles[2])
+    ax, ay, az = arm_g[0], arm_g[1], arm_g[2]
+    arm = np.array([cy * cp * ax + (cy * sp * sr - sy * cr) * ay + (cy * sp * cr + sy * sr) * az,
+                    sy * cp * ax + (sy * sp * sr + cy * cr) * ay + (sy * sp * cr - cy * sr) * az,
+                    -sp * ax + cp * sr * ay + cp * cr * az])
+    wrench = np.array([force[0], force[1], force[2],
+                       arm[1] * force[2] - arm[2] * force[1],
+                       arm[2] * force[0] - arm[0] * force[2],
+                       arm[0] * force[1] - arm[1] * force[0]])
+    return tau, f_out, z_end, requested, wrench
+
+
 def mechanisms_from(params: dict) -> dict[str, dict[str, float]]:
     """`mechanisms.<name>.<parameter>` keys -> {name: {parameter: value}}."""
     found: dict[str, dict[str, float]] = {}
@@ -130,6 +168,7 @@ class Actuator:
         self._state = np.zeros(5)                        # θ, θ̇, ∫e, e_v, history head
         self.kp = params['controller.feedback_gain']
         self.ki = params['controller.integral_gain']
+        self._gains = np.array([self.kp, self.ki])
         self.friction_compensation = params['controller.friction_compensation']
         self.velocity_feedforward = params['controller.velocity_feedforward']
         self.load_cell_rating = params['limits.load_cell_rating']
@@ -181,40 +220,30 @@ class Actuator:
         if step != expected:
             raise ValueError(f'actuator: asked for step {step}, expected {expected}')
         self.last_step = step
-        m, p = self.motor, self._p
-        r, k_cable = m.pulley_radius, m.cable_stiffness
-        z0, direction = self.line_geometry(np.asarray(fairlead_displacement))
-        z_rate = -float(direction @ fairlead_velocity)
-        z_rate_measured = -float(direction @ measured_fairlead_velocity)
+        m = self.motor
+        disp = np.asarray(fairlead_displacement, dtype=float)
         if self.previous_command is None:     # start at rest, carrying the first command
+            z0, _ = self.line_geometry(disp)
             self._state[0] = m.equilibrium_angle(f_command, z0)
             self._history[:] = m.static_torque(f_command, z0)
             self.previous_command = f_command
         f_rate = (f_command - self.previous_command) / self.schedule.dt_con
         self.previous_command = f_command
-        theta_dot_ref = 0.0
-        if self.velocity_feedforward:
-            theta_dot_ref = (f_rate / k_cable - z_rate_measured) / r
-        feedforward = r * f_command
-        if self.friction_compensation:
-            feedforward += m.viscous_damping * theta_dot_ref + m.coulomb_friction * math.tanh(
-                theta_dot_ref / FRICTION_COMPENSATION_SPEED)
         noise = self.rng.standard_normal(self.substeps) * self.noise
-        tau, mean_force, requested = _inner_loop(
-            self._state, self._history, f_command, feedforward, z0, z_rate, noise, p, self._m,
-            self._tables, self.kp, self.ki, self.dt_sub, self._lag, self.torque_limit)
+        tau, f_out, z_end, requested, wrench = _control_step(
+            self._state, self._history, f_command, f_rate, disp,
+            np.asarray(fairlead_velocity, dtype=float),
+            np.asarray(measured_fairlead_velocity, dtype=float),
+            np.asarray(body_angles, dtype=float), noise, self._p, self._m, self._tables,
+            self._gains, self.pulley, self.fairlead, self.rest_length, self.fairlead_from_g,
+            self.schedule.dt_con, self.dt_sub, self._lag, self.torque_limit,
+            self.velocity_feedforward, self.friction_compensation)
         reason = self._interlock(f_command, requested, False)
-        theta, theta_dot, e_v = self._state[0], self._state[1], self._state[3]
-        z_end = z0 + z_rate * self.schedule.dt_con
-        f_out = line_force(theta, theta_dot, e_v, z_end, z_rate, p, self._m) + self._m[12] \
-            + noise[-1]
+        theta, theta_dot = self._state[0], self._state[1]
         error = f_command - f_out
         self.over_limit_steps = self.over_limit_steps + 1 if abs(error) > self.tracking_limit \
             else 0
         if not reason and self.over_limit_steps >= self.tracking_steps:
             reason = self._interlock(f_command, 0.0, True)
-        force = max(mean_force, 0.0) * direction   # a line only pulls
-        arm = rotation(*body_angles) @ self.fairlead_from_g
-        wrench = np.concatenate([force, cross(arm, force)])
         return ActuatorOutput(step, f_command, tau, theta, theta_dot, f_out, z_end, error,
                               wrench, reason)
