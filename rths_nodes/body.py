@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .filters import TrackingFilter
+from .filters import TrackingFilter, track
 from .rigid_body import point_kinematics
 from .timing import NS_PER_S, Schedule
 from .waves import ExcitationTable, WaveComponents, WaveExcitation
@@ -100,6 +100,27 @@ def _wave_block(t0, dt_half, n, omega, phase, amplitude, re, im, ramp_time):
             force[j, d] *= ramp
         eta[j] *= ramp
     return force, eta
+
+
+@njit(cache=True)
+def _observe(x, v, normals, sigma, ring, count, y, alpha, fairlead):
+    """Motion tracking: true state + noise through the filters, and the fairlead's true and
+    measured kinematics.  Returns (measured 12-vector, fp, fv, mfp, mfv)."""
+    noisy = np.empty(12)
+    noisy[:6] = x
+    noisy[6:] = v
+    noisy += normals * sigma
+    measured = track(noisy, ring, count, y, alpha)
+    fp, fv = point_kinematics(x, v, fairlead)
+    mfp, mfv = point_kinematics(measured[:6], measured[6:], fairlead)
+    return measured, fp, fv, mfp, mfv
+
+
+@njit(cache=True)
+def _wrench_about_o(w, cg):
+    """A wrench about G [N, N m] moved to the waterline origin O (G at cg from O)."""
+    return np.array([w[0], w[1], w[2], w[3] + cg[1] * w[2] - cg[2] * w[1],
+                     w[4] + cg[2] * w[0] - cg[0] * w[2], w[5] + cg[0] * w[1] - cg[1] * w[0]])
 
 
 @njit(cache=True)
@@ -204,15 +225,13 @@ class WecBody:
 
     def advance(self, line_wrench_g: np.ndarray, step: int) -> None:
         """Integrate one Δt_con from step k−1 to step k with the line wrench about G held."""
-        w = np.asarray(line_wrench_g, dtype=float)
-        cg = self.centre_of_gravity
-        w_o = np.array([w[0], w[1], w[2], w[3] + cg[1] * w[2] - cg[2] * w[1],
-                        w[4] + cg[2] * w[0] - cg[0] * w[2], w[5] + cg[0] * w[1] - cg[1] * w[0]])
         row = self._wave(2 * (step - 1))
         f = self._wave_force
-        self.x, self.v = _rk4(self.dt, self.x, self.v, w_o, f[row], f[row + 1], f[row + 2],
-                              self.inverse_mass, self.damping, self.stiffness,
-                              self.net_buoyancy, self.drag)
+        self.x, self.v = _rk4(self.dt, self.x, self.v,
+                              _wrench_about_o(np.asarray(line_wrench_g, dtype=float),
+                                              self.centre_of_gravity),
+                              f[row], f[row + 1], f[row + 2], self.inverse_mass, self.damping,
+                              self.stiffness, self.net_buoyancy, self.drag)
 
     def step(self, step: int, line_wrench_g: np.ndarray | None) -> BodyOutput:
         """Produce the state of step k.  For k > 0 the body first advances from t_{k−1} with
@@ -225,11 +244,11 @@ class WecBody:
                 raise ValueError(f'wec_body: step {step} needs the line wrench of step {step - 1}')
             self.advance(line_wrench_g, step)
         self.last_step = step
-        noisy = np.concatenate([self.x, self.v]) + self.noise_rng.standard_normal(12) \
-            * self.noise_sigma
-        measured = self.filter(noisy)
+        tracker = self.filter
+        measured, fp, fv, mfp, mfv = _observe(
+            self.x, self.v, self.noise_rng.standard_normal(12), self.noise_sigma, tracker.ring,
+            tracker.count, tracker.y, tracker.alpha, self.fairlead)
+        tracker.count += 1
         row = self._wave(2 * step)
-        fp, fv = point_kinematics(self.x, self.v, self.fairlead)
-        mfp, mfv = point_kinematics(measured[:6], measured[6:], self.fairlead)
         return BodyOutput(step, self.x.copy(), self.v.copy(), measured[:6], measured[6:],
                           fp, fv, mfp, mfv, float(self._wave_elevation[row]))

@@ -19,7 +19,7 @@ def _moving_average(x, ring, count):
 
 
 @njit(cache=True)
-def _track(x, ring, count, y, alpha):
+def track(x, ring, count, y, alpha):
     """Moving average of the last len(ring) samples, then y += α (average − y); y in place."""
     average = _moving_average(x, ring, count)
     y += alpha * (average - y)
@@ -56,12 +56,13 @@ class TrackingFilter:
     def __init__(self, window: int, cutoff_hz: float, dt: float, initial: np.ndarray):
         if window < 1:
             raise ValueError(f'moving-average window must be >= 1, got {window}')
+        # the filter's state, public so that a compiled caller can run `track` on it
         self.alpha = lowpass_gain(cutoff_hz, dt)
-        self._ring = np.zeros((window, len(initial)))
-        self._count = 0
-        self.y = np.array(initial, dtype=float)
+        self.ring = np.zeros((window, len(initial)))   # the last `window` samples
+        self.count = 0                                  # samples seen
+        self.y = np.array(initial, dtype=float)         # low-pass output
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        out = _track(np.asarray(x, dtype=float), self._ring, self._count, self.y, self.alpha)
-        self._count += 1
+        out = track(np.asarray(x, dtype=float), self.ring, self.count, self.y, self.alpha)
+        self.count += 1
         return out

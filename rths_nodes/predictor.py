@@ -30,18 +30,29 @@ def lagrange_weights(nodes: np.ndarray, s: float) -> np.ndarray:
 class PredictorCorrector:
     """Force targets in, a command every control step out."""
 
-    def __init__(self, order: int, exchange_every: int, initial_target: np.ndarray):
+    def __init__(self, order: int, exchange_every: int, initial_target: np.ndarray,
+                 history: list[np.ndarray] | None = None):
+        """history: targets at times −order … 0, oldest first (default: the initial target
+        held, a body at rest)."""
         if not 1 <= order <= 3:
             raise ValueError(f'predictor order must be 1, 2 or 3, got {order}')
         self.order = order
         self.n = exchange_every
         initial = np.asarray(initial_target, dtype=float)
-        # targets[m] for the last order+2 integer times; before t = 0 the history is the
-        # initial target held (a body at rest).
+        if history is None:
+            history = [initial] * (order + 1)
+        if len(history) != order + 1:
+            raise ValueError(f'predictor: history needs {order + 1} targets, got {len(history)}')
+        # (time, target) for the last order+2 integer times
         self.targets: deque = deque(maxlen=order + 2)
-        for m in range(-order, 1):
-            self.targets.append((m, initial.copy()))
+        for m, value in zip(range(-order, 1), history):
+            self.targets.append((m, np.array(value, dtype=float)))
         self._weights: dict[tuple[int, int], np.ndarray] = {}
+        self._restack()
+
+    def _restack(self) -> None:
+        """The last order+1 targets, newest first, as one (order+1, 3) array."""
+        self._stack = np.array([self.targets[-1 - n][1] for n in range(self.order + 1)])
 
     @property
     def latest_time(self) -> int:
@@ -53,6 +64,7 @@ class PredictorCorrector:
             raise ValueError(f'predictor: target for time {m} arrived, expected '
                              f'{self.latest_time + 1}')
         self.targets.append((m, np.asarray(target, dtype=float)))
+        self._restack()
 
     def command(self, step: int) -> tuple[np.ndarray, int]:
         """Command at control step k and the phase that produced it.
@@ -73,5 +85,4 @@ class PredictorCorrector:
         phase = PHASE_CORRECT if latest == j + 1 else PHASE_PREDICT
         if latest == 0 and phase == PHASE_PREDICT:
             phase = PHASE_HOLD
-        values = [self.targets[-1 - n][1] for n in range(self.order + 1)]
-        return weights @ np.array(values), phase
+        return weights @ self._stack, phase

@@ -14,12 +14,8 @@ def test_polynomial_of_its_own_order_is_reproduced(order, latency):
     def p(s):   # s in units of the integration step
         return np.array([sum(c * s ** i for i, c in enumerate(coeffs)), 2.0, -1.0])
 
-    # A history consistent with the polynomial: the initial target held only for t <= 0
-    # would not be a polynomial, so start the check after order+1 real targets.
-    pc = PredictorCorrector(order, n, p(0.0))
-    pc.targets.clear()
-    for m in range(-order, 1):
-        pc.targets.append((m, p(float(m))))
+    # A history consistent with the polynomial (the initial target held would not be one).
+    pc = PredictorCorrector(order, n, p(0.0), [p(float(m)) for m in range(-order, 1)])
     seen = set()
     for step in range(0, 12 * n):
         j, i = divmod(step, n)
@@ -34,10 +30,7 @@ def test_polynomial_of_its_own_order_is_reproduced(order, latency):
 def test_lower_order_cannot_follow_a_cubic():
     n = 5
     p = lambda s: np.array([s ** 3, 0.0, 0.0])   # noqa: E731
-    pc = PredictorCorrector(1, n, p(0.0))
-    pc.targets.clear()
-    for m in (-1, 0):
-        pc.targets.append((m, p(float(m))))
+    pc = PredictorCorrector(1, n, p(0.0), [p(-1.0), p(0.0)])
     errors = []
     for step in range(5 * n):
         j, i = divmod(step, n)
