@@ -12,7 +12,9 @@ from numba import njit
 
 
 @njit(cache=True)
-def _moving_average(x, ring, count):
+def moving_average(x, ring, count):
+    """Store sample number `count` in the ring of the last len(ring) samples; their mean
+    (of fewer at the start)."""
     ring[count % ring.shape[0]] = x
     n = min(count + 1, ring.shape[0])
     return ring[:n].sum(axis=0) / n
@@ -21,25 +23,9 @@ def _moving_average(x, ring, count):
 @njit(cache=True)
 def track(x, ring, count, y, alpha):
     """Moving average of the last len(ring) samples, then y += α (average − y); y in place."""
-    average = _moving_average(x, ring, count)
+    average = moving_average(x, ring, count)
     y += alpha * (average - y)
     return y.copy()
-
-
-class MovingAverage:
-    """Mean of the last `window` samples of a vector signal (fewer at the start)."""
-
-    def __init__(self, window: int, size: int):
-        if window < 1:
-            raise ValueError(f'moving-average window must be >= 1, got {window}')
-        self.window = window
-        self._samples = np.zeros((window, size))
-        self._count = 0
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        out = _moving_average(np.asarray(x, dtype=float), self._samples, self._count)
-        self._count += 1
-        return out
 
 
 def lowpass_gain(cutoff_hz: float, dt: float) -> float:

@@ -19,12 +19,6 @@ def rotation(roll: float, pitch: float, yaw: float) -> np.ndarray:
     ])
 
 
-def cross(a, b) -> np.ndarray:
-    """a × b for 3-vectors (numpy's cross is slow for one pair)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
-
-
 @njit(cache=True)
 def point_kinematics(position: np.ndarray, velocity: np.ndarray, point: np.ndarray):
     """Displacement [m] and velocity [m/s] of a body point from its equilibrium position
@@ -47,8 +41,3 @@ def point_kinematics(position: np.ndarray, velocity: np.ndarray, point: np.ndarr
                                               w[2] * r[0] - w[0] * r[2],
                                               w[0] * r[1] - w[1] * r[0]])
     return displacement, point_velocity
-
-
-def wrench_about(force: np.ndarray, application: np.ndarray, about: np.ndarray) -> np.ndarray:
-    """6-vector (F, M) of a force [N] applied at `application` [m], moments about `about`."""
-    return np.concatenate([force, cross(application - about, force)])

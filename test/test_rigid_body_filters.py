@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from rths_nodes.filters import MovingAverage, TrackingFilter, lowpass_gain
-from rths_nodes.rigid_body import cross, point_kinematics, rotation
+from rths_nodes.filters import TrackingFilter, lowpass_gain, moving_average
+from rths_nodes.rigid_body import point_kinematics, rotation
 
 
 def test_point_kinematics_matches_the_rotation_matrix():
@@ -16,7 +16,6 @@ def test_point_kinematics_matches_the_rotation_matrix():
         r = rotation(*pose[3:]) @ point
         np.testing.assert_allclose(d, pose[:3] + r - point, atol=1e-14)
         np.testing.assert_allclose(v, vel[:3] + np.cross(vel[3:], r), atol=1e-14)
-        np.testing.assert_allclose(cross(vel[3:], r), np.cross(vel[3:], r), atol=1e-14)
 
 
 def test_rotation_is_orthonormal_and_pitch_moves_the_keel_aft():
@@ -27,8 +26,8 @@ def test_rotation_is_orthonormal_and_pitch_moves_the_keel_aft():
 
 
 def test_moving_average_and_lowpass():
-    avg = MovingAverage(3, 1)
-    out = [avg(np.array([x]))[0] for x in (3.0, 6.0, 9.0, 12.0)]
+    ring = np.zeros((3, 1))
+    out = [moving_average(np.array([x]), ring, n)[0] for n, x in enumerate((3.0, 6.0, 9.0, 12.0))]
     assert out == [3.0, 4.5, 6.0, 9.0]
     # the low-pass step response reaches 1 − e^{-1} after one time constant
     f = TrackingFilter(1, 10.0, 1e-4, np.zeros(1))
