@@ -34,6 +34,7 @@ from numba import njit
 from .actuator_mechanisms import (augmented_substep, line_force, mechanism_vector,
                                   plant_tables, saturate)
 from .motor_model import MotorCableParams
+from .rigid_body import rotate
 from .timing import Schedule
 
 FRICTION_COMPENSATION_SPEED = 0.05   # ω_f, smoothing of the compensation's sign [rad/s]
@@ -121,13 +122,7 @@ def _control_step(state, history, f_command, f_rate, disp, vel, mvel, angles, no
     z_end = z0 + z_rate * dt_con
     f_out = line_force(state[0], state[1], state[3], z_end, z_rate, p, m) + m[12] + noise[-1]
     force = max(mean_force, 0.0) * direction            # a line only pulls
-    cr, sr = np.cos(angles[0]), np.sin(angles[0])
-    cp, sp = np.cos(angles[1]), np.sin(angles[1])
-    cy, sy = np.cos(angles[2]), np.sin(angles[2])
-    ax, ay, az = arm_g[0], arm_g[1], arm_g[2]
-    arm = np.array([cy * cp * ax + (cy * sp * sr - sy * cr) * ay + (cy * sp * cr + sy * sr) * az,
-                    sy * cp * ax + (sy * sp * sr + cy * cr) * ay + (sy * sp * cr - cy * sr) * az,
-                    -sp * ax + cp * sr * ay + cp * cr * az])
+    arm = rotate(angles[0], angles[1], angles[2], arm_g)
     wrench = np.array([force[0], force[1], force[2],
                        arm[1] * force[2] - arm[2] * force[1],
                        arm[2] * force[0] - arm[0] * force[2],

@@ -1,4 +1,4 @@
-"""Small rigid-body kinematics shared by the body proxy and the actuator line geometry."""
+"""Small rigid-body kinematics shared by the body proxy and the actuator's lever arm."""
 from __future__ import annotations
 
 import math
@@ -20,21 +20,25 @@ def rotation(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 
 @njit(cache=True)
+def rotate(roll: float, pitch: float, yaw: float, point: np.ndarray) -> np.ndarray:
+    """`rotation`(roll, pitch, yaw) @ point, written out so that it compiles."""
+    cr, sr, cp, sp = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    px, py, pz = point[0], point[1], point[2]
+    return np.array([cy * cp * px + (cy * sp * sr - sy * cr) * py + (cy * sp * cr + sy * sr) * pz,
+                     sy * cp * px + (sy * sp * sr + cy * cr) * py + (sy * sp * cr - cy * sr) * pz,
+                     -sp * px + cp * sr * py + cp * cr * pz])
+
+
+@njit(cache=True)
 def point_kinematics(position: np.ndarray, velocity: np.ndarray, point: np.ndarray):
-    """Displacement [m] and velocity [m/s] of a body point from its equilibrium position
-    (the rotation is `rotation`'s, written out so that it compiles).
+    """Displacement [m] and velocity [m/s] of a body point from its equilibrium position.
 
     position, velocity: 6-vectors of the reference point (surge, sway, heave [m]; roll,
     pitch, yaw [rad]) and their rates; point: the point in body coordinates [m].  Angular
     velocity is taken as the Euler-angle rates (small angles).
     """
-    roll, pitch, yaw = position[3], position[4], position[5]
-    cr, sr, cp, sp = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
-    cy, sy = np.cos(yaw), np.sin(yaw)
-    px, py, pz = point[0], point[1], point[2]
-    r = np.array([cy * cp * px + (cy * sp * sr - sy * cr) * py + (cy * sp * cr + sy * sr) * pz,
-                  sy * cp * px + (sy * sp * sr + cy * cr) * py + (sy * sp * cr - cy * sr) * pz,
-                  -sp * px + cp * sr * py + cp * cr * pz])
+    r = rotate(position[3], position[4], position[5], point)
     w = velocity[3:]
     displacement = position[:3] + r - point
     point_velocity = velocity[:3] + np.array([w[1] * r[2] - w[2] * r[1],
