@@ -257,21 +257,26 @@ def held_out_test(before: dict, after: dict, tau: float | dict, weights: dict | 
     return stat, p
 
 
+def _normalized_residuals(family, split, before: Fit, after: Fit):
+    """(dataset, output, prediction before, residual/σ before, residual/σ after) for every
+    estimation series, the two fits compared on the same data."""
+    for ds in split.estimation:
+        pb = family.predict(ds, before.nominal, before.mechanisms)
+        pa = family.predict(ds, after.nominal, after.mechanisms)
+        for out, y in ds.measured.items():
+            sigma = split.sigma[(ds.name, out)]
+            yield ds, out, pb, (y - pb.outputs[out]) / sigma, (y - pa.outputs[out]) / sigma
+
+
 def held_out_weights(family, split, before: Fit, after: Fit) -> dict:
     """Weight of every validation series in `held_out_test`: √(expected held-out gain), the
     estimation data's RSS reduction per sample for that output (≥ 0) times the series'
     length.  The estimation data are independent of the held-out noise, so the test stays
     exact; an output on which the term does nothing gets no weight and adds no noise."""
     gain, count = {}, {}
-    for ds in split.estimation:
-        pb = family.predict(ds, before.nominal, before.mechanisms)
-        pa = family.predict(ds, after.nominal, after.mechanisms)
-        for out, y in ds.measured.items():
-            sigma = split.sigma[(ds.name, out)]
-            rb = (y - pb.outputs[out]) / sigma
-            ra = (y - pa.outputs[out]) / sigma
-            gain[out] = gain.get(out, 0.0) + float(rb @ rb - ra @ ra)
-            count[out] = count.get(out, 0) + y.size
+    for _, out, _, rb, ra in _normalized_residuals(family, split, before, after):
+        gain[out] = gain.get(out, 0.0) + float(rb @ rb - ra @ ra)
+        count[out] = count.get(out, 0) + rb.size
     return {(ds.name, out): float(np.sqrt(max(gain.get(out, 0.0), 0.0) / count[out] *
                                           ds.measured[out].size))
             for ds in split.validation for out in ds.measured if out in count}
@@ -546,25 +551,19 @@ def _where(family, split, before: Fit, after: Fit, location: dict) -> dict:
     """Where the accepted term acts: the regimes and segments in which it removes the most
     residual (mean square over the floor before → after), from the estimation data."""
     gains = []
-    for ds in split.estimation:
-        pb = family.predict(ds, before.nominal, before.mechanisms)
-        pa = family.predict(ds, after.nominal, after.mechanisms)
-        for out, y in ds.measured.items():
-            sigma = split.sigma[(ds.name, out)]
-            zb = (y - pb.outputs[out]) / sigma
-            za = (y - pa.outputs[out]) / sigma
-            for label, mask in locate.regime_bins(pb.regressors, ds.dt):
-                gains.append({'where': f'{out}, {label}', 'dataset': ds.name,
-                              'ms_before': float(np.mean(zb[mask] ** 2)),
-                              'ms_after': float(np.mean(za[mask] ** 2)),
-                              'mean_before': float(np.mean(zb[mask]))})
-            edges = np.linspace(0, len(ds), 11).astype(int)
-            for a, b in zip(edges[:-1], edges[1:]):
-                gains.append({'where': f'{out}, t = {ds.t[a]:.2f} … {ds.t[b - 1]:.2f} s',
-                              'dataset': ds.name,
-                              'ms_before': float(np.mean(zb[a:b] ** 2)),
-                              'ms_after': float(np.mean(za[a:b] ** 2)),
-                              'mean_before': float(np.mean(zb[a:b]))})
+    for ds, out, pb, zb, za in _normalized_residuals(family, split, before, after):
+        for label, mask in locate.regime_bins(pb.regressors, ds.dt):
+            gains.append({'where': f'{out}, {label}', 'dataset': ds.name,
+                          'ms_before': float(np.mean(zb[mask] ** 2)),
+                          'ms_after': float(np.mean(za[mask] ** 2)),
+                          'mean_before': float(np.mean(zb[mask]))})
+        edges = np.linspace(0, len(ds), 11).astype(int)
+        for a, b in zip(edges[:-1], edges[1:]):
+            gains.append({'where': f'{out}, t = {ds.t[a]:.2f} … {ds.t[b - 1]:.2f} s',
+                          'dataset': ds.name,
+                          'ms_before': float(np.mean(zb[a:b] ** 2)),
+                          'ms_after': float(np.mean(za[a:b] ** 2)),
+                          'mean_before': float(np.mean(zb[a:b]))})
     for g in gains:
         g['reduction'] = g['ms_before'] - g['ms_after']
     gains.sort(key=lambda g: -g['reduction'])
