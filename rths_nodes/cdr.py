@@ -152,41 +152,98 @@ def _plan(type_name: str) -> tuple:
     return tuple(leaves)
 
 
+_U32 = struct.Struct('<I')
+
+
 @lru_cache(maxsize=None)
-def _run_struct(type_name: str, first: int, last: int, start_mod: int):
-    """Struct for the fixed leaves first..last-1 starting at an offset ≡ start_mod (mod 8)."""
-    builder = _LayoutBuilder()
-    builder.offset = start_mod
-    for _, _, code, size, count in _plan(type_name)[first:last]:
-        builder.primitive(code, size, count)
-    return struct.Struct(''.join(builder.fmt)), builder.offset - start_mod
-
-
-def decode(type_name: str, payload: bytes) -> dict:
-    """{dotted leaf name: value} of a serialized message; arrays as tuples."""
-    if payload[:2] != ENCAPSULATION[:2]:
-        raise ValueError(f'{type_name}: not a little-endian CDR payload')
+def _segments(type_name: str) -> tuple[tuple[int, int], ...]:
+    """The plan cut into runs of fixed leaves (first, last) and single strings (i, -1)."""
     plan = _plan(type_name)
-    out = {}
-    offset = 0                                   # relative to the CDR body
+    segments = []
     i = 0
     while i < len(plan):
         if plan[i][1] == 'string':
-            offset += (-offset) % 4
-            (length,) = struct.unpack_from('<I', payload, 4 + offset)
-            out[plan[i][0]] = payload[8 + offset:8 + offset + length - 1].decode()
-            offset += 4 + length
+            segments.append((i, -1))
             i += 1
             continue
         j = i
         while j < len(plan) and plan[j][1] == 'fixed':
             j += 1
-        layout_, size = _run_struct(type_name, i, j, offset % 8)
-        values = layout_.unpack_from(payload, 4 + offset)
-        offset += size
-        k = 0
-        for name, _, _, _, count in plan[i:j]:
-            out[name] = values[k] if count == 1 else values[k:k + count]
-            k += count
+        segments.append((i, j))
         i = j
+    return tuple(segments)
+
+
+@lru_cache(maxsize=None)
+def _run_size(type_name: str, first: int, last: int, start_mod: int) -> int:
+    """Bytes taken by the fixed leaves first..last-1 starting at an offset ≡ start_mod (mod 8),
+    alignment padding included."""
+    builder = _LayoutBuilder()
+    builder.offset = start_mod
+    for _, _, code, size, count in _plan(type_name)[first:last]:
+        builder.primitive(code, size, count)
+    return builder.offset - start_mod
+
+
+def _string_lengths(type_name: str, payload: bytes) -> tuple[int, ...]:
+    """The lengths (without NUL) of a serialized message's strings, in order."""
+    lengths = []
+    offset = 0                                   # relative to the CDR body
+    for first, last in _segments(type_name):
+        if last < 0:
+            offset += (-offset) % 4
+            (length,) = _U32.unpack_from(payload, 4 + offset)
+            if length == 0:
+                raise ValueError(f'{type_name}: string without its terminating NUL')
+            lengths.append(length - 1)
+            offset += 4 + length
+        else:
+            offset += _run_size(type_name, first, last, offset % 8)
+    return tuple(lengths)
+
+
+@lru_cache(maxsize=None)
+def _decoder(type_name: str, string_lengths: tuple[int, ...]):
+    """(struct without the trailing padding, scalars [(name, index)], arrays
+    [(name, first, last)], strings [(name, index of its bytes)]) for these string lengths."""
+    builder = _LayoutBuilder()
+    builder.message(type_name, list(string_lengths))
+    scalars, arrays, strings = [], [], []
+    index = 0
+    for name, kind, _, _, count in _plan(type_name):
+        if kind == 'string':
+            strings.append((name, index + 1))      # (length + 1, bytes + NUL)
+            index += 2
+        elif count == 1:
+            scalars.append((name, index))
+            index += 1
+        else:
+            arrays.append((name, index, index + count))
+            index += count
+    return struct.Struct(''.join(builder.fmt)), tuple(scalars), tuple(arrays), tuple(strings)
+
+
+class Decoded(dict):
+    """A decoded message: {dotted leaf name: value}, the top-level fields also as
+    attributes (msg.step, msg.wrench)."""
+
+    __getattr__ = dict.__getitem__
+
+
+def decode(type_name: str, payload: bytes) -> Decoded:
+    """{dotted leaf name: value} of a serialized message; arrays as tuples."""
+    if payload[:2] != ENCAPSULATION[:2]:
+        raise ValueError(f'{type_name}: not a little-endian CDR payload')
+    try:
+        layout_, scalars, arrays, strings = _decoder(type_name,
+                                                     _string_lengths(type_name, payload))
+        values = layout_.unpack_from(payload, 4)
+    except struct.error as exc:
+        raise ValueError(f'{type_name}: payload of {len(payload)} bytes is too short '
+                         f'({exc})') from None
+    out = Decoded({name: values[i] for name, i in scalars})
+    for name, first, last in arrays:
+        out[name] = values[first:last]
+    for name, i in strings:
+        out[name] = values[i][:-1].decode()
     return out

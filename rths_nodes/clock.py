@@ -26,10 +26,11 @@ class LockstepBarrier:
         # lock-step: the answer is used host_latency_steps after the exchange; real time:
         # whenever it arrives, but before the next exchange (host_lag = N - 1)
         self.host_lag = schedule.host_latency_steps if host_lag is None else host_lag
+        self._lags = {p: self._lag(p) for p in self.participants}
         self.current = 0                          # the step released last
         self.done: dict[str, int] = {p: -1 for p in self.participants}   # last step reported
 
-    def lag(self, node: str) -> int:
+    def _lag(self, node: str) -> int:
         """How many steps a participant may trail the barrier."""
         if node == RECORDER:
             return self.recorder_lag
@@ -57,12 +58,8 @@ class LockstepBarrier:
     def missing(self, step: int | None = None) -> list[str]:
         """Who has not yet reported what the barrier waits for at step k (default current)."""
         step = self.current if step is None else step
-        missing = []
-        for node in self.participants:
-            needed = step - self.lag(node)
-            if needed >= 0 and not self._has_done(node, needed):
-                missing.append(node)
-        return missing
+        return [node for node, lag in self._lags.items()
+                if step >= lag and not self._has_done(node, step - lag)]
 
     def can_advance(self) -> bool:
         return not self.missing()

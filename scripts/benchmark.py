@@ -4,7 +4,9 @@
     .venv/bin/python scripts/benchmark.py [--duration 20] [--skip-graph]
 
 1. engine: the cores stepped in one process, no DDS (recording to MCAP, and without);
-2. composed: the six rclpy nodes in one process on one EventsExecutor;
+2. composed: the six rclpy nodes in one process on one EventsExecutor, the loop topics
+   delivered within the process (as rclcpp's intra-process manager does), and again with
+   them carried through Fast DDS;
 3. separate: the six nodes as six processes (scripts/rths_launch.sh).
 For each: real-time factor (lab time / wall time of the stepping), per-step wall time
 p50/p99, and MoorDyn's cost per exchange; the engine's step 0 (MoorDyn's initial static
@@ -51,11 +53,11 @@ def timing_events(path):
     return fields
 
 
-def graph_row(duration, composed, workdir):
-    out = Path(workdir) / ('composed.mcap' if composed else 'separate.mcap')
+def graph_row(duration, workdir, *launch_args):
+    out = Path(workdir) / f'graph{"".join(launch_args)}.mcap'
     env = dict(os.environ, RTHS_SKIP_SETUP='1')
     cmd = ['bash', str(ROOT / 'scripts' / 'rths_launch.sh'), '--duration', str(duration),
-           '--out', str(out)] + (['--composed'] if composed else [])
+           '--out', str(out), *launch_args]
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f'{" ".join(cmd)} failed:\n{proc.stdout}\n{proc.stderr}')
@@ -77,14 +79,18 @@ def main():
         rows.append(('engine (no recording)', 50, engine_row(args.duration, False, workdir)))
         rows.append(('engine (MCAP)', 50, engine_row(args.duration, True, workdir)))
         if not args.skip_graph:
-            rows.append(('graph, one process', 10, graph_row(args.duration, True, workdir)))
-            rows.append(('graph, six processes', 1, graph_row(args.duration, False, workdir)))
+            rows.append(('graph, one process', 10,
+                         graph_row(args.duration, workdir, '--composed')))
+            rows.append(('  same, DDS inside', 0,
+                         graph_row(args.duration, workdir, '--composed', '--dds')))
+            rows.append(('graph, six processes', 1, graph_row(args.duration, workdir)))
     print(f'default case, {args.duration:g} s lab time = {int(args.duration / 0.002)} steps, '
           f'{os.cpu_count()} cores')
     print(f'{"configuration":24s} {"RTF":>8s} {"target":>7s} {"p50 ms":>8s} {"p99 ms":>8s} '
           f'{"MoorDyn us/exch":>16s} {"step 0 ms":>10s}')
     for name, target, r in rows:
-        print(f'{name:24s} {r["rtf"]:7.2f}x {target:6d}x {r["p50"]:8.3f} {r["p99"]:8.3f} '
+        goal = f'{target:6d}x' if target else f'{"-":>7s}'
+        print(f'{name:24s} {r["rtf"]:7.2f}x {goal} {r["p50"]:8.3f} {r["p99"]:8.3f} '
               f'{r["moordyn"]:16.1f} {r["start"]:10.1f}')
     print('RTF = lab time / wall time of the stepping (engine: sum of step times; graph: the '
           "clock's wall time from releasing step 0 to the end); p50/p99: wall time per step.")

@@ -2,9 +2,11 @@
 # Start a virtual-RTHS run as six processes (one per node), wait for it, print the summary.
 #
 #   scripts/rths_launch.sh [--duration S] [--config YAML]... [--out RUN.mcap] [--seed N]
-#                          [--mode lockstep|realtime] [--composed]
+#                          [--mode lockstep|realtime] [--composed [--dds]]
 #
-# --composed runs the same six nodes in one process (one executor) instead of six.
+# --composed runs the same six nodes in one process (one executor) instead of six, passing
+# the loop topics from node to node within the process; add --dds to carry them through
+# Fast DDS as between processes.  The recording is byte for byte the same in all three.
 #
 # The configuration is validated before any node starts.  Ctrl-C (or SIGTERM) stops every
 # node cleanly and keeps the recording; if this script itself is killed, each node notices
@@ -15,6 +17,7 @@ venv=${RTHS_VENV:-$root/.venv}
 py="$venv/bin/python"
 nodes=(recorder mooring actuator rate_transition wec_body clock)
 composed=0
+composed_args=()
 
 out="runs/rths_$(date +%Y%m%d_%H%M%S).mcap"
 pass=()
@@ -23,10 +26,14 @@ while [ $# -gt 0 ]; do
     --out) out="$2"; shift 2 ;;
     --duration|--config|--seed|--mode) pass+=("$1" "$2"); shift 2 ;;
     --composed) nodes=(clock); composed=1; shift ;;
-    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
+    --dds) composed_args=(--dds); shift ;;
+    -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
     *) echo "rths_launch: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
+if [ ${#composed_args[@]} -gt 0 ] && [ $composed = 0 ]; then
+  echo "rths_launch: --dds applies to --composed only" >&2; exit 2
+fi
 # Set up (or check, about a second) everything the run needs; tests skip this.
 if [ "${RTHS_SKIP_SETUP:-0}" != 1 ]; then
   bash "$root/scripts/setup_env.sh" || exit 1
@@ -69,7 +76,7 @@ trap on_signal INT TERM
 
 echo "rths_launch: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, logs in $rundir" >&2
 if [ $composed = 1 ]; then
-  "$venv/lib/rths_nodes/composed" --ros-args --params-file "$params" >"$rundir/clock.log" 2>&1 &
+  "$venv/lib/rths_nodes/composed" "${composed_args[@]}" --ros-args --params-file "$params" >"$rundir/clock.log" 2>&1 &
   pids[clock]=$!
 else
   for n in "${nodes[@]}"; do

@@ -73,3 +73,16 @@ def test_decode_reads_what_rclpy_reads(name, payload, fields):
         if key == 'header':
             continue
         np.testing.assert_array_equal(np.asarray(ours[key]), np.asarray(getattr(theirs, key)))
+
+
+@pytest.mark.parametrize('cut', [3, 10, 30, -4])
+def test_decode_refuses_a_truncated_payload_naming_its_type(cut):
+    payload = m.force_command_msg(S, ForceCommandOut(1, np.ones(3), 1.0, 2, 0))
+    with pytest.raises(ValueError, match='ForceCommand'):
+        cdr.decode('rths_interfaces/msg/ForceCommand', payload[:cut])
+
+
+def test_decode_refuses_a_big_endian_payload():
+    payload = m.force_command_msg(S, ForceCommandOut(1, np.ones(3), 1.0, 2, 0))
+    with pytest.raises(ValueError, match='not a little-endian CDR payload'):
+        cdr.decode('rths_interfaces/msg/ForceCommand', b'\x00\x00' + payload[2:])

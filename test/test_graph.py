@@ -155,9 +155,11 @@ def test_realtime_mode_paces_steps_at_the_control_rate(tmp_path, ros_env):
     assert int(latency['host_latency_steps_max']) < 5 and int(latency['exchanges']) >= 90
 
 
-def test_the_composed_graph_gives_the_same_bytes(two_graph_runs, tmp_path, ros_env):
+@pytest.mark.parametrize('transport', [(), ('--dds',)], ids=['intra-process', 'dds'])
+def test_the_composed_graph_gives_the_same_bytes(two_graph_runs, tmp_path, ros_env,
+                                                 transport):
     (a, _), _ = two_graph_runs
     out = tmp_path / 'composed.mcap'
-    proc = launch(out, ros_env, '--duration', 2, '--seed', 3, '--composed')
+    proc = launch(out, ros_env, '--duration', 2, '--seed', 3, '--composed', *transport)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert payloads(out) == payloads(a)

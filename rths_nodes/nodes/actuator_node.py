@@ -7,8 +7,8 @@ from .common import RthsNode, spin_node
 
 
 class ActuatorNode(RthsNode):
-    def __init__(self):
-        super().__init__('actuator')
+    def __init__(self, bus=None):
+        super().__init__('actuator', bus)
         self.core = Actuator(self.params, self.schedule)
         self.state_pub = self.publisher(t.ACTUATOR_STATE)
         self.wrench_pub = self.publisher(t.BODY_WRENCH)

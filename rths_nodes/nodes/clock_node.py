@@ -23,8 +23,8 @@ EXIT_COMPLETED, EXIT_FAULT, EXIT_SAFE_STOP = 0, 1, 3
 
 
 class ClockNode(RthsNode):
-    def __init__(self):
-        super().__init__('clock')
+    def __init__(self, bus=None):
+        super().__init__('clock', bus)
         total = self.schedule.steps_for(self.params['duration'])
         self.realtime = self.params['mode'] == 'realtime'
         self.barrier = LockstepBarrier(

@@ -21,6 +21,7 @@ from .. import messages as msgs
 from .. import topics as t
 from ..config import (CONFIG_DIR, GLOBAL, SCHEMA, ConfigError, RunConfig, check_node_files,
                       read_parameter_file, validate_section)
+from .intra_process import IntraProcessBus
 
 READY = 2 ** 64 - 1          # StepDone.step of the readiness handshake
 
@@ -38,20 +39,18 @@ def _die_with_parent() -> None:
         pass
 
 
-class Fields(dict):
-    """A decoded message: fields by attribute, nested ones by dotted key."""
-
-    __getattr__ = dict.__getitem__
-
-
 class RthsNode(Node):
     """Base of the six nodes; subclasses create their cores, subscriptions and publishers."""
 
     publishes: tuple[str, ...] = ()
 
-    def __init__(self, name: str):
+    def __init__(self, name: str, bus: IntraProcessBus | None = None):
+        """`bus`: deliver the loop topics within this process (the composed graph)
+        instead of through DDS."""
         super().__init__(name, automatically_declare_parameters_from_overrides=True,
                          allow_undeclared_parameters=True)
+        self.bus = bus
+        self.node_name = name        # = get_name(), which asks rcl each time
         self.config = self._validated_config(name)
         self.params = self.config.node(name)
         self.schedule = self.config.schedule()
@@ -59,12 +58,9 @@ class RthsNode(Node):
         self.finished = False
         self.ready = False
         self._publishers_by_topic = {}
-        self.step_done_pub = self.create_publisher(
-            t.message_class(t.TOPICS[t.STEP_DONE].type_name), t.STEP_DONE, LOOP_QOS)
-        self.event_pub = self.create_publisher(t.message_class(t.TOPICS[t.EVENT].type_name),
-                                               t.EVENT, LOOP_QOS)
-        self.create_subscription(t.message_class(t.TOPICS[t.EVENT].type_name), t.EVENT,
-                                 self._on_event, LOOP_QOS)
+        self.step_done_pub = self._loop_publisher(t.STEP_DONE)
+        self.event_pub = self._loop_publisher(t.EVENT)
+        self.subscribe(t.EVENT, self._on_event)
         self._ready_timer = None
 
     # -- configuration --------------------------------------------------------------------
@@ -84,26 +80,35 @@ class RthsNode(Node):
         return config
 
     # -- publishing -----------------------------------------------------------------------
-    def publisher(self, topic: str):
+    def _loop_publisher(self, topic: str):
         pub = self.create_publisher(t.message_class(t.TOPICS[topic].type_name), topic, LOOP_QOS)
+        return pub if self.bus is None else self.bus.publisher(topic, pub)
+
+    def publisher(self, topic: str):
+        """A publisher of serialized messages on a loop topic, counted by the readiness
+        handshake."""
+        pub = self._loop_publisher(topic)
         self._publishers_by_topic[topic] = pub
         return pub
 
     def subscribe(self, topic: str, callback, raw: bool = False):
         """Subscribe with the loop QoS.  The callback gets the raw bytes (raw=True) or the
-        message decoded by rths_nodes.cdr as Fields (attribute access, arrays as tuples):
+        message decoded by rths_nodes.cdr (attribute access, arrays as tuples):
         several times cheaper than rclpy's Python message objects."""
         type_name = t.TOPICS[topic].type_name
         if raw:
             handler = callback
         else:
             def handler(payload):
-                callback(Fields(cdr.decode(type_name, payload)))
+                callback(cdr.decode(type_name, payload))
+        if self.bus is not None:
+            self.bus.subscribe(topic, handler)
+            return None
         return self.create_subscription(t.message_class(type_name), topic, handler, LOOP_QOS,
                                         raw=True)
 
     def step_done(self, step: int) -> None:
-        self.step_done_pub.publish(msgs.step_done_msg(self.schedule, step, self.get_name()))
+        self.step_done_pub.publish(msgs.step_done_msg(self.schedule, step, self.node_name))
 
     def event(self, step: int, kind: str, reason: str) -> None:
         if kind in ('fault', 'safe_stop'):

@@ -8,8 +8,8 @@ from .common import RthsNode, spin_node
 
 
 class MooringNode(RthsNode):
-    def __init__(self):
-        super().__init__('mooring')
+    def __init__(self, bus=None):
+        super().__init__('mooring', bus)
         self.core = Mooring(self.config.resolve_path(self.params['input_file']), self.schedule,
                             self.params['fail_on_tension'],
                             tempfile.mkdtemp(prefix='rths_mooring_'))

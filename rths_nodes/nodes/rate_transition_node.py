@@ -14,8 +14,8 @@ from .common import RthsNode, spin_node
 
 
 class RateTransitionNode(RthsNode):
-    def __init__(self):
-        super().__init__('rate_transition')
+    def __init__(self, bus=None):
+        super().__init__('rate_transition', bus)
         self.core = RateTransition(self.schedule, self.config.froude(),
                                    self.params['predictor_order'])
         self.realtime = self.params['mode'] == 'realtime'

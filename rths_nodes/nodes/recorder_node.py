@@ -1,14 +1,15 @@
 """`recorder` node: every topic of the run into one MCAP file, as the bytes arrived.
 
 A barrier participant: it reports step k once it holds every message the graph publishes
-for k, so no step can be lost; the clock lets it trail by `recorder_lag_steps`.
+for k (rths_nodes.recording.ledger), so no step can be lost; the clock lets it trail by
+`recorder_lag_steps`.
 """
 import os
 import time
-from collections import defaultdict
 
 from .. import topics as t
 from ..recording.cdr import stamp_and_step
+from ..recording.ledger import StepLedger
 from ..recording.writer import RunWriter
 from ..config import load_config
 from ..run_metadata import run_metadata
@@ -18,8 +19,8 @@ FLUSH_EVERY = 500   # steps
 
 
 class RecorderNode(RthsNode):
-    def __init__(self):
-        super().__init__('recorder')
+    def __init__(self, bus=None):
+        super().__init__('recorder', bus)
         out = self.params['output']
         if not out:
             out = os.path.join(os.getcwd(), 'rths_run.mcap')
@@ -30,28 +31,12 @@ class RecorderNode(RthsNode):
         self.writer = RunWriter(out, run_metadata(run_config, 'graph'),
                                 self.params['chunk_size'])
         self.get_logger().info(f'recording to {self.writer.path}')
-        self.counts = defaultdict(lambda: defaultdict(int))
-        self.next_done = 0
+        self.ledger = StepLedger(self.schedule, self.participants)
         self.closing_at = None
-        publishers = set(self.participants) | {'clock'}
-        self.per_step = [n for n in (t.STEP, t.BODY_STATE, t.FORCE_COMMAND, t.ACTUATOR_STATE,
-                                     t.BODY_WRENCH)
-                         if set(t.TOPICS[n].publishers) & publishers]
-        self.with_mooring = 'mooring' in self.participants and 'rate_transition' in publishers
         for name in t.TOPICS:
             self.subscribe(name, lambda payload, name=name: self.on_message(name, payload),
                            raw=True)
         self.start_ready_handshake()
-
-    def expected(self, step: int) -> dict[str, int]:
-        counts = {name: 1 for name in self.per_step}
-        if self.with_mooring and self.schedule.is_exchange(step):
-            counts[t.FAIRLEAD_STATE] = 1
-            counts[t.FAIRLEAD_FORCE] = 2 if step == 0 else 1
-        others = [p for p in self.participants if p != 'recorder'
-                  and (p != 'mooring' or self.schedule.is_exchange(step))]
-        counts[t.STEP_DONE] = len(others)
-        return counts
 
     def on_message(self, topic: str, payload: bytes):
         stamp, step = stamp_and_step(payload)
@@ -61,14 +46,10 @@ class RecorderNode(RthsNode):
         self.writer.write(topic, stamp, payload)
         if topic == t.EVENT or self.closing_at is not None:
             return
-        self.counts[step][topic] += 1
-        while all(self.counts[self.next_done][n] >= c
-                  for n, c in self.expected(self.next_done).items()):
-            del self.counts[self.next_done]
-            self.step_done(self.next_done)
-            if self.next_done % FLUSH_EVERY == 0:
+        for complete in self.ledger.add(step):
+            self.step_done(complete)
+            if complete % FLUSH_EVERY == 0:
                 self.writer.flush()
-            self.next_done += 1
 
     def on_end(self, msg):
         # let the end event itself (and stragglers of a faulted step) arrive, then close

@@ -9,8 +9,8 @@ from .common import RthsNode, spin_node
 
 
 class WecBodyNode(RthsNode):
-    def __init__(self):
-        super().__init__('wec_body')
+    def __init__(self, bus=None):
+        super().__init__('wec_body', bus)
         table = ExcitationTable.from_csv(self.config.resolve_path(self.params['excitation_file']))
         self.core = WecBody(self.params, self.schedule, table)
         self.state_pub = self.publisher(t.BODY_STATE)
