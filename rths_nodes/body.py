@@ -70,7 +70,8 @@ def hydrostatic_stiffness(rho: float, g: float, radius: float, draft: float, vol
     return c
 
 
-EXCITATION_BLOCK = 2048      # half steps of wave excitation computed at a time
+EXCITATION_BLOCK = 256       # half steps of wave excitation computed at a time: ~0.3 ms
+#                             of work every 128 steps, inside a 2 ms real-time slot
 
 
 @njit(cache=True)

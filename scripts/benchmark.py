@@ -66,6 +66,10 @@ def graph_row(duration, workdir, *launch_args):
     return {'rtf': steps * 0.002 / float(f['wall_time_s']), 'start': float('nan'),
             'p50': float(f['step_p50_ms']),
             'p99': float(f['step_p99_ms']),
+            'max': float(f['step_max_ms']),
+            'overruns': int(f['overruns']), 'steps': steps,
+            'latency': (f.get('host_latency_steps_min', '-'),
+                        f.get('host_latency_steps_max', '-')),
             'moordyn': float(f.get('moordyn_s_per_exchange', 'nan')) * 1e6}
 
 
@@ -73,17 +77,26 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=60.0, help='lab time per run [s]')
     parser.add_argument('--skip-graph', action='store_true')
+    parser.add_argument('--realtime', type=float, default=10.0, metavar='S',
+                        help='lab time of the real-time-mode runs [s] (0: none)')
     args = parser.parse_args()
     rows = []
+    paced = []
     with tempfile.TemporaryDirectory() as workdir:
+        engine_row(0.1, False, workdir)    # compiles numba's cache if a change emptied it
         rows.append(('engine (no recording)', 50, engine_row(args.duration, False, workdir)))
-        rows.append(('engine (MCAP)', 50, engine_row(args.duration, True, workdir)))
+        rows.append(('engine (MCAP)', 0, engine_row(args.duration, True, workdir)))
         if not args.skip_graph:
             rows.append(('graph, one process', 10,
                          graph_row(args.duration, workdir, '--composed')))
             rows.append(('  same, DDS inside', 0,
                          graph_row(args.duration, workdir, '--composed', '--dds')))
             rows.append(('graph, six processes', 1, graph_row(args.duration, workdir)))
+            if args.realtime > 0:
+                rt = ('--mode', 'realtime')
+                paced.append(('graph, one process',
+                              graph_row(args.realtime, workdir, '--composed', *rt)))
+                paced.append(('graph, six processes', graph_row(args.realtime, workdir, *rt)))
     print(f'default case, {args.duration:g} s lab time = {int(args.duration / 0.002)} steps, '
           f'{os.cpu_count()} cores')
     print(f'{"configuration":24s} {"RTF":>8s} {"target":>7s} {"p50 ms":>8s} {"p99 ms":>8s} '
@@ -94,6 +107,15 @@ def main():
               f'{r["moordyn"]:16.1f} {r["start"]:10.1f}')
     print('RTF = lab time / wall time of the stepping (engine: sum of step times; graph: the '
           "clock's wall time from releasing step 0 to the end); p50/p99: wall time per step.")
+    if paced:
+        print(f'\nreal-time mode, {args.realtime:g} s lab time, slots of 2 ms')
+        print(f'{"configuration":24s} {"overruns":>14s} {"p99 ms":>8s} {"max ms":>8s} '
+              f'{"host latency [steps]":>21s}')
+        for name, r in paced:
+            print(f'{name:24s} {r["overruns"]:6d} / {r["steps"]:5d} {r["p99"]:8.3f} '
+                  f'{r["max"]:8.1f} {r["latency"][0]:>16s} - {r["latency"][1]}')
+        print('overruns include step 1, which follows the start-up; max: the longest step, '
+              'step 0 (MoorDyn\'s static solve) included.')
 
 
 if __name__ == '__main__':
