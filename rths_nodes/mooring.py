@@ -89,7 +89,7 @@ class Mooring:
         if force.shape != (3,) or not np.all(np.isfinite(force)):
             raise MooringError(f'MoorDyn returned a non-finite fairlead force {force} at {what}; '
                                f'MoorDyn: {self._moordyn_says()}')
-        tension = float(np.linalg.norm(force))
+        tension = math.hypot(*force)           # no overflow on a diverging line
         if tension > self.fail_on_tension:
             raise MooringError(f'fairlead tension {tension:.6g} N at {what} exceeds '
                                f'mooring.fail_on_tension = {self.fail_on_tension:.6g} N '

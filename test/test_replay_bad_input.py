@@ -78,7 +78,8 @@ def test_truncated_file_verifies_its_complete_steps_and_inspect_flags_it(run, tm
         summary = inspect(cut)
     assert summary.truncated and summary.last_complete_step == report.last_step
     assert not any(s.missing for s in summary.topics)   # the tail is the cut, not a gap
-    assert cli.main(['inspect', str(cut)]) == 1
+    with pytest.warns(TruncatedRecordingWarning):
+        assert cli.main(['inspect', str(cut)]) == 1
     assert 'TRUNCATED' in capsys.readouterr().out
 
 

@@ -50,7 +50,7 @@ class RthsNode(Node):
         super().__init__(name, automatically_declare_parameters_from_overrides=True,
                          allow_undeclared_parameters=True)
         self.bus = bus
-        self.node_name = name        # = get_name(), which asks rcl each time
+        self.node_name = self.get_name()     # (remapped or not) once: get_name asks rcl
         self.config = self._validated_config(name)
         self.params = self.config.node(name)
         self.schedule = self.config.schedule()
@@ -113,7 +113,7 @@ class RthsNode(Node):
     def event(self, step: int, kind: str, reason: str) -> None:
         if kind in ('fault', 'safe_stop'):
             self.get_logger().error(f'{kind} at step {step}: {reason}')
-        self.event_pub.publish(msgs.event_msg(self.schedule, step, self.get_name(), kind, reason))
+        self.event_pub.publish(msgs.event_msg(self.schedule, step, self.node_name, kind, reason))
 
     # -- readiness handshake --------------------------------------------------------------
     def expected_subscribers(self, topic: str) -> int:

@@ -6,6 +6,7 @@ The loop topics go from node to node inside the process (rths_nodes.nodes.intra_
 or with --dds through Fast DDS as between processes.  Same bytes as the six-process graph
 either way; used by `scripts/rths_launch.sh --composed` and the benchmark."""
 import argparse
+import sys
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -31,7 +32,6 @@ DELIVERIES_PER_SPIN = 2000    # intra-process deliveries (~100 steps) between tu
 
 
 def main(args=None):
-    import sys
     argv = sys.argv if args is None else args
     parser = argparse.ArgumentParser(prog='composed', description=__doc__.splitlines()[0])
     parser.add_argument('--dds', action='store_true',
@@ -53,13 +53,11 @@ def main(args=None):
             executor.add_node(node)
         clock, recorder = nodes[-1], nodes[0]
         while rclpy.ok() and not (clock.finished and recorder.finished):
-            if bus is None:
-                executor.spin_once(timeout_sec=clock.spin_timeout)
-            elif bus.deliver(DELIVERIES_PER_SPIN) < DELIVERIES_PER_SPIN:
-                # nothing left to deliver: wait for a timer (pacing, watchdog) or the outside
-                executor.spin_once(timeout_sec=clock.spin_timeout)
+            if bus is not None and bus.deliver(DELIVERIES_PER_SPIN) == DELIVERIES_PER_SPIN:
+                executor.spin_once(timeout_sec=0.0)      # more to deliver: a turn for timers
             else:
-                executor.spin_once(timeout_sec=0.0)
+                # wait for a message through DDS, a timer (pacing, watchdog) or the outside
+                executor.spin_once(timeout_sec=clock.spin_timeout)
             if bus is not None:
                 bus.refresh_outside()
             clock.poll()
