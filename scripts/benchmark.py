@@ -1,17 +1,19 @@
 #!/usr/bin/env python3
-"""Real-time factor of the virtual RTHS three ways, side by side, for the default case.
+"""Real-time factor of the virtual RTHS four ways, side by side, for the default case.
 
-    .venv/bin/python scripts/benchmark.py [--duration 20] [--skip-graph]
+    .venv/bin/python scripts/benchmark.py [--duration 60] [--realtime 10] [--skip-graph]
 
 1. engine: the cores stepped in one process, no DDS (recording to MCAP, and without);
 2. composed: the six rclpy nodes in one process on one EventsExecutor, the loop topics
    delivered within the process (as rclcpp's intra-process manager does), and again with
    them carried through Fast DDS;
-3. separate: the six nodes as six processes (scripts/rths_launch.sh).
+3. host + target: the mooring in a process of its own, the other five composed;
+4. separate: the six nodes as six processes (scripts/rths_launch.sh).
 For each: real-time factor (lab time / wall time of the stepping), per-step wall time
 p50/p99, and MoorDyn's cost per exchange; the engine's step 0 (MoorDyn's initial static
 solve, numba's cached-code load) is listed apart.  Targets on 2 cores: separate >= 1x,
-composed >= 10x, engine >= 50x.
+composed >= 10x, engine >= 50x.  Then the graphs in real-time mode: overruns of the 2 ms
+slots, p99 and longest step, and the host latency the rate transition measured.
 """
 import argparse
 import os
@@ -91,11 +93,15 @@ def main():
                          graph_row(args.duration, workdir, '--composed')))
             rows.append(('  same, DDS inside', 0,
                          graph_row(args.duration, workdir, '--composed', '--dds')))
+            rows.append(('graph, host + target', 0,
+                         graph_row(args.duration, workdir, '--host-target')))
             rows.append(('graph, six processes', 1, graph_row(args.duration, workdir)))
             if args.realtime > 0:
                 rt = ('--mode', 'realtime')
                 paced.append(('graph, one process',
                               graph_row(args.realtime, workdir, '--composed', *rt)))
+                paced.append(('graph, host + target',
+                              graph_row(args.realtime, workdir, '--host-target', *rt)))
                 paced.append(('graph, six processes', graph_row(args.realtime, workdir, *rt)))
     print(f'default case, {args.duration:g} s lab time = {int(args.duration / 0.002)} steps, '
           f'{os.cpu_count()} cores')

@@ -2,11 +2,13 @@
 # Start a virtual-RTHS run as six processes (one per node), wait for it, print the summary.
 #
 #   scripts/rths_launch.sh [--duration S] [--config YAML]... [--out RUN.mcap] [--seed N]
-#                          [--mode lockstep|realtime] [--composed [--dds]]
+#                          [--mode lockstep|realtime] [--composed [--dds] | --host-target]
 #
 # --composed runs the same six nodes in one process (one executor) instead of six, passing
 # the loop topics from node to node within the process; add --dds to carry them through
-# Fast DDS as between processes.  The recording is byte for byte the same in all three.
+# Fast DDS as between processes.  --host-target runs two, as a lab splits the rig: the
+# target (clock, body, rate transition, actuator, recorder) composed, and the host (mooring)
+# on its own, the two meeting through DDS.  The recording is byte for byte the same in all.
 #
 # The configuration is validated before any node starts.  Ctrl-C (or SIGTERM) stops every
 # node cleanly and keeps the recording; if this script itself is killed, each node notices
@@ -27,11 +29,12 @@ while [ $# -gt 0 ]; do
     --duration|--config|--seed|--mode) pass+=("$1" "$2"); shift 2 ;;
     --composed) nodes=(clock); composed=1; shift ;;
     --dds) composed_args=(--dds); shift ;;
-    -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
+    --host-target) nodes=(clock mooring); composed=2; shift ;;
+    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
     *) echo "rths_launch: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
-if [ ${#composed_args[@]} -gt 0 ] && [ $composed = 0 ]; then
+if [ ${#composed_args[@]} -gt 0 ] && [ $composed != 1 ]; then
   echo "rths_launch: --dds applies to --composed only" >&2; exit 2
 fi
 # Set up (or check, about a second) everything the run needs; tests skip this.
@@ -77,6 +80,13 @@ trap on_signal INT TERM
 echo "rths_launch: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, logs in $rundir" >&2
 if [ $composed = 1 ]; then
   "$venv/lib/rths_nodes/composed" "${composed_args[@]}" --ros-args --params-file "$params" >"$rundir/clock.log" 2>&1 &
+  pids[clock]=$!
+elif [ $composed = 2 ]; then
+  "$venv/lib/rths_nodes/mooring" --ros-args -r "__node:=mooring" --params-file "$params" \
+    >"$rundir/mooring.log" 2>&1 &
+  pids[mooring]=$!
+  "$venv/lib/rths_nodes/composed" --nodes clock,wec_body,rate_transition,actuator,recorder \
+    --ros-args --params-file "$params" >"$rundir/clock.log" 2>&1 &
   pids[clock]=$!
 else
   for n in "${nodes[@]}"; do

@@ -155,11 +155,13 @@ def test_realtime_mode_paces_steps_at_the_control_rate(tmp_path, ros_env):
     assert int(latency['host_latency_steps_max']) < 5 and int(latency['exchanges']) >= 90
 
 
-@pytest.mark.parametrize('transport', [(), ('--dds',)], ids=['intra-process', 'dds'])
-def test_the_composed_graph_gives_the_same_bytes(two_graph_runs, tmp_path, ros_env,
-                                                 transport):
+@pytest.mark.parametrize('split', [('--composed',), ('--composed', '--dds'),
+                                   ('--host-target',)],
+                         ids=['one-process', 'one-process-dds', 'host-target'])
+def test_every_split_of_the_graph_gives_the_same_bytes(two_graph_runs, tmp_path, ros_env,
+                                                       split):
     (a, _), _ = two_graph_runs
-    out = tmp_path / 'composed.mcap'
-    proc = launch(out, ros_env, '--duration', 2, '--seed', 3, '--composed', *transport)
+    out = tmp_path / 'split.mcap'
+    proc = launch(out, ros_env, '--duration', 2, '--seed', 3, *split)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert payloads(out) == payloads(a)

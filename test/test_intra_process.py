@@ -1,5 +1,7 @@
 """Intra-process delivery of the composed graph: queued in publication order, never a call
 nested in a publish, and handed to DDS only while someone outside the process listens."""
+import subprocess
+import sys
 import threading
 
 import pytest
@@ -16,6 +18,10 @@ from rths_nodes.recording.cdr import stamp_and_step
 from rths_nodes.recording.reader import read_messages
 
 
+ALL = ('clock', 'wec_body', 'rate_transition', 'mooring', 'actuator', 'recorder')
+TARGET = tuple(n for n in ALL if n != 'mooring')
+
+
 class FakeDdsPublisher:
     def __init__(self, subscribers=0):
         self.subscribers = subscribers
@@ -29,33 +35,34 @@ class FakeDdsPublisher:
 
 
 def test_deliveries_are_queued_in_order_and_never_nested():
-    bus = IntraProcessBus()
-    a = bus.publisher('a', FakeDdsPublisher())
-    b = bus.publisher('b', FakeDdsPublisher())
+    bus = IntraProcessBus(ALL)
+    step = bus.publisher(t.STEP, FakeDdsPublisher())
+    state = bus.publisher(t.BODY_STATE, FakeDdsPublisher())
     log = []
 
-    def on_a(payload):
-        log.append(('a', payload))
-        b.publish(payload + b'!')            # runs after every delivery queued before it
-        log.append(('a done', payload))
+    def on_step(payload):
+        log.append(('step', payload))
+        state.publish(payload + b'!')        # runs after every delivery queued before it
+        log.append(('step done', payload))
 
-    bus.subscribe('a', on_a)
-    bus.subscribe('b', lambda payload: log.append(('b', payload)))
-    bus.subscribe('b', lambda payload: log.append(('b2', payload)))
-    a.publish(b'1')
-    a.publish(b'2')
+    bus.subscribe(t.STEP, on_step)
+    bus.subscribe(t.BODY_STATE, lambda payload: log.append(('state 1', payload)))
+    bus.subscribe(t.BODY_STATE, lambda payload: log.append(('state 2', payload)))
+    step.publish(b'1')
+    step.publish(b'2')
     assert log == []                         # nothing runs inside publish
     assert bus.deliver(100) == 6
-    assert log == [('a', b'1'), ('a done', b'1'), ('a', b'2'), ('a done', b'2'),
-                   ('b', b'1!'), ('b2', b'1!'), ('b', b'2!'), ('b2', b'2!')]
+    assert log == [('step', b'1'), ('step done', b'1'), ('step', b'2'), ('step done', b'2'),
+                   ('state 1', b'1!'), ('state 2', b'1!'), ('state 1', b'2!'),
+                   ('state 2', b'2!')]
     assert bus.deliver(100) == 0
 
 
 def test_deliver_stops_at_its_limit():
-    bus = IntraProcessBus()
-    pub = bus.publisher('a', FakeDdsPublisher())
+    bus = IntraProcessBus(ALL)
+    pub = bus.publisher(t.STEP, FakeDdsPublisher())
     got = []
-    bus.subscribe('a', got.append)
+    bus.subscribe(t.STEP, got.append)
     for i in range(5):
         pub.publish(bytes([i]))
     assert bus.deliver(3) == 3 and got == [b'\x00', b'\x01', b'\x02']
@@ -65,9 +72,9 @@ def test_deliver_stops_at_its_limit():
 def test_dds_gets_the_bytes_only_while_someone_outside_listens(monkeypatch):
     monkeypatch.setattr(intra_process, 'MIRROR_REFRESH', 0.0)
     dds = FakeDdsPublisher(subscribers=0)
-    bus = IntraProcessBus()
-    pub = bus.publisher('a', dds)
-    bus.subscribe('a', lambda payload: None)
+    bus = IntraProcessBus(ALL)
+    pub = bus.publisher(t.STEP, dds)
+    bus.subscribe(t.STEP, lambda payload: None)
     assert pub.get_subscription_count() == 1
     pub.publish(b'x')
     bus.refresh_outside()
@@ -80,6 +87,21 @@ def test_dds_gets_the_bytes_only_while_someone_outside_listens(monkeypatch):
     bus.refresh_outside()
     pub.publish(b'z')
     assert dds.sent == [b'y']
+
+
+def test_with_the_host_outside_its_topics_stay_on_dds_and_the_host_is_always_fed():
+    bus = IntraProcessBus(TARGET)
+    assert not bus.carries(t.FAIRLEAD_FORCE)      # the host publishes it
+    assert not bus.carries(t.STEP_DONE) and not bus.carries(t.EVENT)   # the host reports
+    assert bus.carries(t.STEP) and bus.carries(t.BODY_WRENCH)
+    dds = FakeDdsPublisher(subscribers=0)
+    state = bus.publisher(t.FAIRLEAD_STATE, dds)     # the host subscribes to it
+    bus.refresh_outside()
+    state.publish(b'x')
+    assert dds.sent == [b'x']                        # before any match is ever seen
+    quiet = FakeDdsPublisher(subscribers=0)
+    bus.publisher(t.BODY_WRENCH, quiet).publish(b'y')
+    assert quiet.sent == []
 
 
 @pytest.mark.graph
@@ -117,3 +139,12 @@ def test_a_composed_run_can_be_watched_from_outside(tmp_path, ros_env, monkeypat
     for payload in got:
         step = decode(t.TOPICS[t.BODY_STATE].type_name, payload).step
         assert payload == recorded[step]
+
+
+@pytest.mark.parametrize('nodes, message', [('clock,wec_bdy', 'unknown node wec_bdy'),
+                                            ('wec_body,actuator', 'the clock must be')])
+def test_composed_refuses_a_bad_node_list_naming_it(nodes, message, ros_env):
+    proc = subprocess.run([sys.prefix + '/lib/rths_nodes/composed', '--nodes', nodes,
+                           '--ros-args'], env=ros_env, capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2 and message in proc.stderr, proc.stderr

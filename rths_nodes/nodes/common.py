@@ -45,8 +45,8 @@ class RthsNode(Node):
     publishes: tuple[str, ...] = ()
 
     def __init__(self, name: str, bus: IntraProcessBus | None = None):
-        """`bus`: deliver the loop topics within this process (the composed graph)
-        instead of through DDS."""
+        """`bus`: deliver the loop topics that it carries within this process (the composed
+        graph) instead of through DDS."""
         super().__init__(name, automatically_declare_parameters_from_overrides=True,
                          allow_undeclared_parameters=True)
         self.bus = bus
@@ -82,7 +82,10 @@ class RthsNode(Node):
     # -- publishing -----------------------------------------------------------------------
     def _loop_publisher(self, topic: str):
         pub = self.create_publisher(t.message_class(t.TOPICS[topic].type_name), topic, LOOP_QOS)
-        return pub if self.bus is None else self.bus.publisher(topic, pub)
+        return self.bus.publisher(topic, pub) if self._on_bus(topic) else pub
+
+    def _on_bus(self, topic: str) -> bool:
+        return self.bus is not None and self.bus.carries(topic)
 
     def publisher(self, topic: str):
         """A publisher of serialized messages on a loop topic, counted by the readiness
@@ -101,7 +104,7 @@ class RthsNode(Node):
         else:
             def handler(payload):
                 callback(cdr.decode(type_name, payload))
-        if self.bus is not None:
+        if self._on_bus(topic):
             self.bus.subscribe(topic, handler)
             return None
         return self.create_subscription(t.message_class(type_name), topic, handler, LOOP_QOS,

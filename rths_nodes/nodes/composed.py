@@ -1,10 +1,12 @@
-"""All six nodes composed in one process on one EventsExecutor:
+"""Nodes of the graph composed in one process on one EventsExecutor, all six by default:
 
-    composed [--dds] --ros-args --params-file FILE
+    composed [--dds] [--nodes clock,wec_body,...] --ros-args --params-file FILE
 
 The loop topics go from node to node inside the process (rths_nodes.nodes.intra_process),
-or with --dds through Fast DDS as between processes.  Same bytes as the six-process graph
-either way; used by `scripts/rths_launch.sh --composed` and the benchmark."""
+or with --dds through Fast DDS as between processes.  With --nodes the process holds only
+those (the target side of a host/target split, say) and meets the rest through DDS.  Same
+bytes as the six-process graph in every case; used by `scripts/rths_launch.sh --composed`,
+`--host-target` and the benchmark."""
 import argparse
 import sys
 
@@ -23,8 +25,21 @@ from .rate_transition_node import RateTransitionNode
 from .recorder_node import RecorderNode
 from .wec_body_node import WecBodyNode
 
-NODE_CLASSES = (RecorderNode, MooringNode, ActuatorNode, RateTransitionNode, WecBodyNode,
-                ClockNode)
+NODE_CLASSES = {'recorder': RecorderNode, 'mooring': MooringNode, 'actuator': ActuatorNode,
+                'rate_transition': RateTransitionNode, 'wec_body': WecBodyNode,
+                'clock': ClockNode}        # created in this order: the clock last
+
+
+def _node_list(text: str) -> list[str]:
+    names = [n.strip() for n in text.split(',') if n.strip()]
+    unknown = [n for n in names if n not in NODE_CLASSES]
+    if unknown:
+        raise argparse.ArgumentTypeError(f'unknown node {", ".join(unknown)} (the nodes are '
+                                         f'{", ".join(NODE_CLASSES)})')
+    if 'clock' not in names:
+        raise argparse.ArgumentTypeError('the clock must be in the composed process: it '
+                                         'decides when the run ends')
+    return names
 
 
 DELIVERIES_PER_SPIN = 2000    # intra-process deliveries (~100 steps) between turns of the
@@ -36,23 +51,25 @@ def main(args=None):
     parser = argparse.ArgumentParser(prog='composed', description=__doc__.splitlines()[0])
     parser.add_argument('--dds', action='store_true',
                         help='carry the loop topics through DDS, not within the process')
+    parser.add_argument('--nodes', type=_node_list, default=list(NODE_CLASSES),
+                        help='comma-separated nodes to run here (default: all six)')
     options = parser.parse_args(remove_ros_args(argv)[1:])
     prepare_process()
     rclpy.init(args=argv)
     nodes = []
     code = 0
     try:
-        bus = None if options.dds else IntraProcessBus()
+        bus = None if options.dds else IntraProcessBus(options.nodes)
         try:
-            nodes = [cls(bus) for cls in NODE_CLASSES]
+            nodes = [cls(bus) for name, cls in NODE_CLASSES.items() if name in options.nodes]
         except ConfigError as exc:
             print(f'configuration error: {exc}')
             return 2
         executor = EventsExecutor()
         for node in nodes:
             executor.add_node(node)
-        clock, recorder = nodes[-1], nodes[0]
-        while rclpy.ok() and not (clock.finished and recorder.finished):
+        clock = nodes[-1]
+        while rclpy.ok() and not all(node.finished for node in nodes):
             if bus is not None and bus.deliver(DELIVERIES_PER_SPIN) == DELIVERIES_PER_SPIN:
                 executor.spin_once(timeout_sec=0.0)      # more to deliver: a turn for timers
             else:

@@ -8,16 +8,23 @@ node's publish; the composed spin loop drains the queue in publication order.  B
 node computes step k from the step indices its inputs carry (DESIGN §4), the bytes are those
 of the six-process graph.
 
-The nodes keep their DDS publishers: while a process outside (a `ros2 topic echo`, a bridge
-to Foxglove) subscribes to a topic, its messages are published there too.  Subscriptions are
-local only, so nodes outside the process can watch a composed run but cannot join it.
+Which topics it carries follows from who is in the process (rths_nodes.topics names each
+topic's publishers and subscribers): a topic every publisher of which is here goes through
+the bus, and to DDS as well when a node of the graph outside subscribes to it; a topic that
+a node outside publishes (the host's answer, when the mooring runs on its own) stays on DDS
+for everyone, so nothing arrives twice.  While any other process (a `ros2 topic echo`, a
+bridge to Foxglove) subscribes to a bus topic, its messages are published to DDS too, but
+only the graph's own nodes can feed one.
 """
 from __future__ import annotations
 
 import time
 from collections import defaultdict, deque
-from typing import Callable
+from typing import Callable, Iterable
 
+from .. import topics as t
+
+RECORDER = 'recorder'         # subscribes to every topic
 MIRROR_REFRESH = 0.5          # wall time between checks for subscribers outside [s]
 
 
@@ -25,11 +32,12 @@ class LoopPublisher:
     """A node's publisher on a loop topic: queues the bytes for the subscribers in this
     process, and hands them to DDS while anyone outside listens."""
 
-    def __init__(self, bus: 'IntraProcessBus', topic: str, dds_publisher):
+    def __init__(self, bus: 'IntraProcessBus', topic: str, dds_publisher, graph_outside: bool):
         self._bus = bus
         self.topic = topic
         self.dds = dds_publisher
-        self.outside = False          # a subscriber outside this process is matched
+        self.graph_outside = graph_outside   # a node of the graph outside needs the topic
+        self.outside = graph_outside         # publish to DDS too
 
     def publish(self, payload: bytes) -> None:
         self._bus.publish(self.topic, payload)
@@ -48,14 +56,23 @@ class IntraProcessBus:
     """The loop topics' subscriptions of the nodes in this process and the queue of
     deliveries not yet made."""
 
-    def __init__(self):
+    def __init__(self, local_nodes: Iterable[str]):
+        self.local = frozenset(local_nodes)
         self._subscriptions: dict[str, list[Callable[[bytes], None]]] = defaultdict(list)
         self._queue: deque = deque()
         self._publishers: list[LoopPublisher] = []
         self._refreshed = 0.0
 
+    def carries(self, topic: str) -> bool:
+        """True when every node that publishes the topic is in this process."""
+        return set(t.TOPICS[topic].publishers) <= self.local
+
+    def _needed_outside(self, topic: str) -> bool:
+        subscribers = set(t.TOPICS[topic].subscribers) | {RECORDER}
+        return not subscribers <= self.local
+
     def publisher(self, topic: str, dds_publisher) -> LoopPublisher:
-        pub = LoopPublisher(self, topic, dds_publisher)
+        pub = LoopPublisher(self, topic, dds_publisher, self._needed_outside(topic))
         self._publishers.append(pub)
         return pub
 
@@ -80,10 +97,11 @@ class IntraProcessBus:
 
     def refresh_outside(self) -> None:
         """Every MIRROR_REFRESH s: which publishers have a subscriber outside this process.
-        (The nodes' subscriptions are not DDS subscriptions, so every match is outside.)"""
+        (The nodes' subscriptions to bus topics are not DDS subscriptions, so every match is
+        outside.)"""
         now = time.monotonic()
         if now - self._refreshed < MIRROR_REFRESH:
             return
         self._refreshed = now
         for pub in self._publishers:
-            pub.outside = pub.dds.get_subscription_count() > 0
+            pub.outside = pub.graph_outside or pub.dds.get_subscription_count() > 0
