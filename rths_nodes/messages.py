@@ -36,6 +36,11 @@ def step_msg(schedule: Schedule, step: int) -> bytes:
     return encode('rths_interfaces/msg/Step', (5,), (*_stamp(schedule, step), *_LAB, step))
 
 
+def clock_msg(schedule: Schedule, step: int) -> bytes:
+    """rosgraph_msgs/Clock of step k, for /clock (use_sim_time consumers)."""
+    return encode('rosgraph_msgs/msg/Clock', (), _stamp(schedule, step))
+
+
 def step_done_msg(schedule: Schedule, step: int, node: str) -> bytes:
     """StepDone; the readiness handshake's step (2^64 − 1) is stamped 0."""
     stamp = _stamp(schedule, step) if step < 2 ** 63 else (0, 0)

@@ -86,3 +86,12 @@ def test_decode_refuses_a_big_endian_payload():
     payload = m.force_command_msg(S, ForceCommandOut(1, np.ones(3), 1.0, 2, 0))
     with pytest.raises(ValueError, match='not a little-endian CDR payload'):
         cdr.decode('rths_interfaces/msg/ForceCommand', b'\x00\x00' + payload[2:])
+
+
+def test_the_clock_topic_is_what_rclpy_reads_and_writes():
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    payload = m.clock_msg(S, 1234567)                 # t = 2469.134 s
+    msg = deserialize_message(payload, Clock)
+    assert (msg.clock.sec, msg.clock.nanosec) == (2469, 134_000_000)
+    assert payload == serialize_message(msg)          # no padding to differ in

@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
+from rosgraph_msgs.msg import Clock      # the type of /clock; published as bytes
 
 from .. import messages as msgs
 from .. import topics as t
@@ -68,10 +68,7 @@ class ClockNode(RthsNode):
     def release(self, step: int):
         self.release_times[step] = time.monotonic()
         self.step_pub.publish(msgs.step_msg(self.schedule, step))
-        sec, nanosec = divmod(self.schedule.time_ns(step), 1_000_000_000)
-        stamp = Clock()
-        stamp.clock.sec, stamp.clock.nanosec = sec, nanosec
-        self.clock_pub.publish(stamp)
+        self.clock_pub.publish(msgs.clock_msg(self.schedule, step))
 
     def try_release(self):
         if self.barrier.finished:
