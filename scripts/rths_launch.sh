@@ -2,13 +2,18 @@
 # Start a virtual-RTHS run as six processes (one per node), wait for it, print the summary.
 #
 #   scripts/rths_launch.sh [--duration S] [--config YAML]... [--out RUN.mcap] [--seed N]
-#                          [--mode lockstep|realtime] [--composed [--dds] | --host-target]
+#                          [--mode lockstep|realtime]
+#                          [--composed [--dds] | --host-target | --side target|host]
 #
 # --composed runs the same six nodes in one process (one executor) instead of six, passing
 # the loop topics from node to node within the process; add --dds to carry them through
 # Fast DDS as between processes.  --host-target runs two, as a lab splits the rig: the
 # target (clock, body, rate transition, actuator, recorder) composed, and the host (mooring)
-# on its own, the two meeting through DDS.  The recording is byte for byte the same in all.
+# on its own, the two meeting through DDS.  --side runs one of those two, for a split over
+# two machines: start `--side host` on the host, then `--side target` (which records and
+# prints the summary) on the target, with the same configuration, seed and ROS_DOMAIN_ID,
+# and ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET (or ROS_STATIC_PEERS) set on both.  The
+# recording is byte for byte the same in every layout.
 #
 # The configuration is validated before any node starts.  Ctrl-C (or SIGTERM) stops every
 # node cleanly and keeps the recording; if this script itself is killed, each node notices
@@ -17,9 +22,9 @@ set -uo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 venv=${RTHS_VENV:-$root/.venv}
 py="$venv/bin/python"
-nodes=(recorder mooring actuator rate_transition wec_body clock)
-composed=0
-composed_args=()
+target_nodes=clock,wec_body,rate_transition,actuator,recorder
+layout=six
+dds=0
 
 out="runs/rths_$(date +%Y%m%d_%H%M%S).mcap"
 pass=()
@@ -27,14 +32,19 @@ while [ $# -gt 0 ]; do
   case "$1" in
     --out) out="$2"; shift 2 ;;
     --duration|--config|--seed|--mode) pass+=("$1" "$2"); shift 2 ;;
-    --composed) nodes=(clock); composed=1; shift ;;
-    --dds) composed_args=(--dds); shift ;;
-    --host-target) nodes=(clock mooring); composed=2; shift ;;
-    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    --composed) layout=composed; shift ;;
+    --dds) dds=1; shift ;;
+    --host-target) layout=host-target; shift ;;
+    --side)
+      case "${2:-}" in
+        target|host) layout=$2; shift 2 ;;
+        *) echo "rths_launch: --side takes target or host, not '${2:-}'" >&2; exit 2 ;;
+      esac ;;
+    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
     *) echo "rths_launch: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
-if [ ${#composed_args[@]} -gt 0 ] && [ $composed != 1 ]; then
+if [ $dds = 1 ] && [ $layout != composed ]; then
   echo "rths_launch: --dds applies to --composed only" >&2; exit 2
 fi
 # Set up (or check, about a second) everything the run needs; tests skip this.
@@ -47,7 +57,7 @@ mkdir -p "$rundir"
 params="$rundir/parameters.yaml"
 "$py" -m rths_nodes.launch_prep "${pass[@]}" --out "$out" --write "$params" || exit 2
 
-export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( ($$ % 100) + 1 ))}
 export AMENT_PREFIX_PATH=${AMENT_PREFIX_PATH:-$venv}
@@ -78,37 +88,52 @@ on_signal() {
 trap on_signal INT TERM
 
 echo "rths_launch: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, logs in $rundir" >&2
-if [ $composed = 1 ]; then
-  "$venv/lib/rths_nodes/composed" "${composed_args[@]}" --ros-args --params-file "$params" >"$rundir/clock.log" 2>&1 &
-  pids[clock]=$!
-elif [ $composed = 2 ]; then
-  "$venv/lib/rths_nodes/mooring" --ros-args -r "__node:=mooring" --params-file "$params" \
-    >"$rundir/mooring.log" 2>&1 &
-  pids[mooring]=$!
-  "$venv/lib/rths_nodes/composed" --nodes clock,wec_body,rate_transition,actuator,recorder \
-    --ros-args --params-file "$params" >"$rundir/clock.log" 2>&1 &
-  pids[clock]=$!
-else
-  for n in "${nodes[@]}"; do
-    "$venv/lib/rths_nodes/$n" --ros-args -r "__node:=$n" --params-file "$params" \
-      >"$rundir/$n.log" 2>&1 &
-    pids[$n]=$!
-  done
-fi
+start_node() {   # start_node NAME EXECUTABLE [ARGS...]: one process, logged to NAME.log
+  local name=$1; shift
+  "$@" >"$rundir/$name.log" 2>&1 &
+  pids[$name]=$!
+}
+lib="$venv/lib/rths_nodes"
+case $layout in
+  six)
+    for n in recorder mooring actuator rate_transition wec_body clock; do
+      start_node $n "$lib/$n" --ros-args -r "__node:=$n" --params-file "$params"
+    done ;;
+  composed)
+    dds_arg=(); [ $dds = 1 ] && dds_arg=(--dds)
+    start_node clock "$lib/composed" "${dds_arg[@]}" --ros-args --params-file "$params" ;;
+  host-target|host|target)
+    if [ $layout != target ]; then
+      start_node mooring "$lib/mooring" --ros-args -r "__node:=mooring" --params-file "$params"
+    fi
+    if [ $layout != host ]; then
+      start_node clock "$lib/composed" --nodes "$target_nodes" --ros-args \
+        --params-file "$params"
+    fi
+    [ $layout = host ] && echo "rths_launch: host side up; waiting for the target" >&2 ;;
+esac
+# the process that knows when the run is over: the clock's (the host side: the mooring's)
+main=clock
+[ $layout = host ] && main=mooring
 
-# The clock decides when the run is over; wait for it (or for an interrupt).
-while kill -0 "${pids[clock]}" 2>/dev/null && [ $interrupted = 0 ]; do sleep 0.1; done
-wait "${pids[clock]}" 2>/dev/null; clock_status=$?
+# Wait for the end of the run (or for an interrupt).
+while kill -0 "${pids[$main]}" 2>/dev/null && [ $interrupted = 0 ]; do sleep 0.1; done
+wait "${pids[$main]}" 2>/dev/null; clock_status=$?
 if [ $interrupted = 0 ]; then
   wait_all 10 || { echo "rths_launch: nodes still running after the end; stopping them" >&2
                    stop_all INT; wait_all 5 || stop_all KILL; }
 fi
-for n in "${nodes[@]}"; do
+for n in "${!pids[@]}"; do
   if grep -q -E "Traceback|configuration error" "$rundir/$n.log"; then
     echo "rths_launch: $n reported an error (last lines of $rundir/$n.log):" >&2
     tail -5 "$rundir/$n.log" >&2
   fi
 done
+if [ $layout = host ]; then
+  echo "rths_launch: host side done; the target records the run and prints its summary" >&2
+  [ $interrupted = 1 ] && exit 130
+  exit $clock_status
+fi
 "$py" -m rths_nodes.summary_cli "$out"
 summary_status=$?
 [ $interrupted = 1 ] && exit 130
