@@ -202,7 +202,7 @@ def _string_lengths(type_name: str, payload: bytes) -> tuple[int, ...]:
     return tuple(lengths)
 
 
-@lru_cache(maxsize=None)
+@lru_cache(maxsize=1024)       # keyed by string lengths too: an event's reason varies
 def _decoder(type_name: str, string_lengths: tuple[int, ...]):
     """(struct without the trailing padding, scalars [(name, index)], arrays
     [(name, first, last)], strings [(name, index of its bytes)]) for these string lengths."""
@@ -227,7 +227,11 @@ class Decoded(dict):
     """A decoded message: {dotted leaf name: value}, the top-level fields also as
     attributes (msg.step, msg.wrench)."""
 
-    __getattr__ = dict.__getitem__
+    def __getattr__(self, name: str):
+        try:
+            return self[name]
+        except KeyError:
+            raise AttributeError(f'decoded message has no field {name!r}') from None
 
 
 def decode(type_name: str, payload: bytes) -> Decoded:

@@ -95,3 +95,11 @@ def test_the_clock_topic_is_what_rclpy_reads_and_writes():
     msg = deserialize_message(payload, Clock)
     assert (msg.clock.sec, msg.clock.nanosec) == (2469, 134_000_000)
     assert payload == serialize_message(msg)          # no padding to differ in
+
+
+def test_a_decoded_message_reads_by_attribute_and_copies():
+    import copy
+    msg = cdr.decode('rths_interfaces/msg/StepDone', m.step_done_msg(S, 12, 'actuator'))
+    assert msg.step == 12 and msg.node == 'actuator' and msg['header.stamp.nanosec'] == 24_000_000
+    assert not hasattr(msg, 'wrench')
+    assert copy.deepcopy(msg) == msg
