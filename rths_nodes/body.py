@@ -132,10 +132,11 @@ def _acceleration(f_exc, x, v, w_o, inv_mass, damping, stiffness, net_buoyancy, 
 
 
 @njit(cache=True)
-def _rk4(dt, x, v, w_o, f_start, f_mid, f_end, inv_mass, damping, stiffness, net_buoyancy,
-         drag):
-    """One classical Runge-Kutta step of the body with the line wrench w_o held and the wave
-    excitation at the start, middle and end of the step."""
+def _rk4(dt, x, v, line_wrench_g, cg, f_start, f_mid, f_end, inv_mass, damping, stiffness,
+         net_buoyancy, drag):
+    """One classical Runge-Kutta step of the body with the line wrench about G held and the
+    wave excitation at the start, middle and end of the step."""
+    w_o = _wrench_about_o(line_wrench_g, cg)
     a1 = _acceleration(f_start, x, v, w_o, inv_mass, damping, stiffness, net_buoyancy, drag)
     x2, v2 = x + 0.5 * dt * v, v + 0.5 * dt * a1
     a2 = _acceleration(f_mid, x2, v2, w_o, inv_mass, damping, stiffness, net_buoyancy, drag)
@@ -228,11 +229,10 @@ class WecBody:
         """Integrate one Δt_con from step k−1 to step k with the line wrench about G held."""
         row = self._wave(2 * (step - 1))
         f = self._wave_force
-        self.x, self.v = _rk4(self.dt, self.x, self.v,
-                              _wrench_about_o(np.asarray(line_wrench_g, dtype=float),
-                                              self.centre_of_gravity),
-                              f[row], f[row + 1], f[row + 2], self.inverse_mass, self.damping,
-                              self.stiffness, self.net_buoyancy, self.drag)
+        self.x, self.v = _rk4(self.dt, self.x, self.v, np.asarray(line_wrench_g, dtype=float),
+                              self.centre_of_gravity, f[row], f[row + 1], f[row + 2],
+                              self.inverse_mass, self.damping, self.stiffness,
+                              self.net_buoyancy, self.drag)
 
     def step(self, step: int, line_wrench_g: np.ndarray | None) -> BodyOutput:
         """Produce the state of step k.  For k > 0 the body first advances from t_{k−1} with
