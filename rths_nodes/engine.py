@@ -17,7 +17,6 @@ from . import messages as msgs
 from . import topics as t
 from .actuator import Actuator
 from .body import WecBody
-from .clock import LockstepBarrier
 from .config import RunConfig
 from .mooring import Mooring, MooringError
 from .rate_transition import RateTransition
@@ -52,8 +51,6 @@ class Engine:
         clock = config.node('clock')
         self.total_steps = self.schedule.steps_for(clock['duration'])
         self.participants = config.sections['/**']['participants']
-        self.barrier = LockstepBarrier(self.participants, self.schedule, self.total_steps,
-                                       clock['recorder_lag_steps'])
         self.writer = None
         if mcap_path is not None:
             self.writer = RunWriter(mcap_path, run_metadata(config, 'engine'),
@@ -65,7 +62,8 @@ class Engine:
             self.writer.write(topic, self.schedule.time_ns(step), encode(*args))
 
     def _done(self, step: int, node: str) -> None:
-        self.barrier.report(step, node)
+        """The step_done a node would publish (stepping in order, the engine needs no
+        barrier: every node is done with k before k + 1 starts)."""
         self._record(t.STEP_DONE, step, msgs.step_done_msg, self.schedule, step, node)
 
     def _event(self, step: int, node: str, kind: str, reason: str) -> None:
@@ -85,8 +83,6 @@ class Engine:
             step_times = []
             for step in range(self.total_steps):
                 step_start = time.perf_counter()
-                if step:
-                    self.barrier.advance()
                 self._record(t.STEP, step, msgs.step_msg, sch, step)
                 body = self.body.step(step, wrench)
                 self._record(t.BODY_STATE, step, msgs.body_state_msg, sch, body)
