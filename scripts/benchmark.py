@@ -7,7 +7,9 @@
 2. composed: the six rclpy nodes in one process on one EventsExecutor, the loop topics
    delivered within the process (as rclcpp's intra-process manager does), and again with
    them carried through Fast DDS;
-3. host + target: the mooring in a process of its own, the other five composed;
+3. host + target: the mooring in a process of its own, the other five composed (and, in
+   real-time mode, the two in network namespaces of their own, talking UDP over a veth
+   pair: scripts/two_hosts.py, needs root);
 4. separate: the six nodes as six processes (scripts/rths_launch.sh).
 For each: real-time factor (lab time / wall time of the stepping), per-step wall time
 p50/p99, and MoorDyn's cost per exchange; the engine's step 0 (MoorDyn's initial static
@@ -30,6 +32,8 @@ sys.path.insert(0, str(ROOT))
 from rths_nodes.config import load_config  # noqa: E402
 from rths_nodes.engine import Engine  # noqa: E402
 from rths_nodes.recording.reader import read_messages  # noqa: E402
+
+LAUNCH = ['bash', str(ROOT / 'scripts' / 'rths_launch.sh')]
 
 
 def engine_row(duration, record, workdir):
@@ -55,14 +59,45 @@ def timing_events(path):
     return fields
 
 
+def _launch(argv, env, what):
+    proc = subprocess.run(argv, env=env, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f'{what} failed:\n{proc.stdout}\n{proc.stderr}')
+
+
 def graph_row(duration, workdir, *launch_args):
     out = Path(workdir) / f'graph{"".join(launch_args)}.mcap'
-    env = dict(os.environ, RTHS_SKIP_SETUP='1')
-    cmd = ['bash', str(ROOT / 'scripts' / 'rths_launch.sh'), '--duration', str(duration),
-           '--out', str(out), *launch_args]
-    proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise RuntimeError(f'{" ".join(cmd)} failed:\n{proc.stdout}\n{proc.stderr}')
+    _launch([*LAUNCH, '--duration', str(duration), '--out', str(out), *launch_args],
+            dict(os.environ, RTHS_SKIP_SETUP='1'), ' '.join(launch_args) or 'six processes')
+    return timing_row(out)
+
+
+def two_hosts_row(duration, workdir, *launch_args):
+    """Target and host sides in two network namespaces (scripts/two_hosts.py), UDP between
+    them; None where this machine cannot make namespaces."""
+    from two_hosts import Unavailable, dds_environment, two_hosts
+    out = Path(workdir) / f'two_hosts{"".join(launch_args)}.mcap'
+    run = ['--duration', str(duration), *launch_args]
+    env = dict(os.environ, RTHS_SKIP_SETUP='1', ROS_DOMAIN_ID='77')
+    try:
+        with two_hosts() as sides:
+            host = subprocess.Popen(sides['host'].command(
+                [*LAUNCH, '--side', 'host', '--out', str(out) + '.host', *run]),
+                env=dds_environment(env, sides['target']), stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL)
+            try:
+                _launch(sides['target'].command([*LAUNCH, '--side', 'target', '--out',
+                                                 str(out), *run]),
+                        dds_environment(env, sides['host']), 'the two-host run')
+            finally:
+                host.wait(timeout=30)
+    except Unavailable as exc:
+        print(f'(two hosts: skipped, {exc})')
+        return None
+    return timing_row(out)
+
+
+def timing_row(out):
     f = timing_events(out)
     steps = int(f['steps'])
     return {'rtf': steps * 0.002 / float(f['wall_time_s']), 'start': float('nan'),
@@ -95,6 +130,8 @@ def main():
                          graph_row(args.duration, workdir, '--composed', '--dds')))
             rows.append(('graph, host + target', 0,
                          graph_row(args.duration, workdir, '--host-target')))
+            rows.append(('  same, over UDP (netns)', 0,
+                         two_hosts_row(args.duration, workdir)))
             rows.append(('graph, six processes', 1, graph_row(args.duration, workdir)))
             if args.realtime > 0:
                 rt = ('--mode', 'realtime')
@@ -102,12 +139,16 @@ def main():
                               graph_row(args.realtime, workdir, '--composed', *rt)))
                 paced.append(('graph, host + target',
                               graph_row(args.realtime, workdir, '--host-target', *rt)))
+                paced.append(('  same, over UDP (netns)',
+                              two_hosts_row(args.realtime, workdir, *rt)))
                 paced.append(('graph, six processes', graph_row(args.realtime, workdir, *rt)))
     print(f'default case, {args.duration:g} s lab time = {int(args.duration / 0.002)} steps, '
           f'{os.cpu_count()} cores')
     print(f'{"configuration":24s} {"RTF":>8s} {"target":>7s} {"p50 ms":>8s} {"p99 ms":>8s} '
           f'{"MoorDyn us/exch":>16s} {"step 0 ms":>10s}')
     for name, target, r in rows:
+        if r is None:
+            continue
         goal = f'{target:6d}x' if target else f'{"-":>7s}'
         print(f'{name:24s} {r["rtf"]:7.2f}x {goal} {r["p50"]:8.3f} {r["p99"]:8.3f} '
               f'{r["moordyn"]:16.1f} {r["start"]:10.1f}')
@@ -118,6 +159,8 @@ def main():
         print(f'{"configuration":24s} {"overruns":>14s} {"p99 ms":>8s} {"max ms":>8s} '
               f'{"host latency [steps]":>21s}')
         for name, r in paced:
+            if r is None:
+                continue
             print(f'{name:24s} {r["overruns"]:6d} / {r["steps"]:5d} {r["p99"]:8.3f} '
                   f'{r["max"]:8.1f} {r["latency"][0]:>16s} - {r["latency"][1]}')
         print('overruns include step 1, which follows the start-up; max: the longest step, '
