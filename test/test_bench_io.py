@@ -122,20 +122,16 @@ def test_time_in_milliseconds(tmp_path):
     check_error(path, 3, 't', 'ms or µs')
 
 
-def test_torque_in_millinewton_metres(tmp_path):
+@pytest.mark.parametrize('column, index, value, message', [
+    ('tau_in', 1, '25000', 'wrong unit'),       # torque in mN m
+    ('f_out', 2, '0.2187', 'not in N'),         # force in kN
+])
+def test_a_column_in_the_wrong_unit_is_named(tmp_path, column, index, value, message):
     rows = good_rows()
     for r in rows:
-        r[1] = '25000'
-    path = write_csv(tmp_path / 'mnm.csv', ['t', 'tau_in', 'f_out'], rows)
-    check_error(path, 2, 'tau_in', 'wrong unit')
-
-
-def test_force_in_kilonewton(tmp_path):
-    rows = good_rows()
-    for r in rows:
-        r[2] = '0.2187'
-    path = write_csv(tmp_path / 'kn.csv', ['t', 'tau_in', 'f_out'], rows)
-    check_error(path, 2, 'f_out', 'not in N')
+        r[index] = value
+    path = write_csv(tmp_path / 'unit.csv', ['t', 'tau_in', 'f_out'], rows)
+    check_error(path, 2, column, message)
 
 
 def test_z_in_millimetres(tmp_path):
