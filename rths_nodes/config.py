@@ -105,6 +105,7 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'duration': _pos('s'),
         'step_timeout': _pos('s'),
         'startup_timeout': _pos('s'),
+        'progress_every': _pos('s'),
         'recorder_lag_steps': _int('steps', _non_negative, 'must be >= 0'),
     },
     'wec_body': {

@@ -115,6 +115,10 @@ esac
 # the process that knows when the run is over: the clock's (the host side: the mooring's)
 main=clock
 [ $layout = host ] && main=mooring
+if [ $layout != host ]; then   # echo the clock's progress lines while it runs
+  tail --pid="${pids[clock]}" -n +1 -F "$rundir/clock.log" 2>/dev/null |
+    sed -u -n 's/.*\]: progress: /rths_launch: /p' >&2 &
+fi
 
 # Wait for the end of the run (or for an interrupt).
 while kill -0 "${pids[$main]}" 2>/dev/null && [ $interrupted = 0 ]; do sleep 0.1; done

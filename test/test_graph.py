@@ -5,7 +5,7 @@ import signal
 import pytest
 
 from conftest import config_with
-from graph_tools import launch, node_processes, payloads, signal_group, wait_for
+from graph_tools import ROOT, launch, node_processes, payloads, signal_group, wait_for
 from rths_nodes.engine import Engine
 from rths_nodes.recording.reader import read_messages
 from rths_nodes.summary import summarize
@@ -136,6 +136,18 @@ def test_interrupt_or_kill_leaves_no_orphans_and_a_readable_mcap(tmp_path, ros_e
     with open(out, 'rb') as stream:
         summary = make_reader(stream).get_summary()
     assert summary is not None and summary.statistics.message_count > 5 * n
+
+
+def test_the_launcher_shows_the_progress_of_a_run(tmp_path, ros_env):
+    often = tmp_path / 'often.yaml'
+    often.write_text('clock:\n  ros__parameters:\n    progress_every: 0.05\n')
+    proc = launch(tmp_path / 'p.mcap', ros_env, '--duration', 2, '--config',
+                  ROOT / 'config' / 'default.yaml', '--config', often)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if ' of 1000 (' in line]
+    assert lines and all(line.startswith('rths_launch: step ') for line in lines), proc.stderr
+    steps = [int(line.split()[2]) for line in lines]
+    assert steps == sorted(steps) and 'x real time' in lines[-1]
 
 
 def test_realtime_mode_paces_steps_at_the_control_rate(tmp_path, ros_env):

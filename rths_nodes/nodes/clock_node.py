@@ -43,6 +43,7 @@ class ClockNode(RthsNode):
         self.overruns = 0
         self.release_times = np.zeros(total)      # wall time of each release [s]
         self.exit_code = EXIT_COMPLETED
+        self.next_progress = 0.0                 # wall time of the next progress line [s]
         self.spin_timeout = 0.05                 # [s]; shortened to the next slot when waiting
         self.subscribe(t.STEP_DONE, self.on_step_done)
 
@@ -111,6 +112,7 @@ class ClockNode(RthsNode):
                     self.expected_subscribers(t.STEP):
                 self.started = True
                 self.t0 = self.last_progress = time.monotonic()
+                self.next_progress = self.t0 + self.params['progress_every']
                 self.get_logger().info(f'all participants ready; running '
                                        f'{self.barrier.total_steps} steps')
                 self.release(0)
@@ -125,11 +127,23 @@ class ClockNode(RthsNode):
                 self.schedule.dt_con:
             self.release_next()
             return
+        if now >= self.next_progress:
+            self.report_progress(now)
         if now - self.last_progress > self.params['step_timeout']:
             k = self.barrier.current
             missing = self.barrier.missing() or self.barrier.unfinished()
             self.fault(k, f'no step_done for step {k} from {", ".join(missing)} within '
                           f'{self.params["step_timeout"]} s')
+
+    def report_progress(self, now: float) -> None:
+        """A log line (which the launcher echoes) every `progress_every` s of wall time."""
+        self.next_progress = now + self.params['progress_every']
+        k, total = self.barrier.current, self.barrier.total_steps
+        lab = k * self.schedule.dt_con
+        self.get_logger().info(
+            f'progress: step {k} of {total} ({100 * k / total:.0f} %), {lab:.1f} s lab time, '
+            f'{lab / (now - self.t0):.2f}x real time'
+            + (f', {self.overruns} overruns' if self.realtime else ''))
 
     # -- the end of a run -----------------------------------------------------------------
     def _on_event(self, msg):
