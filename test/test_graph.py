@@ -101,6 +101,41 @@ def test_a_node_that_dies_stops_the_run_naming_it(tmp_path, ros_env):
     assert wait_for(lambda: not node_processes(params), 10)
 
 
+@pytest.mark.parametrize('payload', [b'\x00\x01\x00\x00garbage!', b'\x00\x00\x00\x00'],
+                         ids=['truncated', 'big-endian'])
+def test_a_malformed_message_stops_the_run_naming_it(tmp_path, ros_env, monkeypatch,
+                                                     payload):
+    """Bytes from outside on the actuator's command topic that are no ForceCommand: the
+    actuator refuses them with a fault naming the topic, the run ends cleanly, the file
+    is whole."""
+    import rclpy
+    from rths_nodes.nodes.common import LOOP_QOS
+    from rths_nodes.topics import FORCE_COMMAND, TOPICS, message_class
+    out = tmp_path / 'bad.mcap'
+    proc = launch(out, ros_env, '--duration', 60, wait=False)
+    assert wait_for(lambda: out.exists() and steps_recorded(out) > 0, 60, 0.5), \
+        'the run never started'
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(ros_env['ROS_DOMAIN_ID']))
+    try:
+        node = rclpy.create_node('vandal', context=context)
+        pub = node.create_publisher(message_class(TOPICS[FORCE_COMMAND].type_name),
+                                    FORCE_COMMAND, LOOP_QOS)
+        assert wait_for(lambda: pub.get_subscription_count() >= 2, 10), 'no match'
+        pub.publish(payload)
+        pub.wait_for_all_acked()
+        stdout, _ = proc.communicate(timeout=60)
+    finally:
+        rclpy.try_shutdown(context=context)
+    assert proc.returncode == 1, stdout
+    faults = [e for e in events(out) if e.kind == 'fault']
+    assert faults[0].node in ('actuator', 'recorder'), faults
+    assert f'rejected a message on {FORCE_COMMAND} ({len(payload)} bytes)' in faults[0].reason
+    assert 'fault' in stdout and 'incomplete' not in stdout
+    assert [e for e in events(out) if e.kind == 'end']
+
+
 def test_a_moordyn_failure_stops_the_run_with_its_message(tmp_path, ros_env):
     tether = (tmp_path / 'tether.moordyn.txt')
     from rths_nodes.config import CONFIG_DIR

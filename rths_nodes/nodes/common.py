@@ -21,6 +21,7 @@ from .. import messages as msgs
 from .. import topics as t
 from ..config import (CONFIG_DIR, GLOBAL, SCHEMA, ConfigError, RunConfig, check_node_files,
                       read_parameter_file, validate_section)
+from ..recording.cdr import stamp_and_step
 from .intra_process import IntraProcessBus
 
 READY = 2 ** 64 - 1          # StepDone.step of the readiness handshake
@@ -58,6 +59,7 @@ class RthsNode(Node):
         self.finished = False
         self.ready = False
         self._publishers_by_topic = {}
+        self._rejected = False               # a fault for a rejected message is sent once
         self.step_done_pub = self._loop_publisher(t.STEP_DONE)
         self.event_pub = self._loop_publisher(t.EVENT)
         self.subscribe(t.EVENT, self._on_event)
@@ -99,16 +101,31 @@ class RthsNode(Node):
         message decoded by rths_nodes.cdr (attribute access, arrays as tuples):
         several times cheaper than rclpy's Python message objects."""
         type_name = t.TOPICS[topic].type_name
-        if raw:
-            handler = callback
-        else:
-            def handler(payload):
-                callback(cdr.decode(type_name, payload))
+
+        def handler(payload):
+            try:
+                callback(payload if raw else cdr.decode(type_name, payload))
+            except ValueError as exc:
+                self.reject(topic, payload, exc)
         if self._on_bus(topic):
             self.bus.subscribe(topic, handler)
             return None
         return self.create_subscription(t.message_class(type_name), topic, handler, LOOP_QOS,
                                         raw=True)
+
+    def reject(self, topic: str, payload: bytes, exc: ValueError) -> None:
+        """A message this node cannot use (malformed, or not the step it expects) ends the
+        run with a fault naming the topic and the problem, instead of killing the node:
+        the clock then ends the run and the recorder closes its file."""
+        if self._rejected:
+            return
+        self._rejected = True
+        try:
+            step = stamp_and_step(payload)[1]
+        except ValueError:
+            step = 0
+        self.event(step if step < READY else 0, 'fault',
+                   f'rejected a message on {topic} ({len(payload)} bytes): {exc}')
 
     def step_done(self, step: int) -> None:
         self.step_done_pub.publish(msgs.step_done_msg(self.schedule, step, self.node_name))
