@@ -185,9 +185,11 @@ def test_the_launcher_shows_the_progress_of_a_run(tmp_path, ros_env):
     assert steps == sorted(steps) and 'x real time' in lines[-1]
 
 
-def test_realtime_mode_paces_steps_at_the_control_rate(tmp_path, ros_env):
+@pytest.mark.parametrize('layout', [(), ('--composed',), ('--host-target',)],
+                         ids=['six-processes', 'one-process', 'host-target'])
+def test_realtime_mode_paces_steps_at_the_control_rate(tmp_path, ros_env, layout):
     out = tmp_path / 'rt.mcap'
-    proc = launch(out, ros_env, '--duration', 1, '--mode', 'realtime')
+    proc = launch(out, ros_env, '--duration', 1, '--mode', 'realtime', *layout)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     timing = [e for e in events(out) if e.kind == 'timing' and e.node == 'clock'][0]
     fields = dict(item.split('=') for item in timing.reason.split())
