@@ -101,3 +101,17 @@ def test_ros2_profile(run):
             assert message.log_time == message.publish_time
             if channel.topic == t.STEP:
                 assert message.log_time % 2_000_000 == 0
+
+
+def test_the_summary_statistics_count_what_the_file_holds(run):
+    from collections import Counter
+    with open(run, 'rb') as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        per_channel = Counter(channel.id for _, channel, _ in reader.iter_messages())
+        times = [m.log_time for _, _, m in reader.iter_messages()]
+    stats = summary.statistics
+    assert stats.message_count == sum(per_channel.values())
+    assert dict(stats.channel_message_counts) == dict(per_channel)
+    assert (stats.message_start_time, stats.message_end_time) == (min(times), max(times))
+    assert stats.chunk_count == len(summary.chunk_indexes) > 1

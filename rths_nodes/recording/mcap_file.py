@@ -29,6 +29,7 @@ OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 13, 14, 15
 
 _MESSAGE = struct.Struct('<BQHIQQ')       # opcode, length, channel, sequence, log, publish
 _RECORD = struct.Struct('<BQ')
+_NO_TIME = 2 ** 64                         # above any log time: "no message yet"
 
 
 def _string(text: str) -> bytes:
@@ -72,8 +73,9 @@ class McapFileWriter:
 
     def _new_chunk(self) -> None:
         self._chunk = bytearray()
+        # per channel: log time and offset of each of its messages, flat
         self._chunk_index: dict[int, list[int]] = defaultdict(list)
-        self._chunk_start: int | None = None
+        self._chunk_start = _NO_TIME
         self._chunk_end = 0
 
     # -- definitions ----------------------------------------------------------------------
@@ -102,16 +104,14 @@ class McapFileWriter:
     def add_message(self, channel_id: int, sequence: int, log_time: int, publish_time: int,
                     data: bytes) -> None:
         chunk = self._chunk
-        self._chunk_index[channel_id].append(log_time)
-        self._chunk_index[channel_id].append(len(chunk))
+        self._chunk_index[channel_id] += (log_time, len(chunk))
         chunk += _MESSAGE.pack(OP_MESSAGE, 22 + len(data), channel_id, sequence, log_time,
                                publish_time)
         chunk += data
-        if self._chunk_start is None or log_time < self._chunk_start:
+        if log_time < self._chunk_start:
             self._chunk_start = log_time
         if log_time > self._chunk_end:
             self._chunk_end = log_time
-        self._channel_counts[channel_id] += 1
         if len(chunk) >= self._chunk_size:
             self.flush_chunk()
 
@@ -139,8 +139,9 @@ class McapFileWriter:
             '<QQQQ', start, end, chunk_offset, chunk_length) + struct.pack('<I', len(offsets))
             + offsets + struct.pack('<Q', self._offset - index_start) + _string('zstd')
             + struct.pack('<QQ', len(compressed), len(raw))))
-        n = sum(len(e) for e in self._chunk_index.values()) // 2
-        self._message_count += n
+        for channel_id, entries in self._chunk_index.items():
+            self._channel_counts[channel_id] += len(entries) // 2
+            self._message_count += len(entries) // 2
         self._start_time = start if self._start_time is None else min(self._start_time, start)
         self._end_time = max(self._end_time, end)
         self._chunk_count += 1

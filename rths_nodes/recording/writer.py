@@ -52,14 +52,17 @@ class RunWriter:
         for key, record in (metadata or {}).items():
             self._writer.add_metadata(key, record)
         self._stream.flush()
-        self.count = 0
         self.closed = False
+
+    @property
+    def count(self) -> int:
+        """Messages written so far."""
+        return sum(self._sequence.values())
 
     def write(self, topic: str, time_ns: int, payload: bytes) -> None:
         """Record one serialized message with log/publish time = simulated time [ns]."""
         sequence = self._sequence[topic] = self._sequence[topic] + 1
         self._writer.add_message(self._channels[topic], sequence, time_ns, time_ns, payload)
-        self.count += 1
 
     def flush(self) -> None:
         """Write the current chunk out (the recorder calls this every few hundred steps)."""
