@@ -28,19 +28,21 @@ dds=0
 
 out="runs/rths_$(date +%Y%m%d_%H%M%S).mcap"
 pass=()
+need_value() { [ "$2" -ge 2 ] || { echo "rths_launch: $1 needs a value (see --help)" >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
   case "$1" in
-    --out) out="$2"; shift 2 ;;
-    --duration|--config|--seed|--mode) pass+=("$1" "$2"); shift 2 ;;
+    --out) need_value "$1" $#; out="$2"; shift 2 ;;
+    --duration|--config|--seed|--mode) need_value "$1" $#; pass+=("$1" "$2"); shift 2 ;;
     --composed) layout=composed; shift ;;
     --dds) dds=1; shift ;;
     --host-target) layout=host-target; shift ;;
     --side)
-      case "${2:-}" in
+      need_value "$1" $#
+      case "$2" in
         target|host) layout=$2; shift 2 ;;
-        *) echo "rths_launch: --side takes target or host, not '${2:-}'" >&2; exit 2 ;;
+        *) echo "rths_launch: --side takes target or host, not '$2'" >&2; exit 2 ;;
       esac ;;
-    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
+    -h|--help) awk 'NR > 1 && !/^#/ {exit} NR > 1' "$0"; exit 0 ;;   # the comment above
     *) echo "rths_launch: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done

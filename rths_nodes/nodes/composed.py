@@ -28,6 +28,9 @@ from .wec_body_node import WecBodyNode
 NODE_CLASSES = {'recorder': RecorderNode, 'mooring': MooringNode, 'actuator': ActuatorNode,
                 'rate_transition': RateTransitionNode, 'wec_body': WecBodyNode,
                 'clock': ClockNode}        # created in this order: the clock last
+# Intra-process deliveries (~100 steps) between two turns of the executor, whose spin_once
+# costs ~80 us even when it has nothing to do.
+DELIVERIES_PER_SPIN = 2000
 
 
 def _node_list(text: str) -> list[str]:
@@ -40,10 +43,6 @@ def _node_list(text: str) -> list[str]:
         raise argparse.ArgumentTypeError('the clock must be in the composed process: it '
                                          'decides when the run ends')
     return names
-
-
-DELIVERIES_PER_SPIN = 2000    # intra-process deliveries (~100 steps) between turns of the
-#                             executor, whose spin_once costs ~80 us even with nothing to do
 
 
 def main(args=None):
