@@ -11,8 +11,10 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.txt')),
+        ('share/' + package_name + '/config',
+         glob('config/*.yaml') + glob('config/*.txt') + glob('config/*.csv')),
     ],
+    package_data={package_name: ['diagnosis/models/*.yaml']},
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='rths_nodes developers',
