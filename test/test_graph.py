@@ -151,10 +151,13 @@ def test_a_moordyn_failure_stops_the_run_with_its_message(tmp_path, ros_env):
     assert 'fault in mooring' in proc.stdout
 
 
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGKILL])
-def test_interrupt_or_kill_leaves_no_orphans_and_a_readable_mcap(tmp_path, ros_env, sig):
+@pytest.mark.parametrize('layout', [(), ('--composed',), ('--host-target',)],
+                         ids=['six-processes', 'one-process', 'host-target'])
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGKILL], ids=['ctrl-c', 'kill'])
+def test_interrupt_or_kill_leaves_no_orphans_and_a_readable_mcap(tmp_path, ros_env, sig,
+                                                                 layout):
     out = tmp_path / 'stop.mcap'
-    proc = launch(out, ros_env, '--duration', 120, wait=False)
+    proc = launch(out, ros_env, '--duration', 300, *layout, wait=False)
     params = str(tmp_path / 'stop_logs' / 'parameters.yaml')
     assert wait_for(lambda: out.exists() and steps_recorded(out) > 200, 60, 0.5)
     launcher_only = sig == signal.SIGKILL
