@@ -81,23 +81,25 @@ def steps_recorded(path):
         return 0
 
 
-def test_a_node_that_dies_stops_the_run_naming_it(tmp_path, ros_env):
+@pytest.mark.parametrize('layout, victim', [((), 'actuator'), (('--host-target',), 'mooring')],
+                         ids=['six-processes', 'host-target'])
+def test_a_node_that_dies_stops_the_run_naming_it(tmp_path, ros_env, layout, victim):
     out = tmp_path / 'dies.mcap'
-    proc = launch(out, ros_env, '--duration', 60, wait=False)
+    proc = launch(out, ros_env, '--duration', 300, *layout, wait=False)
     params = str(tmp_path / 'dies_logs' / 'parameters.yaml')
     assert wait_for(lambda: out.exists() and steps_recorded(out) > 0, 60, 0.5), \
         'the run never started'
-    actuator = [p for p in node_processes(params)
-                if 'actuator' in open(f'/proc/{p}/cmdline').read()]
-    os.kill(actuator[0], signal.SIGKILL)
+    process = [p for p in node_processes(params)
+               if f'rths_nodes/{victim}' in open(f'/proc/{p}/cmdline').read()]
+    os.kill(process[0], signal.SIGKILL)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 1
     faults = [e for e in events(out) if e.kind == 'fault']
-    assert faults and 'actuator' in faults[0].reason and f'step {faults[0].step}' in \
+    assert faults and victim in faults[0].reason and f'step {faults[0].step}' in \
         faults[0].reason
     # every step before the fault is in the file
     assert steps_recorded(out) >= faults[0].step
-    assert 'actuator' in stdout
+    assert victim in stdout
     assert wait_for(lambda: not node_processes(params), 10)
 
 
