@@ -19,10 +19,12 @@ v6, v3 = (lambda: rng.normal(size=6)), (lambda: rng.normal(size=3))
 
 CASES = [
     ('Step', m.step_msg(S, 12), {'step': 12}),
-    ('StepDone', m.step_done_msg(S, 12, 'rate_transition'), {'step': 12, 'node': 'rate_transition'}),
+    ('StepDone', m.step_done_msg(S, 12, 'rate_transition'),
+     {'step': 12, 'node': 'rate_transition'}),
     ('RunEvent', m.event_msg(S, 3, 'actuator', 'safe_stop', 'torque'), {'kind': 'safe_stop'}),
     ('BodyState', m.body_state_msg(S, BodyOutput(7, v6(), v6(), v6(), v6(), v3(), v3(), v3(),
-                                                  v3(), 0.25)), {'step': 7, 'wave_elevation': 0.25}),
+                                                  v3(), 0.25)),
+     {'step': 7, 'wave_elevation': 0.25}),
     ('FairleadState', m.fairlead_state_msg(S, FairleadSample(10, 2, v3(), v3())), {'exchange': 2}),
     ('FairleadForce', m.fairlead_force_msg(S, MooringAnswer(10, 2, 15, v3())), {'target_step': 15}),
     ('ForceCommand', m.force_command_msg(S, ForceCommandOut(11, v3(), 2.5, 1, 10)), {'phase': 1}),

@@ -151,10 +151,10 @@ def locate_frequency(r: np.ndarray, u: np.ndarray, sigma: float, dt: float,
         exc_idx = np.flatnonzero(excited)
         harmonic = np.zeros_like(excited)
         if exc_idx.size:
-            k0 = exc_idx.min()
-            top = exc_idx.max()
-            harm = np.arange(1, len(f)) * 1
-            harmonic[harm[(harm <= 3 * top) & ~excited[harm]]] = True
+            # the lines not excited up to three times the highest excited one: where the
+            # harmonics and intermodulation products of a nonlinearity fall
+            line = np.arange(1, len(f))
+            harmonic[line[(line <= 3 * exc_idx.max()) & ~excited[line]]] = True
         harmonic[0] = False
         nonexc = ~excited & ~harmonic
         nonexc[0] = False

@@ -100,7 +100,7 @@ def _markdown(r: dict, figures: dict) -> str:
     for i, f in enumerate(r['findings'], 1):
         ev = f['evidence']
         lines += [f'### {i}. {f["mechanism"]} — {f["description"]}', '',
-                  f'Parameters: ' + ', '.join(f'{k} = {v["value"]:.4g} {v["unit"]}'
+                  'Parameters: ' + ', '.join(f'{k} = {v["value"]:.4g} {v["unit"]}'
                                             for k, v in f['parameters'].items()) + '  ',
                   f'Held-out RMSE {_fmt(f["validation_rmse_before"])} → '
                   f'{_fmt(f["validation_rmse_after"])}  ',

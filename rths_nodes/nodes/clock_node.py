@@ -4,8 +4,9 @@ Releases step 0 once every participant has announced it is ready, then step k+1 
 every participant has reported step k (rths_nodes.clock.LockstepBarrier).  In real-time mode
 it never releases step k before its slot of Δt_con wall time (counted from the end of step
 0, which carries the start-up) and records an overrun event for every step that finished
-after its slot; pacing then continues from that moment.  A participant that stays silent for `step_timeout` ends the
-run with a fault naming it and the step; so does a fault or safe stop any node reports.
+after its slot; pacing then continues from that moment.  A participant that stays silent
+for `step_timeout` ends the run with a fault naming it and the step; so does a fault or safe
+stop any node reports.  Every `progress_every` s of wall time it logs the progress.
 """
 import time
 

@@ -18,10 +18,10 @@ fitted too when every recording has it (with one zero offset per recording, esti
 closed form: the encoder's zero is arbitrary).  A load-cell zero offset per recording is
 estimated the same way (`force_offset`): a parameter whose only effect on f_out is a constant
 shift of a few mN (k_motor beside r²·k_cable) is then seen to be undetermined, as it is on any
-real bench, where the load cell's zero is not known to a few mN.  Outputs are weighted by the inverse of their
-noise level, re-estimated after each round (MATLAB's OutputWeight 'noise').  Each recording is
-simulated from rest at the static angle of its first samples' mean force; the first `warmup`
-seconds are left out of the cost (initial stick state).  The simulation is
+real bench, where the load cell's zero is not known to a few mN.  Outputs are weighted by the
+inverse of their noise level, re-estimated after each round (MATLAB's OutputWeight 'noise').
+Each recording is simulated from rest at the static angle of its first samples' mean force;
+the first `warmup` seconds are left out of the cost (initial stick state).  The simulation is
 `rths_nodes.motor_model.simulate` (numba), the plant the actuator node runs.
 """
 from __future__ import annotations
