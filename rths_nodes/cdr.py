@@ -155,26 +155,9 @@ def _plan(type_name: str) -> tuple:
 _U32 = struct.Struct('<I')
 
 
-@lru_cache(maxsize=None)
-def _segments(type_name: str) -> tuple[tuple[int, int], ...]:
-    """The plan cut into runs of fixed leaves (first, last) and single strings (i, -1)."""
-    plan = _plan(type_name)
-    segments = []
-    i = 0
-    while i < len(plan):
-        if plan[i][1] == 'string':
-            segments.append((i, -1))
-            i += 1
-            continue
-        j = i
-        while j < len(plan) and plan[j][1] == 'fixed':
-            j += 1
-        segments.append((i, j))
-        i = j
-    return tuple(segments)
+STRING = None                  # a segment that is one string, in _segments
 
 
-@lru_cache(maxsize=None)
 def _run_size(type_name: str, first: int, last: int, start_mod: int) -> int:
     """Bytes taken by the fixed leaves first..last-1 starting at an offset ≡ start_mod (mod 8),
     alignment padding included."""
@@ -185,12 +168,32 @@ def _run_size(type_name: str, first: int, last: int, start_mod: int) -> int:
     return builder.offset - start_mod
 
 
+@lru_cache(maxsize=None)
+def _segments(type_name: str) -> tuple:
+    """The plan cut into single strings (STRING) and runs of fixed leaves, each run given as
+    its size in bytes for each start offset mod 8."""
+    plan = _plan(type_name)
+    segments = []
+    i = 0
+    while i < len(plan):
+        if plan[i][1] == 'string':
+            segments.append(STRING)
+            i += 1
+            continue
+        j = i
+        while j < len(plan) and plan[j][1] == 'fixed':
+            j += 1
+        segments.append(tuple(_run_size(type_name, i, j, mod) for mod in range(8)))
+        i = j
+    return tuple(segments)
+
+
 def _string_lengths(type_name: str, payload: bytes) -> tuple[int, ...]:
     """The lengths (without NUL) of a serialized message's strings, in order."""
     lengths = []
     offset = 0                                   # relative to the CDR body
-    for first, last in _segments(type_name):
-        if last < 0:
+    for sizes in _segments(type_name):
+        if sizes is STRING:
             offset += (-offset) % 4
             (length,) = _U32.unpack_from(payload, 4 + offset)
             if length == 0:
@@ -198,7 +201,7 @@ def _string_lengths(type_name: str, payload: bytes) -> tuple[int, ...]:
             lengths.append(length - 1)
             offset += 4 + length
         else:
-            offset += _run_size(type_name, first, last, offset % 8)
+            offset += sizes[offset % 8]
     return tuple(lengths)
 
 
