@@ -15,7 +15,8 @@ For each: real-time factor (lab time / wall time of the stepping), per-step wall
 p50/p99, and MoorDyn's cost per exchange; the engine's step 0 (MoorDyn's initial static
 solve, numba's cached-code load) is listed apart.  Targets on 2 cores: separate >= 1x,
 composed >= 10x, engine >= 50x.  Then the graphs in real-time mode: overruns of the 2 ms
-slots, p99 and longest step, and the host latency the rate transition measured.
+slots, p99 and longest step, and the host latency the rate transition measured; six
+processes also under SCHED_FIFO (--rt-priority 10) where that is permitted.
 """
 import argparse
 import os
@@ -97,6 +98,17 @@ def two_hosts_row(duration, workdir, *launch_args):
     return timing_row(out)
 
 
+def _fifo_allowed():
+    """Whether this process may use the real-time scheduling policy (--rt-priority)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        return True
+    except PermissionError:
+        print('(SCHED_FIFO: not permitted here, row skipped)')
+        return False
+
+
 def timing_row(out):
     f = timing_events(out)
     steps = int(f['steps'])
@@ -142,6 +154,9 @@ def main():
                 paced.append(('  same, over UDP (netns)',
                               two_hosts_row(args.realtime, workdir, *rt)))
                 paced.append(('graph, six processes', graph_row(args.realtime, workdir, *rt)))
+                if _fifo_allowed():
+                    paced.append(('  same, SCHED_FIFO 10', graph_row(
+                        args.realtime, workdir, *rt, '--rt-priority', '10')))
     print(f'default case, {args.duration:g} s lab time = {int(args.duration / 0.002)} steps, '
           f'{os.cpu_count()} cores')
     print(f'{"configuration":24s} {"RTF":>8s} {"target":>7s} {"p50 ms":>8s} {"p99 ms":>8s} '

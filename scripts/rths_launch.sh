@@ -4,6 +4,7 @@
 #   scripts/rths_launch.sh [--duration S] [--config YAML]... [--out RUN.mcap] [--seed N]
 #                          [--mode lockstep|realtime]
 #                          [--composed [--dds] | --host-target | --side target|host]
+#                          [--rt-priority P]
 #
 # --composed runs the same six nodes in one process (one executor) instead of six, passing
 # the loop topics from node to node within the process; add --dds to carry them through
@@ -15,6 +16,10 @@
 # and ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET (or ROS_STATIC_PEERS) set on both.  The
 # recording is byte for byte the same in every layout.
 #
+# --rt-priority P starts every node under the real-time policy SCHED_FIFO at priority P
+# (1-99; needs root or CAP_SYS_NICE), as a rig's control loop runs: a node woken by its
+# input then runs at once instead of queueing behind ordinary work.
+#
 # The configuration is validated before any node starts.  Ctrl-C (or SIGTERM) stops every
 # node cleanly and keeps the recording; if this script itself is killed, each node notices
 # (PR_SET_PDEATHSIG) and shuts down on its own, so no process is left behind.
@@ -25,6 +30,7 @@ py="$venv/bin/python"
 target_nodes=clock,wec_body,rate_transition,actuator,recorder
 layout=six
 dds=0
+priority=()
 
 out="runs/rths_$(date +%Y%m%d_%H%M%S).mcap"
 pass=()
@@ -35,6 +41,12 @@ while [ $# -gt 0 ]; do
     --duration|--config|--seed|--mode) need_value "$1" $#; pass+=("$1" "$2"); shift 2 ;;
     --composed) layout=composed; shift ;;
     --dds) dds=1; shift ;;
+    --rt-priority)
+      need_value "$1" $#
+      if ! [[ "$2" =~ ^[0-9]+$ ]] || [ "$2" -lt 1 ] || [ "$2" -gt 99 ]; then
+        echo "rths_launch: --rt-priority takes a priority from 1 to 99, not '$2'" >&2; exit 2
+      fi
+      priority=(chrt --fifo "$2"); shift 2 ;;
     --host-target) layout=host-target; shift ;;
     --side)
       need_value "$1" $#
@@ -48,6 +60,10 @@ while [ $# -gt 0 ]; do
 done
 if [ $dds = 1 ] && [ $layout != composed ]; then
   echo "rths_launch: --dds applies to --composed only" >&2; exit 2
+fi
+if [ ${#priority[@]} -gt 0 ] && ! "${priority[@]}" true 2>/dev/null; then
+  echo "rths_launch: cannot run under SCHED_FIFO here (${priority[*]}: needs root or" \
+       "CAP_SYS_NICE); start without --rt-priority" >&2; exit 2
 fi
 # Set up (or check, about a second) everything the run needs; tests skip this.
 if [ "${RTHS_SKIP_SETUP:-0}" != 1 ]; then
@@ -92,7 +108,7 @@ trap on_signal INT TERM
 echo "rths_launch: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, logs in $rundir" >&2
 start_node() {   # start_node NAME EXECUTABLE [ARGS...]: one process, logged to NAME.log
   local name=$1; shift
-  "$@" >"$rundir/$name.log" 2>&1 &
+  "${priority[@]}" "$@" >"$rundir/$name.log" 2>&1 &
   pids[$name]=$!
 }
 lib="$venv/lib/rths_nodes"

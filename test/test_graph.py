@@ -178,6 +178,24 @@ def test_interrupt_or_kill_leaves_no_orphans_and_a_readable_mcap(tmp_path, ros_e
     assert summary is not None and summary.statistics.message_count > 5 * n
 
 
+def test_real_time_priority_puts_every_node_under_sched_fifo(tmp_path, ros_env):
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except PermissionError:
+        pytest.skip('this machine does not let us use SCHED_FIFO')
+    out = tmp_path / 'fifo.mcap'
+    proc = launch(out, ros_env, '--duration', 4, '--mode', 'realtime', '--rt-priority', 7,
+                  wait=False)
+    params = str(tmp_path / 'fifo_logs' / 'parameters.yaml')
+    assert wait_for(lambda: len(node_processes(params)) == 6, 30), 'the nodes never started'
+    policies = {pid: (os.sched_getscheduler(pid), os.sched_getparam(pid).sched_priority)
+                for pid in node_processes(params)}
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 0, stdout + stderr
+    assert set(policies.values()) == {(os.SCHED_FIFO, 7)}, policies
+
+
 def test_the_launcher_shows_the_progress_of_a_run(tmp_path, ros_env):
     often = tmp_path / 'often.yaml'
     often.write_text('clock:\n  ros__parameters:\n    progress_every: 0.05\n')

@@ -19,6 +19,8 @@ def launcher(*args):
     (('--side',), '--side needs a value'),
     (('--dds',), '--dds applies to --composed only'),
     (('--host-target', '--dds'), '--dds applies to --composed only'),
+    (('--rt-priority', '0'), "--rt-priority takes a priority from 1 to 99, not '0'"),
+    (('--rt-priority', 'high'), "--rt-priority takes a priority from 1 to 99, not 'high'"),
 ])
 def test_a_bad_command_line_is_refused_naming_the_mistake(args, message):
     proc = launcher(*args)
@@ -29,6 +31,6 @@ def test_help_shows_every_layout():
     proc = launcher('--help')
     assert proc.returncode == 0
     for option in ('--duration', '--config', '--out', '--seed', '--mode', '--composed',
-                   '--dds', '--host-target', '--side'):
+                   '--dds', '--host-target', '--side', '--rt-priority'):
         assert option in proc.stdout, option
     assert 'set -uo' not in proc.stdout
