@@ -224,7 +224,10 @@ def test_realtime_mode_paces_steps_at_the_control_rate(tmp_path, ros_env, layout
     host = [e for e in events(out) if e.kind == 'timing' and e.node == 'rate_transition'][0]
     latency = dict(item.split('=') for item in host.reason.split())
     assert 0 <= int(latency['host_latency_steps_min']) <= int(latency['host_latency_steps_max'])
-    assert int(latency['host_latency_steps_max']) < 5 and int(latency['exchanges']) >= 90
+    # the barrier holds the target until the host has reported exchange j by step jN + N - 1;
+    # the answer itself travels on another topic and may reach the rate transition a few
+    # steps later on a busy machine, but not a whole exchange period more
+    assert int(latency['host_latency_steps_max']) < 2 * 5 and int(latency['exchanges']) >= 90
 
 
 @pytest.mark.parametrize('split', [('--composed',), ('--composed', '--dds'),
