@@ -41,12 +41,17 @@ def test_mooring_may_trail_by_the_host_latency():
     assert b.advance() == 3
 
 
+def release_up_to(b, last, but=()):
+    """Everyone but `but` reports steps 0..last, the barrier releasing each next step."""
+    for k in range(last + 1):
+        report_all(b, k, but=but)
+        if k < last:
+            b.advance()
+
+
 def test_recorder_may_trail_by_its_lag():
     b = barrier(recorder_lag=3)
-    for k in range(4):
-        report_all(b, k, but=('recorder',))
-        if k < 3:
-            b.advance()
+    release_up_to(b, 3, but=('recorder',))
     assert b.missing() == ['recorder']   # step 3 needs the recorder's step 0
     b.report(0, 'recorder')
     assert b.can_advance()
@@ -54,10 +59,7 @@ def test_recorder_may_trail_by_its_lag():
 
 def test_the_run_is_finished_when_everyone_has_the_last_step():
     b = barrier(total=3)
-    for k in range(3):
-        report_all(b, k, but=('recorder',))
-        if k < 2:
-            b.advance()
+    release_up_to(b, 2, but=('recorder',))
     assert not b.finished
     b.report(2, 'recorder')
     assert b.finished

@@ -43,8 +43,6 @@ def _die_with_parent() -> None:
 class RthsNode(Node):
     """Base of the six nodes; subclasses create their cores, subscriptions and publishers."""
 
-    publishes: tuple[str, ...] = ()
-
     def __init__(self, name: str, bus: IntraProcessBus | None = None):
         """`bus`: deliver the loop topics that it carries within this process (the composed
         graph) instead of through DDS."""
