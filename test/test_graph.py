@@ -185,10 +185,13 @@ def test_real_time_priority_puts_every_node_under_sched_fifo(tmp_path, ros_env):
     except PermissionError:
         pytest.skip('this machine does not let us use SCHED_FIFO')
     out = tmp_path / 'fifo.mcap'
-    proc = launch(out, ros_env, '--duration', 4, '--mode', 'realtime', '--rt-priority', 7,
+    proc = launch(out, ros_env, '--duration', 6, '--mode', 'realtime', '--rt-priority', 7,
                   wait=False)
     params = str(tmp_path / 'fifo_logs' / 'parameters.yaml')
-    assert wait_for(lambda: len(node_processes(params)) == 6, 30), 'the nodes never started'
+    # steps recorded: every node is running (not chrt a moment before it sets the policy)
+    assert wait_for(lambda: out.exists() and steps_recorded(out) > 0, 30, 0.2), \
+        'the run never started'
+    assert len(node_processes(params)) == 6
     policies = {pid: (os.sched_getscheduler(pid), os.sched_getparam(pid).sched_priority)
                 for pid in node_processes(params)}
     stdout, stderr = proc.communicate(timeout=120)
