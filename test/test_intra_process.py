@@ -1,5 +1,6 @@
 """Intra-process delivery of the composed graph: queued in publication order, never a call
 nested in a publish, and handed to DDS only while someone outside the process listens."""
+import signal
 import subprocess
 import sys
 import threading
@@ -8,7 +9,7 @@ import pytest
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-from graph_tools import launch
+from graph_tools import launch, signal_group, wait_for
 from rths_nodes import topics as t
 from rths_nodes.cdr import decode
 from rths_nodes.nodes import intra_process
@@ -107,7 +108,8 @@ def test_with_the_host_outside_its_topics_stay_on_dds_and_the_host_is_always_fed
 @pytest.mark.graph
 def test_a_composed_run_can_be_watched_from_outside(tmp_path, ros_env, monkeypatch):
     """A subscriber in another process (this test) receives the composed run's messages
-    through DDS, the very bytes the run recorded."""
+    through DDS, the very bytes the run recorded.  The run is stopped (Ctrl-C) once 200 have
+    arrived, so the test does not depend on how fast the machine is."""
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=int(ros_env['ROS_DOMAIN_ID']))
@@ -128,17 +130,23 @@ def test_a_composed_run_can_be_watched_from_outside(tmp_path, ros_env, monkeypat
         spinner = threading.Thread(target=spin, daemon=True)
         spinner.start()
         out = tmp_path / 'watched.mcap'
-        proc = launch(out, ros_env, '--duration', 30, '--composed')
-        assert proc.returncode == 0, proc.stdout + proc.stderr
+        proc = launch(out, ros_env, '--duration', 600, '--composed', wait=False)
+        watched = wait_for(lambda: len(got) > 200, 90)
+        signal_group(proc, signal.SIGINT)
+        proc.communicate(timeout=60)
+        assert watched, f'only {len(got)} messages arrived outside'
     finally:
         rclpy.try_shutdown(context=context)
         if spinner is not None:
             spinner.join(timeout=5)
     recorded = {stamp_and_step(p)[1]: p for _, _, p in read_messages(out, [t.BODY_STATE])}
-    assert len(got) > 100
-    for payload in got:
-        step = decode(t.TOPICS[t.BODY_STATE].type_name, payload).step
-        assert payload == recorded[step]
+    steps = [decode(t.TOPICS[t.BODY_STATE].type_name, p).step for p in got]
+    # what arrived up to the last recorded step is the recording; Ctrl-C may cut the
+    # recorder a few steps (its lag, 50) behind what was already sent out
+    last = max(recorded)
+    assert sum(step <= last for step in steps) > 100
+    assert all(payload == recorded[step] for step, payload in zip(steps, got) if step <= last)
+    assert max(steps) - last <= 60
 
 
 @pytest.mark.parametrize('nodes, message', [('clock,wec_bdy', 'unknown node wec_bdy'),
