@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Derive the body proxy's hydrodynamic numbers from the Capytaine run of WEC-Sim's cylinder.
 
-Source: ../shared/data/wecsim_cylinder/cylinder_hydrodynamics.nc (Capytaine 2.3.1, WEC-Sim
+Source: data/wecsim_cylinder/cylinder_hydrodynamics.nc (Capytaine 2.3.1, WEC-Sim
 examples/BEMIO/CAPYTAINE/cylinder, R = 0.35 m, draft 0.628 m, rho = 1000 kg/m^3, 50 m depth,
 heading 0, exp(-i omega t) convention).  Writes config/cylinder_excitation.csv (excitation
 force per unit wave amplitude, surge..yaw, real and imaginary parts) and prints the added mass
@@ -16,7 +16,7 @@ import numpy as np
 from scipy.io import netcdf_file
 
 ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_NC = ROOT.parent / 'shared' / 'data' / 'wecsim_cylinder' / 'cylinder_hydrodynamics.nc'
+DEFAULT_NC = ROOT / 'data' / 'wecsim_cylinder' / 'cylinder_hydrodynamics.nc'
 DOFS = ('surge', 'sway', 'heave', 'roll', 'pitch', 'yaw')
 
 

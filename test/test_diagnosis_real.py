@@ -1,4 +1,4 @@
-"""Proof on real recordings (../shared/data): EMPS and HSM150."""
+"""Proof on real recordings (data/, see data/README.md): EMPS and HSM150."""
 from __future__ import annotations
 
 import os
@@ -6,19 +6,16 @@ import os
 import numpy as np
 import pytest
 
+from rths_nodes.data_files import DATA_DIR
 from rths_nodes.diagnosis.families import load_model
 from rths_nodes.diagnosis.selection import diagnose
 
-DATA = os.environ.get('RTHS_SHARED_DATA', os.path.join(os.path.dirname(__file__), '..', '..',
-                                                       'shared', 'data'))
+DATA = str(DATA_DIR)
 MODELS = os.path.join(os.path.dirname(__file__), '..', 'rths_nodes', 'diagnosis', 'models')
 EMPS = os.path.join(DATA, 'emps')
 HSM = os.path.join(DATA, 'hsm150_servo')
-need = pytest.mark.skipif(not os.path.isdir(EMPS) or not os.path.isdir(HSM),
-                          reason='shared data not present')
 
 
-@need
 def test_emps_finds_coulomb_friction():
     family = load_model(os.path.join(MODELS, 'emps.yaml'))
     assert family.nominal['coulomb'] is None          # left out of the nominal
@@ -41,7 +38,6 @@ def _steady(v: np.ndarray, dt: float, seconds: float = 2.0) -> float:
     return float(np.mean(v[-int(seconds / dt):]))
 
 
-@need
 @pytest.mark.parametrize('fit_on, check_on', [('idf_pos_0.06_1.mat', 'idf_pos_0.065_1.mat'),
                                               ('idf_pos_0.065_1.mat', 'idf_pos_0.06_1.mat')])
 def test_hsm150_steady_speed_on_unseen_run(fit_on, check_on):

@@ -1,6 +1,6 @@
 """The mooring layer against a published dynamic result: Lowe & Langley (OMAE 2006), a 170 m
 flexible jumper whose fairlead moves sinusoidally (10 m, 27 s) along x, y or z; fairlead
-tension digitised from the paper (../shared/data/lowe_langley_2006, MoorDyn's own test data).
+tension digitised from the paper (data/lowe_langley_2006, MoorDyn's own test data).
 
 This drives rths_nodes.mooring.Mooring exactly as the rate transition does: the fairlead's
 start-of-step displacement and velocity each integration step, the force at the end back.
@@ -11,11 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rths_nodes.data_files import DATA_DIR
 from rths_nodes.mooring import Mooring
 from rths_nodes.rate_transition import FairleadSample
 from rths_nodes.timing import Schedule
 
-DATA = Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'lowe_langley_2006'
+DATA = DATA_DIR / 'lowe_langley_2006'
 AMPLITUDE, PERIOD, DT = 10.0, 27.0, 0.005   # [m], [s], integration step [s]
 
 
@@ -47,8 +48,6 @@ def run_case(axis, tmp_path, duration):
 
 @pytest.mark.parametrize('case, axis', [(1, 0), (2, 1), (3, 2)])
 def test_fairlead_tension_matches_the_published_curve(case, axis, tmp_path):
-    if not DATA.is_dir():
-        pytest.skip(f'{DATA} not present')
     reference = np.loadtxt(DATA / f'case{case}.csv', delimiter=',')
     t, tension = run_case(axis, tmp_path, reference[-1, 0] + DT)
     ours = np.interp(reference[:, 0], t, tension)
