@@ -28,7 +28,9 @@ clock:
   ros__parameters:
     duration: 60.0               # lab time to simulate [s]
     step_timeout: 5.0            # wall time a participant may take for one step [s]
-    startup_timeout: 60.0        # wall time to wait for every participant to appear [s]
+    startup_timeout: 180.0       # wall time to wait for every participant to be ready [s];
+                                 # covers compiling the kernels into an empty numba cache
+                                 # (measured 10-35 s on a loaded 2-core machine)
     progress_every: 5.0          # wall time between the progress lines the launcher shows [s]
     recorder_lag_steps: 50       # steps the recorder may trail the barrier [steps]
 

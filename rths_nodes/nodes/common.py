@@ -1,9 +1,10 @@
 """What every rths node shares: parameters validated against the project's schema, the loop
 QoS, step_done / event publishing, the readiness handshake and the Jazzy main() idiom.
 
-Readiness: before the clock releases step 0, each participant repeats a StepDone with
-step = READY until its publishers have matched every subscriber the graph expects
-(rths_nodes.topics), so no message of step 0 can be published into the void.
+Readiness: before the clock releases step 0, each participant compiles its numba kernels
+(rths_nodes.kernels: start-up, not step 0, pays for an empty cache) and then repeats a
+StepDone with step = READY until its publishers have matched every subscriber the graph
+expects (rths_nodes.topics), so no message of step 0 can be published into the void.
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from .. import cdr
 from .. import messages as msgs
+from ..kernels import warm_up
 from .. import topics as t
 from ..config import (CONFIG_DIR, GLOBAL, SCHEMA, ConfigError, RunConfig, check_node_files,
                       read_parameter_file, validate_section)
@@ -48,6 +50,7 @@ class RthsNode(Node):
         graph) instead of through DDS."""
         super().__init__(name, automatically_declare_parameters_from_overrides=True,
                          allow_undeclared_parameters=True)
+        self.role = name                     # the node it is, whatever it is remapped to
         self.bus = bus
         self.node_name = self.get_name()     # (remapped or not) once: get_name asks rcl
         self.config = self._validated_config(name)
@@ -141,6 +144,10 @@ class RthsNode(Node):
                                  and self.get_name() != 'recorder' else 0)
 
     def start_ready_handshake(self) -> None:
+        seconds = warm_up(self.config, self.role)
+        if seconds > 1.0:
+            self.get_logger().info(f'compiled its kernels in {seconds:.1f} s (an empty numba '
+                                   'cache: later runs load them)')
         self._ready_timer = self.create_timer(0.1, self._announce_ready)
 
     def publishers_matched(self) -> bool:
