@@ -1,0 +1,176 @@
+"""The independent truth plant (rths_nodes/validation/truth_plant.py): checked against scipy,
+analytic solutions and the project's exact kernel where both are exact; then a null and a
+strong effect from it diagnosed blind."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.signal import cont2discrete, dlsim
+
+from rths_nodes.validation import truth_plant as tp
+
+QUIET = dict(load_cell_noise=0.0, encoder_counts=None, carriage_noise=0.0)
+
+
+def _linear_plant(**hidden):
+    params = dict(tp.TABLE1, coulomb_friction=0.0)
+    return tp.Plant(params, hidden)
+
+
+def test_linear_part_matches_scipy_zero_order_hold():
+    """Fixed carriage, no friction: θ equals scipy's exact ZOH discretisation of Eq. 3."""
+    plant = _linear_plant()
+    run = tp.BenchRun(seed=4, record_ramp=True, **QUIET)
+    tau, amp, freq, phase, _ = tp.excitation(run)
+    theta, _, force, _ = tp.simulate(tau, tp.DT, tp.substeps_for(plant, tp.DT), plant.vector(),
+                                     amp, freq, phase, 0.0, 0.0)
+    p = tp.TABLE1
+    r = p['pulley_radius']
+    k = r * r * p['cable_stiffness'] + r * p['motor_stiffness']
+    a = np.array([[0.0, 1.0], [-k / p['inertia'], -p['viscous_damping'] / p['inertia']]])
+    b = np.array([[0.0], [1.0 / p['inertia']]])
+    sysd = cont2discrete((a, b, np.eye(2), np.zeros((2, 1))), tp.DT, method='zoh')
+    _, y, _ = dlsim(sysd[:4] + (tp.DT,), tau[:, None])
+    assert np.max(np.abs(theta - y[:, 0])) < 1e-6 * np.max(np.abs(y[:, 0]))
+    assert np.allclose(force, p['cable_stiffness'] * r * theta, rtol=0, atol=1e-9)
+
+
+def test_moving_carriage_with_linear_mechanisms_matches_solve_ivp():
+    """Moving carriage, cable damping and a Maxwell arm (all linear): the RK4 substeps agree
+    with scipy's adaptive DOP853 on the same continuous equations."""
+    c, k2, tv = 20000.0, 80000.0, 0.5
+    plant = _linear_plant(cable_damping={'coefficient': c},
+                          cable_viscoelastic={'k2': k2, 'tau_v': tv})
+    run = tp.BenchRun(seed=2, moving=True, record_ramp=True, **QUIET)
+    tau, amp, freq, phase, _ = tp.excitation(run)
+    n = 1500
+    tau = tau[:n]
+    theta, _, force, _ = tp.simulate(tau, tp.DT, tp.substeps_for(plant, tp.DT, 1.0),
+                                     plant.vector(), amp, freq, phase, tp.RAMP, 0.0)
+    p = tp.TABLE1
+    r, kc, km, inertia, b = (p['pulley_radius'], p['cable_stiffness'], p['motor_stiffness'],
+                             p['inertia'], p['viscous_damping'])
+
+    def carriage(t):
+        s = min(t / tp.RAMP, 1.0)
+        g, dg = s ** 3 * (10 - 15 * s + 6 * s * s), 30 * s * s * (1 - s) ** 2 / tp.RAMP
+        zs = np.sum(amp * np.sin(2 * np.pi * freq * t + phase))
+        zd = np.sum(amp * 2 * np.pi * freq * np.cos(2 * np.pi * freq * t + phase))
+        return g * zs, g * zd + dg * zs
+
+    def rhs(t, x, u):
+        z, zd = carriage(t)
+        e = z + r * x[0]
+        f = kc * e + c * (zd + r * x[1]) + k2 * (e - x[2])
+        return [x[1], (u - r * f - r * km * x[0] - b * x[1]) / inertia, (e - x[2]) / tv]
+
+    x = np.array([0.0, 0.0, 0.0])
+    ref = np.empty(n)
+    for i in range(n):                    # the torque is held over each sample
+        ref[i] = x[0]
+        sol = solve_ivp(rhs, (i * tp.DT, (i + 1) * tp.DT), x, method='DOP853', rtol=1e-11,
+                        atol=1e-14, args=(tau[i],))
+        x = sol.y[:, -1]
+    assert np.max(np.abs(theta - ref)) < 1e-5 * np.max(np.abs(ref))
+    assert force[0] == 0.0 and np.max(force) > 100.0
+
+
+def test_set_valued_friction_first_stop_and_stick_band_analytic():
+    """A torque step from rest: until the first stop θ follows the closed-form response of the
+    underdamped drum with the constant friction τ_c opposing; afterwards the drum comes to
+    rest exactly (θ̇ = 0) with the static torque inside the stick band ±τ_c."""
+    p = dict(tp.TABLE1, viscous_damping=2.0)          # lightly damped: it overshoots
+    plant = tp.Plant(p)
+    r = p['pulley_radius']
+    k = r * r * p['cable_stiffness'] + r * p['motor_stiffness']
+    tau_step, tc, inertia = 5.0, p['coulomb_friction'], p['inertia']
+    n = 400
+    tau = np.full(n, tau_step)
+    theta, omega, _, _ = tp.simulate(tau, tp.DT, 40, plant.vector(), np.zeros(0), np.zeros(0),
+                                     np.zeros(0), 0.0, 0.0)
+    wn = math.sqrt(k / inertia)
+    zeta = p['viscous_damping'] / (2 * math.sqrt(k * inertia))
+    wd = wn * math.sqrt(1 - zeta ** 2)
+    t = np.arange(n) * tp.DT
+    first_stop = math.pi / wd
+    before = t < first_stop - 2 * tp.DT
+    eq = (tau_step - tc) / k
+    exact = eq * (1 - np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta * wn / wd * np.sin(wd * t)))
+    assert np.max(np.abs(theta[before] - exact[before])) < 1e-6 * eq
+    assert omega[-1] == 0.0 and theta[-1] == theta[-2]
+    assert abs(tau_step - k * theta[-1]) <= tc * (1 + 1e-9)
+
+
+def test_agrees_with_the_project_kernel_where_both_are_exact():
+    """Nominal plant, fixed carriage, set-valued friction with stick: the independent RK4 with
+    located events and the project's exact-ZOH kernel give the same force (to 1 mN)."""
+    from rths_nodes import motor_model
+    run = tp.BenchRun(seed=5, record_ramp=True, **QUIET)
+    tau, amp, freq, phase, _ = tp.excitation(run)
+    plant = tp.Plant()
+    _, omega, force, _ = tp.simulate(tau, tp.DT, 8, plant.vector(), amp, freq, phase, 0.0, 0.0)
+    _, _, f_ref = motor_model.simulate(tau, np.zeros_like(tau), tp.DT, 64,
+                                       motor_model.MotorCableParams().as_array(), 0.0, 0.0)
+    assert np.mean(omega == 0.0) > 0.01               # it does stick, at reversals
+    assert np.max(np.abs(force - f_ref)) < 1e-3
+
+
+@pytest.mark.parametrize('law', ['dahl', 'lugre'])
+def test_presliding_laws_at_constant_speed(law):
+    """Drum driven at a constant speed v (huge inertia): the Dahl friction torque rises as
+    τ_c·(1 − exp(−σ_0·x/τ_c)) with the slip x; LuGre settles on the Stribeck level."""
+    hidden = {'stribeck_friction': {'tau_s': 0.3, 'v_s': 0.01}} if law == 'lugre' else {}
+    params = dict(tp.TABLE1, inertia=1e12, viscous_damping=0.0, cable_stiffness=0.0,
+                  motor_stiffness=0.0)
+    plant = tp.Plant(params, hidden, law)
+    v = plant.vector()
+    speed, h = 0.004, (1e-6 if law == 'dahl' else 1e-5)     # LuGre: 25 relaxation times
+    state = np.array([0.0, speed, 0.0, 0.0])
+    nothing = np.zeros(0)
+    steps = 20000
+    for i in range(steps):
+        state = tp._rk4(state, i * h, h, 0.0, 0.0, v, nothing, nothing, nothing, 0.0)
+    tc, s0 = tp.TABLE1['coulomb_friction'], tp.SIGMA0
+    x = speed * steps * h
+    if law == 'dahl':
+        assert state[3] == pytest.approx(tc * (1 - math.exp(-s0 * x / tc)), rel=1e-6)
+    else:
+        level = tc + 0.3 * math.exp(-(speed / 0.01) ** 2)
+        assert s0 * state[3] == pytest.approx(level, rel=1e-4)
+
+
+def test_record_starts_settled_and_repeats_each_period():
+    """The record starts after the ramp and one settling period: every recorded period is the
+    same (noise-free, moving carriage, Maxwell arm of τ_v = 0.5 s), and it starts loaded."""
+    plant = tp.case_plant({'cable_viscoelastic': {'k2': 80000.0, 'tau_v': 0.5}}, 3)
+    rec = tp.generate('settled', plant, tp.BenchRun(seed=3, moving=True, **QUIET))
+    n = int(round(tp.PERIOD / tp.DT))
+    assert len(rec) == 3 * n and rec.f_out[0] > 100.0
+    assert np.max(np.abs(rec.f_out[:n] - rec.f_out[2 * n:])) < 0.05        # [N]
+    ramp = tp.generate('ramp', plant, tp.BenchRun(seed=3, moving=True, record_ramp=True,
+                                                  **QUIET))
+    assert ramp.f_out[0] == 0.0 and ramp.tau_in[0] == 0.0
+
+
+def test_moved_parameters_and_sensors():
+    a, b = tp.moved_parameters(1), tp.moved_parameters(2)
+    assert a == tp.moved_parameters(1) and a != b
+    for name, nominal in tp.TABLE1.items():
+        assert abs(a[name] / nominal - 1) <= 0.15
+    assert a['pulley_radius'] == tp.TABLE1['pulley_radius']
+    rec = tp.generate('q', tp.case_plant({}, 1), tp.BenchRun(seed=1))
+    step = 2 * np.pi / tp.ENCODER_COUNTS
+    assert np.allclose(rec.theta / step, np.round(rec.theta / step), atol=1e-6)
+    assert 0.4 < np.std(np.diff(rec.f_out)) / np.sqrt(2) < 0.6      # 0.5 N load-cell noise
+
+
+def test_bad_plant_refused():
+    with pytest.raises(ValueError, match='friction law'):
+        tp.Plant(law='viscous')
+    with pytest.raises(ValueError, match='cannot hide'):
+        tp.Plant(hidden={'backlash': {'width': 1.0}})
+    with pytest.raises(ValueError, match='unknown parameter'):
+        tp.Plant(hidden={'slack': {'delta': 1.0}})
