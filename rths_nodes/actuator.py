@@ -38,6 +38,7 @@ from .rigid_body import rotate
 from .timing import Schedule
 
 FRICTION_COMPENSATION_SPEED = 0.05   # ω_f, smoothing of the compensation's sign [rad/s]
+MAX_RECORDED_SUBSTEPS = 16           # substep torques ActuatorState holds (tau_substeps)
 
 
 @dataclass(frozen=True)
@@ -52,11 +53,17 @@ class ActuatorOutput:
     tracking_error: float   # f_command − f_out [N]
     wrench: np.ndarray      # (6,) line wrench on the body about G, held over the next step
     safe_stop: str          # '' or the interlock's reason
+    # What a model needs to replay the step exactly (rths sysid, rths diagnose): the torque
+    # commanded in each controller substep of the step, in order [N m] (the substep's plant
+    # advance holds it), and the rate of the line length change over the step [m/s] (z moves
+    # linearly within the step: substep i holds z − z_rate·(Δt_con − i·Δt_sub)).
+    tau_substeps: np.ndarray | None = None
+    z_rate: float = 0.0
 
 
 @njit(cache=True)
 def _inner_loop(state, history, f_command, feedforward, z0, z_rate, noise, p, m, tables,
-                kp, ki, dt_sub, lag, torque_limit):
+                kp, ki, dt_sub, lag, torque_limit, taus):
     """The controller's substeps within one control step, each followed by one exact
     substep of the plant (Eq. 3 plus any identified mechanisms).
 
@@ -82,6 +89,7 @@ def _inner_loop(state, history, f_command, feedforward, z0, z_rate, noise, p, m,
             tau, requested = 0.0, np.inf
         requested = max(requested, abs(tau))
         tau = max(-torque_limit, min(torque_limit, tau))
+        taus[i] = tau
         head = (head + 1) % size
         history[head] = tau
         whole = int(lag)
@@ -100,9 +108,10 @@ def _inner_loop(state, history, f_command, feedforward, z0, z_rate, noise, p, m,
 @njit(cache=True)
 def _control_step(state, history, f_command, f_rate, disp, vel, mvel, angles, noise, p, m,
                   tables, gains, pulley, fairlead, rest_length, arm_g, dt_con, dt_sub, lag,
-                  torque_limit, velocity_feedforward, friction_compensation):
+                  torque_limit, velocity_feedforward, friction_compensation, taus):
     """One control step from the line geometry to the wrench (see the module docstring).
-    gains = (K_p, K_i).  Returns (τ_in, f_out, z_end, requested |τ|, wrench (6,))."""
+    gains = (K_p, K_i); taus receives the substeps' torques.  Returns (τ_in, f_out, z_end,
+    requested |τ|, wrench (6,), ż [m/s])."""
     r, k_cable, b, tau_c = p[5], p[3], p[1], p[2]
     to_pulley = pulley - (fairlead + disp)
     length = np.sqrt(to_pulley[0] ** 2 + to_pulley[1] ** 2 + to_pulley[2] ** 2)
@@ -118,7 +127,7 @@ def _control_step(state, history, f_command, f_rate, disp, vel, mvel, angles, no
             theta_dot_ref / FRICTION_COMPENSATION_SPEED)
     tau, mean_force, requested = _inner_loop(state, history, f_command, feedforward, z0,
                                              z_rate, noise, p, m, tables, gains[0], gains[1],
-                                             dt_sub, lag, torque_limit)
+                                             dt_sub, lag, torque_limit, taus)
     z_end = z0 + z_rate * dt_con
     f_out = line_force(state[0], state[1], state[3], z_end, z_rate, p, m) + m[12] + noise[-1]
     force = max(mean_force, 0.0) * direction            # a line only pulls
@@ -127,7 +136,7 @@ def _control_step(state, history, f_command, f_rate, disp, vel, mvel, angles, no
                        arm[1] * force[2] - arm[2] * force[1],
                        arm[2] * force[0] - arm[0] * force[2],
                        arm[0] * force[1] - arm[1] * force[0]])
-    return tau, f_out, z_end, requested, wrench
+    return tau, f_out, z_end, requested, wrench, z_rate
 
 
 def mechanisms_from(params: dict) -> dict[str, dict[str, float]]:
@@ -154,6 +163,9 @@ class Actuator:
         self.motor = motor_params_from(params)
         self._p = self.motor.as_array()
         self.substeps = schedule.controller_substeps
+        if self.substeps > MAX_RECORDED_SUBSTEPS:
+            raise ValueError(f'controller_substeps = {self.substeps}: at most '
+                             f'{MAX_RECORDED_SUBSTEPS}, the substep torques a recording holds')
         self.dt_sub = schedule.dt_con / self.substeps
         self.mechanisms = mechanisms_from(params)
         self._m = mechanism_vector(self.mechanisms)
@@ -225,14 +237,15 @@ class Actuator:
         f_rate = (f_command - self.previous_command) / self.schedule.dt_con
         self.previous_command = f_command
         noise = self.rng.standard_normal(self.substeps) * self.noise
-        tau, f_out, z_end, requested, wrench = _control_step(
+        taus = np.empty(self.substeps)
+        tau, f_out, z_end, requested, wrench, z_rate = _control_step(
             self._state, self._history, f_command, f_rate, disp,
             np.asarray(fairlead_velocity, dtype=float),
             np.asarray(measured_fairlead_velocity, dtype=float),
             np.asarray(body_angles, dtype=float), noise, self._p, self._m, self._tables,
             self._gains, self.pulley, self.fairlead, self.rest_length, self.fairlead_from_g,
             self.schedule.dt_con, self.dt_sub, self._lag, self.torque_limit,
-            self.velocity_feedforward, self.friction_compensation)
+            self.velocity_feedforward, self.friction_compensation, taus)
         reason = self._interlock(f_command, requested, False)
         theta, theta_dot = self._state[0], self._state[1]
         error = f_command - f_out
@@ -241,4 +254,4 @@ class Actuator:
         if not reason and self.over_limit_steps >= self.tracking_steps:
             reason = self._interlock(f_command, 0.0, True)
         return ActuatorOutput(step, f_command, tau, theta, theta_dot, f_out, z_end, error,
-                              wrench, reason)
+                              wrench, reason, taus, z_rate)

@@ -11,7 +11,10 @@ A recording is a CSV file with one header row and one row per sample, columns fo
 
 Extra columns are ignored.  MCAP files (by extension `.mcap`) are read as well: the messages of
 topic `target/actuator_state` (any namespace prefix) of type `rths_interfaces/msg/ActuatorState`,
-t = step · Δt_con.
+t = step · Δt_con.  A recording of the rig itself also carries what its actuator ran within each
+control step: the torque of every controller substep (`tau_substeps`, `substeps` of them) and
+the rate z_rate at which z moved over the step; a model replays such a recording exactly with
+`substep_inputs` (each sample is the state at the end of its step).
 
 Row convention in error messages: rows are counted like the lines of the file, so the header is
 row 1 and the first sample is row 2 (what an editor or `sed -n 2p` shows).  In an MCAP file
@@ -82,7 +85,9 @@ class RecordingError(ValueError):
 class BenchRecording:
     """One bench recording, every array of the same length n (float64).
 
-    t [s], tau_in [N m], f_out [N], theta [rad] or None, z [m] or None.
+    t [s], tau_in [N m], f_out [N], theta [rad] or None, z [m] or None.  Recordings of the
+    rig add tau_sub, (n, S): the torque [N m] of each of the S controller substeps of the
+    control step that ends at sample k, and z_rate [m/s], the rate of z over that step.
     """
 
     path: str
@@ -91,6 +96,8 @@ class BenchRecording:
     f_out: np.ndarray
     theta: np.ndarray | None = None
     z: np.ndarray | None = None
+    tau_sub: np.ndarray | None = None
+    z_rate: np.ndarray | None = None
 
     @property
     def dt(self) -> float:
@@ -121,7 +128,30 @@ class BenchRecording:
         def cut(a):
             return None if a is None else a[start:stop].copy()
         return BenchRecording(self.path, self.t[start:stop].copy(), self.tau_in[start:stop].copy(),
-                              self.f_out[start:stop].copy(), cut(self.theta), cut(self.z))
+                              self.f_out[start:stop].copy(), cut(self.theta), cut(self.z),
+                              cut(self.tau_sub), cut(self.z_rate))
+
+    def substep_inputs(self):
+        """The inputs at the controller's substep rate, for replaying a rig recording exactly.
+
+        Returns (tau [N m], z [m], z_dot [m/s], h [s]) of length (n − 1)·S + 1: entry
+        (k − 1)·S + i is substep i of the step that ends at sample k, held over h = dt / S
+        (z where the actuator held it: z_k − z_rate_k·(dt − i·h)); the last entry only pads.
+        A simulation started in the state of sample 0 with these inputs, one plant substep
+        each, has the state of sample k at element k·S.  None when the recording has no
+        substep torques."""
+        if self.tau_sub is None:
+            return None
+        n, s = self.tau_sub.shape
+        h = self.dt / s
+        z = np.zeros(n) if self.z is None else self.z
+        rate = np.zeros(n) if self.z_rate is None else self.z_rate
+        back = self.dt - np.arange(s) * h                      # [s] before the step's end
+        z_sub = z[1:, None] - rate[1:, None] * back[None, :]
+        tau = np.append(self.tau_sub[1:].ravel(), self.tau_sub[-1, -1])
+        z_fine = np.append(z_sub.ravel(), z[-1])
+        z_dot = np.append(np.repeat(rate[1:], s), rate[-1])
+        return tau, z_fine, z_dot, h
 
 
 def read_bench_recording(path: str | os.PathLike, min_duration: float | None = None
@@ -141,7 +171,8 @@ def read_bench_recording(path: str | os.PathLike, min_duration: float | None = N
     else:
         raise RecordingError(path, f'unknown recording type {ext!r} (expected .csv or .mcap)')
     rec = BenchRecording(path, columns['t'], columns['tau_in'], columns['f_out'],
-                         columns.get('theta'), columns.get('z'))
+                         columns.get('theta'), columns.get('z'), columns.get('tau_sub'),
+                         columns.get('z_rate'))
     validate(rec, row_of=row_of, min_duration=min_duration)
     logger.debug('read %s: %d samples at dt = %g s', path, len(rec), rec.dt)
     return rec
@@ -182,6 +213,20 @@ def validate(rec: BenchRecording, row_of=None, min_duration: float | None = None
         i = int(off[0]) + 1
         raise RecordingError(path, f'not uniformly sampled: interval {steps[i - 1]:.6g} s '
                              f'before this sample, {dt:.6g} s elsewhere', row_of(i), 't')
+    if rec.tau_sub is not None:
+        if rec.tau_sub.ndim != 2 or rec.tau_sub.shape[0] != n or rec.z_rate is None \
+                or rec.z_rate.shape != (n,):
+            raise RecordingError(path, 'substep torques and z_rate need one row per sample',
+                                 column='tau_substeps')
+        for name, values in (('tau_substeps', rec.tau_sub), ('z_rate', rec.z_rate)):
+            bad = np.flatnonzero(~np.isfinite(values).reshape(n, -1).all(axis=1))
+            if bad.size:
+                raise RecordingError(path, 'value is not finite', row_of(int(bad[0])), name)
+        peak = float(np.max(np.abs(rec.tau_sub)))
+        if peak > PLAUSIBLE_RANGE['tau_in']:
+            raise RecordingError(path, f'|substep torque| {peak:.6g} exceeds the plausible '
+                                 f'{PLAUSIBLE_RANGE["tau_in"]:g} N m: wrong unit?',
+                                 column='tau_substeps')
     check_units(rec, row_of)
     if min_duration is not None and rec.duration < min_duration:
         raise RecordingError(path, f'recording lasts {rec.duration:.6g} s; the request needs '
@@ -222,29 +267,6 @@ def write_bench_recording_csv(rec: BenchRecording, path: str | os.PathLike) -> N
                comments='')
 
 
-# Schema of the actuator topic with its dependencies, as rosbag2 writes `ros2msg` schemas.
-_SEPARATOR = '=' * 80
-ACTUATOR_STATE_MSGDEF = '\n'.join([
-    'std_msgs/Header header',
-    'uint64 step',
-    'float64 f_command',
-    'float64 tau_in',
-    'float64 theta',
-    'float64 theta_dot',
-    'float64 f_out',
-    'float64 z',
-    'float64 tracking_error',
-    _SEPARATOR,
-    'MSG: std_msgs/Header',
-    'builtin_interfaces/Time stamp',
-    'string frame_id',
-    _SEPARATOR,
-    'MSG: builtin_interfaces/Time',
-    'int32 sec',
-    'uint32 nanosec',
-    ''])
-
-
 def write_bench_recording_mcap(rec: BenchRecording, path: str | os.PathLike,
                                theta_dot: np.ndarray | None = None,
                                f_command: np.ndarray | None = None,
@@ -254,12 +276,16 @@ def write_bench_recording_mcap(rec: BenchRecording, path: str | os.PathLike,
     Header stamp, log and publish time = t; step = t / Δt_con when the samples lie on the
     control grid (t = k · Δt_con), else the sample index.  Missing theta or z
     are written as 0 (the message has no "absent"); theta_dot [rad/s] and f_command [N]
-    (default τ_in / r) fill the remaining fields.
+    (default τ_in / r) fill the remaining fields, and the substep torques and z_rate when
+    the recording has them (else substeps = 0).  The schema is the installed .msg's
+    (rths_nodes.recording.schema), as the run recorder writes it.
 
     Note: written with `mcap_ros2.writer` directly; the project's run recorder
     (rths_nodes/recording, DESIGN §7) did not exist when this was written.
     """
     from mcap_ros2.writer import Writer
+    from rths_nodes.actuator import MAX_RECORDED_SUBSTEPS
+    from rths_nodes.recording.schema import message_definition
     stamps = np.rint(rec.t * 1e9).astype(np.int64)
     if np.any(np.diff(stamps) <= 0) or stamps[0] < 0:
         raise ValueError(f'{rec.path}: time must be >= 0 and strictly increasing in ns')
@@ -272,9 +298,18 @@ def write_bench_recording_mcap(rec: BenchRecording, path: str | os.PathLike,
     z = zeros if rec.z is None else rec.z
     theta_dot = zeros if theta_dot is None else theta_dot
     f_command = rec.tau_in / NOMINAL_PULLEY_RADIUS if f_command is None else f_command
+    count = 0 if rec.tau_sub is None else rec.tau_sub.shape[1]
+    if count > MAX_RECORDED_SUBSTEPS:
+        raise ValueError(f'{rec.path}: {count} substep torques; a message holds at most '
+                         f'{MAX_RECORDED_SUBSTEPS}')
+    taus = np.zeros((n, MAX_RECORDED_SUBSTEPS))
+    if count:
+        taus[:, :count] = rec.tau_sub
+    z_rate = zeros if rec.z_rate is None else rec.z_rate
     with open(os.fspath(path), 'wb') as fh:
         writer = Writer(fh)
-        schema = writer.register_msgdef(ACTUATOR_STATE_TYPE, ACTUATOR_STATE_MSGDEF)
+        schema = writer.register_msgdef(ACTUATOR_STATE_TYPE,
+                                        message_definition(ACTUATOR_STATE_TYPE))
         for i in range(n):
             stamp = int(stamps[i])
             msg = {'header': {'stamp': {'sec': stamp // 1_000_000_000,
@@ -282,7 +317,9 @@ def write_bench_recording_mcap(rec: BenchRecording, path: str | os.PathLike,
                    'step': int(steps[i]), 'f_command': float(f_command[i]),
                    'tau_in': float(rec.tau_in[i]), 'theta': float(theta[i]),
                    'theta_dot': float(theta_dot[i]), 'f_out': float(rec.f_out[i]),
-                   'z': float(z[i]), 'tracking_error': float(f_command[i] - rec.f_out[i])}
+                   'z': float(z[i]), 'tracking_error': float(f_command[i] - rec.f_out[i]),
+                   'z_rate': float(z_rate[i]), 'tau_substeps': taus[i].tolist(),
+                   'substeps': count}
             writer.write_message(topic, schema, msg, log_time=stamp, publish_time=stamp,
                                  sequence=i)
         writer.finish()
@@ -333,6 +370,7 @@ def _read_mcap(path: str):
         from mcap_ros2.reader import read_ros2_messages
     fields = ('stamp', 'step', 'tau_in', 'f_out', 'theta', 'z')
     values = {f: [] for f in fields}
+    substeps, tau_sub, z_rate = [], [], []
     try:
         with open(path, 'rb') as fh:
             for msg in read_ros2_messages(fh):
@@ -349,6 +387,10 @@ def _read_mcap(path: str):
                                        + m.header.stamp.nanosec)
                 for f in fields[1:]:
                     values[f].append(getattr(m, f))
+                count = int(getattr(m, 'substeps', 0))   # older recordings: no such field
+                substeps.append(count)
+                tau_sub.append(list(m.tau_substeps[:count]) if count else [])
+                z_rate.append(float(getattr(m, 'z_rate', 0.0)))
     except RecordingError:
         raise
     except Exception as exc:  # noqa: BLE001  (mcap raises many types for a corrupt file)
@@ -368,4 +410,11 @@ def _read_mcap(path: str):
     out = {'t': key[order] * scale}
     for f in ('tau_in', 'f_out', 'theta', 'z'):
         out[f] = np.asarray(values[f], dtype=np.float64)[order]
+    counts = set(substeps)
+    if len(counts) > 1:
+        raise RecordingError(path, f'substeps changes within the recording ({sorted(counts)})',
+                             column='substeps')
+    if counts != {0}:
+        out['tau_sub'] = np.asarray(tau_sub, dtype=np.float64)[order]
+        out['z_rate'] = np.asarray(z_rate, dtype=np.float64)[order]
     return out, lambda i: int(order[i]) + 1

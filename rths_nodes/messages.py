@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .actuator import ActuatorOutput
+from .actuator import MAX_RECORDED_SUBSTEPS, ActuatorOutput
 from .body import BodyOutput
 from .cdr import encode, pack, text
 from .rate_transition import FairleadSample, ForceCommandOut, MooringAnswer
@@ -83,9 +83,13 @@ def force_command_msg(schedule: Schedule, cmd: ForceCommandOut) -> bytes:
 
 
 def actuator_state_msg(schedule: Schedule, out: ActuatorOutput) -> bytes:
+    """ActuatorState; tau_substeps zero-padded to MAX_RECORDED_SUBSTEPS, `substeps` of them
+    used (0 when the output carries none)."""
+    taus = [] if out.tau_substeps is None else list(out.tau_substeps)
     return encode('rths_interfaces/msg/ActuatorState', (5,), (
         *_stamp(schedule, out.step), *_LAB, out.step, out.f_command, out.tau_in, out.theta,
-        out.theta_dot, out.f_out, out.z, out.tracking_error))
+        out.theta_dot, out.f_out, out.z, out.tracking_error, out.z_rate,
+        *taus, *[0.0] * (MAX_RECORDED_SUBSTEPS - len(taus)), len(taus)))
 
 
 def body_wrench_msg(schedule: Schedule, out: ActuatorOutput) -> bytes:

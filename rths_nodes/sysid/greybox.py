@@ -22,7 +22,11 @@ real bench, where the load cell's zero is not known to a few mN.  Outputs are we
 inverse of their noise level, re-estimated after each round (MATLAB's OutputWeight 'noise').
 Each recording is simulated from rest at the static angle of its first samples' mean force;
 the first `warmup` seconds are left out of the cost (initial stick state).  The simulation is
-`rths_nodes.motor_model.simulate` (numba), the plant the actuator node runs.
+`rths_nodes.motor_model.simulate` (numba), the plant the actuator node runs.  A recording of
+the rig itself carries the torque of every controller substep (the controller changes it
+within a control step, and the state is recorded at the step's end): it is replayed at that
+rate, one plant substep per controller substep, z where the actuator held it, exactly as the
+actuator ran; other recordings hold each sample's torque over its interval (`substeps`).
 """
 from __future__ import annotations
 
@@ -117,11 +121,7 @@ class Problem:
 
     def simulate(self, p: MotorCableParams, rec: BenchRecording):
         """(f_pred [N], θ_pred [rad]) for one recording."""
-        z = np.zeros_like(rec.tau_in) if rec.z is None else rec.z
-        f_start = float(np.mean(rec.f_out[:10]))
-        theta0 = p.equilibrium_angle(f_start, float(z[0]))
-        theta, _, f_pred = simulate(rec.tau_in, z, rec.dt, self.options.substeps, p.as_array(),
-                                    theta0, 0.0)
+        theta, _, f_pred = simulate_recording(p, rec, self.options.substeps)
         return f_pred, theta
 
     def errors(self, values):
@@ -167,6 +167,24 @@ class Problem:
             et = np.concatenate([t for _, t in errs])
             c = autocorrelation_inflation(et) if self.options.effective_weights else 1.0
             self.sigma_theta = max(float(np.sqrt(np.mean(et ** 2) * c)), 1e-15)
+
+
+def simulate_recording(p: MotorCableParams, rec: BenchRecording, substeps: int):
+    """(θ [rad], θ̇ [rad/s], f_out [N]) of Eq. 3 at the recording's samples, from rest at the
+    static angle of the first ten samples' mean force.  Substep torques, when recorded, are
+    replayed one plant substep each (BenchRecording.substep_inputs); otherwise each sample's
+    torque and z are held over its interval in `substeps` substeps."""
+    z = np.zeros_like(rec.tau_in) if rec.z is None else rec.z
+    theta0 = p.equilibrium_angle(float(np.mean(rec.f_out[:10])), float(z[0]))
+    fine = rec.substep_inputs()
+    if fine is None:
+        return simulate(rec.tau_in, z, rec.dt, substeps, p.as_array(), theta0, 0.0)
+    tau, z_fine, _, h = fine
+    s = rec.tau_sub.shape[1]
+    theta, theta_dot, _ = simulate(tau, z_fine, h, 1, p.as_array(), theta0, 0.0)
+    theta, theta_dot = theta[::s], theta_dot[::s]
+    # the load cell reads the line at the step's end, with the far end where it then is
+    return theta, theta_dot, p.cable_stiffness * (z + p.pulley_radius * theta)
 
 
 @dataclass

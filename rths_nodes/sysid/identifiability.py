@@ -17,7 +17,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from rths_nodes.motor_model import simulate
+from rths_nodes.sysid.greybox import simulate_recording
 
 logger = logging.getLogger(__name__)
 
@@ -59,12 +59,9 @@ def experiment_for(name: str, mags: dict) -> str:
 def magnitudes(params, recordings, substeps: int = 2) -> dict:
     """Size of each torque of Eq. 3 in these recordings, simulated with params."""
     p = params
-    a = p.as_array()
     theta_all, w_all, acc_all = [], [], []
     for rec in recordings:
-        z = np.zeros_like(rec.tau_in) if rec.z is None else rec.z
-        theta0 = p.equilibrium_angle(float(np.mean(rec.f_out[:10])), float(z[0]))
-        theta, w, _ = simulate(rec.tau_in, z, rec.dt, substeps, a, theta0, 0.0)
+        theta, w, _ = simulate_recording(p, rec, substeps)
         theta_all.append(theta)
         w_all.append(w)
         acc_all.append(np.gradient(w, rec.dt))
@@ -90,12 +87,7 @@ def magnitudes(params, recordings, substeps: int = 2) -> dict:
 def sensitivity(params, recordings, names, substeps: int = 2, relative: float = 0.1) -> dict:
     """RMS change of f_pred [N] when each parameter in names grows by `relative`."""
     def forces(p):
-        out = []
-        for rec in recordings:
-            z = np.zeros_like(rec.tau_in) if rec.z is None else rec.z
-            theta0 = p.equilibrium_angle(float(np.mean(rec.f_out[:10])), float(z[0]))
-            out.append(simulate(rec.tau_in, z, rec.dt, substeps, p.as_array(), theta0, 0.0)[2])
-        return np.concatenate(out)
+        return np.concatenate([simulate_recording(p, rec, substeps)[2] for rec in recordings])
     base = forces(params)
     result = {}
     for n in names:
