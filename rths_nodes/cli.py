@@ -9,6 +9,13 @@ import argparse
 import importlib
 import sys
 
+DESCRIPTION = """\
+Virtual real-time hybrid simulation of a moored wave energy converter: run the rig in one
+process, identify the winch actuator from bench tests, diagnose where a model and a
+recording differ, and read, plot, replay and verify MCAP recordings.  The ROS 2 node graph
+itself is started with scripts/rths_launch.sh.  `rths COMMAND --help` describes each
+command and its options."""
+
 SUBCOMMANDS = {
     'run': ('rths_nodes.run_cli', 'run the virtual RTHS in one process (the engine)'),
     'sysid': ('rths_nodes.sysid.cli', 'actuator system identification from bench tests'),
@@ -18,6 +25,24 @@ SUBCOMMANDS = {
 }
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse whose refusals are one line naming the option (no usage block), exit 2."""
+
+    def error(self, message):
+        self.exit(2, f'{self.prog}: {message} (see --help)\n')
+
+
+class DefaultsFormatter(argparse.HelpFormatter):
+    """Every option's help ends with its default, unless it states it already or has none."""
+
+    def _get_help_string(self, action):
+        text = action.help or ''
+        if 'default' in text or action.default in (None, False, argparse.SUPPRESS) \
+                or not action.option_strings:
+            return text
+        return f'{text} (default: %(default)s)'
+
+
 def warning_line(message, category, filename, lineno, file=None, line=None) -> str:
     """warnings.formatwarning for the command line: one line, no source location."""
     return f'rths: warning: {message}\n'
@@ -25,7 +50,8 @@ def warning_line(message, category, filename, lineno, file=None, line=None) -> s
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    parser = argparse.ArgumentParser(prog='rths', description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog='rths', description=DESCRIPTION,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
     for name, (_, help_text) in SUBCOMMANDS.items():
         sub.add_parser(name, help=help_text, add_help=False)
@@ -45,7 +71,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f'rths: the {argv[0]!r} command is not available in this build', file=sys.stderr)
             return 2
         raise
-    command = argparse.ArgumentParser(prog=f'rths {argv[0]}', description=help_text)
+    command = OneLineParser(prog=f'rths {argv[0]}', description=help_text,
+                            formatter_class=DefaultsFormatter)
     module.add_arguments(command)
     args = command.parse_args(argv[1:])
     return int(module.run(args) or 0)

@@ -7,11 +7,11 @@ from __future__ import annotations
 
 import sys
 import tempfile
+import time
 from pathlib import Path
 
-from .config import ConfigError, load_config
 from .engine import Engine
-from .launch_prep import add_run_arguments, overrides_from
+from .launch_prep import add_run_arguments, checked_run_config
 from .summary import summarize
 
 
@@ -21,17 +21,17 @@ def add_arguments(parser) -> None:
     for action in parser._actions:
         if action.dest == 'out':
             action.required = False
-            action.help = 'MCAP file to write (default: runs/engine_<seed>.mcap)'
+            action.help = 'MCAP file to write (default: runs/engine_<date>_<time>.mcap)'
 
 
 def run(args) -> int:
-    try:
-        config = load_config(args.config, overrides_from(args))
-    except ConfigError as exc:
-        print(f'rths: refusing to start: {exc}', file=sys.stderr)
+    if args.out is None:
+        args.out = time.strftime('runs/engine_%Y%m%d_%H%M%S.mcap')
+    config = checked_run_config(args, 'rths run')
+    if config is None:
         return 2
-    seed = config.sections['/**']['seed']
-    out = Path(args.out or f'runs/engine_seed{seed}.mcap')
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
     total = config.schedule().steps_for(config.node('clock')['duration'])
 
     def progress(step, _total):

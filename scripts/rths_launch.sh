@@ -1,28 +1,39 @@
 #!/usr/bin/env bash
-# Start a virtual-RTHS run as six processes (one per node), wait for it, print the summary.
+# Run the virtual RTHS as ROS 2 nodes, record every message to one MCAP file, print a summary.
 #
-#   scripts/rths_launch.sh [--duration S] [--config YAML]... [--out RUN.mcap] [--seed N]
-#                          [--mode lockstep|realtime]
-#                          [--composed [--dds] | --host-target | --side target|host]
-#                          [--rt-priority P]
+# Usage: scripts/rths_launch.sh [OPTIONS]
 #
-# --composed runs the same six nodes in one process (one executor) instead of six, passing
-# the loop topics from node to node within the process; add --dds to carry them through
-# Fast DDS as between processes.  --host-target runs two, as a lab splits the rig: the
-# target (clock, body, rate transition, actuator, recorder) composed, and the host (mooring)
-# on its own, the two meeting through DDS.  --side runs one of those two, for a split over
-# two machines: start `--side host` on the host, then `--side target` (which records and
-# prints the summary) on the target, with the same configuration, seed and ROS_DOMAIN_ID,
-# and ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET (or ROS_STATIC_PEERS) set on both.  The
-# recording is byte for byte the same in every layout.
+#   --duration S        lab time to simulate [s] (default: clock.duration of the
+#                       configuration, 60 s)
+#   --config YAML       parameter file layered over config/default.yaml; repeat to layer
+#                       more (default: config/default.yaml alone)
+#   --seed N            seed of the waves and the sensor noise (default: 1)
+#   --mode M            lockstep: as fast as the machine allows, deterministic; realtime:
+#                       each 2 ms step paced to the wall clock, overruns recorded
+#                       (default: lockstep)
+#   --out RUN.mcap      recording to write (default: runs/rths_<date>_<time>.mcap); the
+#                       nodes' logs and the merged parameter file go to RUN_logs/
+#   --force             overwrite --out if it exists (default: refuse)
+#   --composed          the six nodes in one process, the loop topics passed within it
+#                       (default: six processes, one per node)
+#   --dds               with --composed: carry the loop topics through Fast DDS instead
+#   --host-target       two processes, as a lab splits the rig: the target (clock, body,
+#                       rate transition, actuator, recorder) and the host (mooring)
+#   --side target|host  one of those two, for a split over two machines: start
+#                       `--side host` on the host, then `--side target` (which records and
+#                       prints the summary), with the same configuration, seed and
+#                       ROS_DOMAIN_ID, and ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET (or
+#                       ROS_STATIC_PEERS) on both
+#   --rt-priority P     run every node under SCHED_FIFO at priority P (1-99; needs root or
+#                       CAP_SYS_NICE), as a rig's control loop runs (default: off)
+#   -h, --help          show this text
 #
-# --rt-priority P starts every node under the real-time policy SCHED_FIFO at priority P
-# (1-99; needs root or CAP_SYS_NICE), as a rig's control loop runs: a node woken by its
-# input then runs at once instead of queueing behind ordinary work.
-#
-# The configuration is validated before any node starts.  Ctrl-C (or SIGTERM) stops every
-# node cleanly and keeps the recording; if this script itself is killed, each node notices
-# (PR_SET_PDEATHSIG) and shuts down on its own, so no process is left behind.
+# Everything is checked before any node starts: a mistake is one line naming it (exit 2),
+# and nothing is created.  The first run after a fresh clone compiles the numerical kernels
+# while the nodes start (10-40 s).  Ctrl-C (or SIGTERM) stops every node cleanly and keeps
+# the recording; if this script itself is killed, each node notices (PR_SET_PDEATHSIG) and
+# shuts down, so no process is left behind.  Exit status: 0 completed, 1 fault, 3 safe stop,
+# 2 refused, 130 interrupted.
 set -uo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 venv=${RTHS_VENV:-$root/.venv}
@@ -38,6 +49,7 @@ need_value() { [ "$2" -ge 2 ] || { echo "rths_launch: $1 needs a value (see --he
 while [ $# -gt 0 ]; do
   case "$1" in
     --out) need_value "$1" $#; out="$2"; shift 2 ;;
+    --force) pass+=(--force); shift ;;
     --duration|--config|--seed|--mode) need_value "$1" $#; pass+=("$1" "$2"); shift 2 ;;
     --composed) layout=composed; shift ;;
     --dds) dds=1; shift ;;
@@ -54,7 +66,7 @@ while [ $# -gt 0 ]; do
         target|host) layout=$2; shift 2 ;;
         *) echo "rths_launch: --side takes target or host, not '$2'" >&2; exit 2 ;;
       esac ;;
-    -h|--help) awk 'NR > 1 && !/^#/ {exit} NR > 1' "$0"; exit 0 ;;   # the comment above
+    -h|--help) awk 'NR > 1 && !/^#/ {exit} NR > 1 {sub(/^# ?/, ""); print}' "$0"; exit 0 ;;
     *) echo "rths_launch: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -69,11 +81,10 @@ fi
 if [ "${RTHS_SKIP_SETUP:-0}" != 1 ]; then
   bash "$root/scripts/setup_env.sh" || exit 1
 fi
-mkdir -p "$(dirname "$out")"
+# Check the command line, the configuration and the output before anything is created.
 rundir="${out%.mcap}_logs"
-mkdir -p "$rundir"
 params="$rundir/parameters.yaml"
-"$py" -m rths_nodes.launch_prep "${pass[@]}" --out "$out" --write "$params" || exit 2
+"$py" -m rths_nodes.launch_prep "${pass[@]}" --out "$out" --logs "$rundir" || exit 2
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
@@ -106,6 +117,8 @@ on_signal() {
 trap on_signal INT TERM
 
 echo "rths_launch: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, logs in $rundir" >&2
+echo "rths_launch: starting the nodes (the first run after a fresh clone compiles their" \
+     "kernels first: 10-40 s)" >&2
 start_node() {   # start_node NAME EXECUTABLE [ARGS...]: one process, logged to NAME.log
   local name=$1; shift
   "${priority[@]}" "$@" >"$rundir/$name.log" 2>&1 &
@@ -135,11 +148,26 @@ main=clock
 [ $layout = host ] && main=mooring
 if [ $layout != host ]; then   # echo the clock's progress lines while it runs
   tail --pid="${pids[clock]}" -n +1 -F "$rundir/clock.log" 2>/dev/null |
-    sed -u -n 's/.*\]: progress: /rths_launch: /p' >&2 &
+    sed -u -n -e 's/.*\]: progress: /rths_launch: /p' \
+              -e 's/.*\]: all participants ready; /rths_launch: every node ready; /p' >&2 &
 fi
 
-# Wait for the end of the run (or for an interrupt).
-while kill -0 "${pids[$main]}" 2>/dev/null && [ $interrupted = 0 ]; do sleep 0.1; done
+# Wait for the end of the run (or for an interrupt), noticing any node that ends before it.
+declare -A died=()
+how_it_ended() {   # how_it_ended STATUS: "exit status N" or "killed by signal N (SIGNAME)"
+  if [ "$1" -gt 128 ]; then echo "killed by signal $(( $1 - 128 )) (SIG$(kill -l "$1"))"
+  else echo "exit status $1"; fi
+}
+while kill -0 "${pids[$main]}" 2>/dev/null && [ $interrupted = 0 ]; do
+  for n in "${!pids[@]}"; do
+    if [ "$n" != "$main" ] && [ -z "${died[$n]:-}" ] && ! kill -0 "${pids[$n]}" 2>/dev/null; then
+      wait "${pids[$n]}" 2>/dev/null; died[$n]=$(how_it_ended $?)
+      echo "rths_launch: $n ended during the run (${died[$n]}); the clock stops the run" \
+           "when its step times out" >&2
+    fi
+  done
+  sleep 0.1
+done
 wait "${pids[$main]}" 2>/dev/null; clock_status=$?
 if [ $interrupted = 0 ]; then
   wait_all 10 || { echo "rths_launch: nodes still running after the end; stopping them" >&2
@@ -158,6 +186,10 @@ if [ $layout = host ]; then
 fi
 "$py" -m rths_nodes.summary_cli "$out"
 summary_status=$?
+for n in "${!died[@]}"; do
+  echo "rths_launch: the run ended because $n's process ended (${died[$n]}); nodes" \
+       "waiting for it are named in the fault above" >&2
+done
 [ $interrupted = 1 ] && exit 130
 [ $summary_status -ne 0 ] && exit $summary_status
 exit $clock_status

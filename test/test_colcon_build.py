@@ -63,8 +63,9 @@ def test_the_installed_package_runs_the_graph_with_the_engines_bytes(install_spa
     out = tmp_path / 'colcon.mcap'
     proc = in_install_space(install_space, (
         f'python -m rths_nodes.launch_prep --duration 1 --seed 3 --out {out} '
-        f'--write params.yaml && '
-        f'{install_space}/rths_nodes/lib/rths_nodes/composed --ros-args --params-file params.yaml'
+        f'--logs logs && '
+        f'{install_space}/rths_nodes/lib/rths_nodes/composed --ros-args '
+        '--params-file logs/parameters.yaml'
         ' && python -c "import rths_nodes; print(rths_nodes.__file__)"'),
         tmp_path, ros_env['ROS_DOMAIN_ID'])
     assert proc.returncode == 0, proc.stdout + proc.stderr

@@ -9,7 +9,7 @@ from graph_tools import ROOT, launch, node_processes, payloads, signal_group, wa
 from rths_nodes.engine import Engine
 from rths_nodes.recording.reader import read_messages
 from rths_nodes.summary import summarize
-from rths_nodes.topics import BODY_STATE, EVENT
+from rths_nodes.topics import BODY_STATE, DATA_TOPICS, EVENT, STEP, STEP_DONE
 
 pytestmark = pytest.mark.graph
 
@@ -38,6 +38,27 @@ def test_graph_and_engine_give_bit_identical_payloads(two_graph_runs):
         assert len(graph[topic]) == len(engine[topic]), topic
         assert graph[topic] == engine[topic], topic
     assert len(graph[BODY_STATE]) == 1000
+
+
+def test_what_the_readme_says_is_identical_across_layouts_is(two_graph_runs):
+    """README, "Timing and determinism": every data topic holds the same payloads in the same
+    order as recorded (no sorting), and the files have the same channels; only the
+    interleaving of topics, rths/step_done, the events and the metadata may differ."""
+    (a, _), base = two_graph_runs
+    engine = base / 'engine_order.mcap'
+    Engine(config_with(clock={'duration': 2.0}, shared={'seed': 3}), engine, base / 'md2').run()
+
+    def as_recorded(path):
+        seq = {}
+        for topic, _, payload in read_messages(path):
+            seq.setdefault(topic, []).append(payload)
+        return seq
+    graph, alone = as_recorded(a), as_recorded(engine)
+    assert set(graph) == set(alone)
+    for topic in DATA_TOPICS:
+        assert graph[topic] == alone[topic], topic
+    assert set(graph) - set(DATA_TOPICS) <= {STEP, STEP_DONE, EVENT}
+    assert graph[STEP] == alone[STEP]
 
 
 def test_two_graph_runs_with_the_same_seed_are_identical(two_graph_runs):
@@ -100,6 +121,9 @@ def test_a_node_that_dies_stops_the_run_naming_it(tmp_path, ros_env, layout, vic
     # every step before the fault is in the file
     assert steps_recorded(out) >= faults[0].step
     assert victim in stdout
+    # the launcher saw which process ended and how, and names it alone
+    assert f'{victim} ended during the run (killed by signal 9 (SIGKILL))' in stderr
+    assert f"the run ended because {victim}'s process ended" in stderr
     assert wait_for(lambda: not node_processes(params), 10)
 
 

@@ -2,6 +2,7 @@
 through ament_index_python, each one starts and stops cleanly."""
 import os
 import signal
+import select
 import subprocess
 import time
 from pathlib import Path
@@ -34,18 +35,30 @@ def test_each_executable_is_where_ros2_run_looks(node):
 
 def test_each_node_starts_and_stops_on_ctrl_c(tmp_path, ros_env):
     params = tmp_path / 'parameters.yaml'
-    assert launch_prep(['--out', str(tmp_path / 'run.mcap'), '--write', str(params)]) == 0
+    assert launch_prep(['--out', str(tmp_path / 'run.mcap'), '--logs', str(tmp_path)]) == 0
     procs = {n: subprocess.Popen([str(executable(n)), '--ros-args', '-r', f'__node:={n}',
                                   '--params-file', str(params)], env=ros_env,
-                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
              for n in NODES if n != 'clock'}   # without the clock nothing advances
-    time.sleep(6.0)
+    logs = {n: '' for n in procs}
+
+    def all_started():       # each node says so once its kernels are compiled
+        for n, proc in procs.items():
+            if proc.poll() is None and 'started, announcing readiness' not in logs[n]:
+                ready, _, _ = select.select([proc.stdout], [], [], 0.05)
+                if ready:
+                    logs[n] += os.read(proc.stdout.fileno(), 65536).decode(errors='replace')
+        return all('started, announcing readiness' in text for text in logs.values()) or \
+            any(proc.poll() is not None for proc in procs.values())
+    deadline = time.monotonic() + 120
+    while not all_started() and time.monotonic() < deadline:
+        pass
     for node, proc in procs.items():
-        assert proc.poll() is None, f'{node} exited early:\n{proc.stdout.read()}'
+        assert proc.poll() is None, f'{node} exited early:\n{logs[node]}'
     for proc in procs.values():
         proc.send_signal(signal.SIGINT)
     for node, proc in procs.items():
-        assert proc.wait(timeout=20) == 0, f'{node}:\n{proc.stdout.read()}'
+        assert proc.wait(timeout=20) == 0, f'{node}:\n{proc.stdout.read().decode()}'
     assert (tmp_path / 'run.mcap').is_file()     # the recorder closed its (empty) file
 
 

@@ -23,3 +23,25 @@ def test_rths_run_refuses_a_bad_configuration(tmp_path, capsys):
 def test_rths_without_a_command_shows_help(capsys):
     assert main([]) == 2
     assert 'sysid' in capsys.readouterr().out
+
+
+def test_rths_run_never_overwrites_without_force(tmp_path, capsys):
+    out = tmp_path / 'old.mcap'
+    out.write_bytes(b'keep me')
+    assert main(['run', '--duration', '0.02', '--out', str(out)]) == 2
+    assert 'exists; pass --force' in capsys.readouterr().err
+    assert out.read_bytes() == b'keep me'
+    assert main(['run', '--duration', '0.02', '--out', str(out), '--force']) == 0
+    assert out.stat().st_size > 1000
+
+
+def test_rths_run_names_a_bad_duration(capsys):
+    assert main(['run', '--duration', '-5']) == 2
+    err = capsys.readouterr().err
+    assert '--duration must be > 0 s, got -5' in err and 'default.yaml' not in err
+
+
+def test_rths_help_says_what_the_tool_does(capsys):
+    assert main(['--help']) == 0
+    text = capsys.readouterr().out
+    assert 'wave energy converter' in text and 'scripts/rths_launch.sh' in text

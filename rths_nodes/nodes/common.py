@@ -145,9 +145,10 @@ class RthsNode(Node):
 
     def start_ready_handshake(self) -> None:
         seconds = warm_up(self.config, self.role)
-        if seconds > 1.0:
-            self.get_logger().info(f'compiled its kernels in {seconds:.1f} s (an empty numba '
-                                   'cache: later runs load them)')
+        self.get_logger().info(
+            'started, announcing readiness' + (f' (compiled its kernels in {seconds:.1f} s: '
+                                               'an empty numba cache; later runs load them)'
+                                               if seconds > 1.0 else ''))
         self._ready_timer = self.create_timer(0.1, self._announce_ready)
 
     def publishers_matched(self) -> bool:
