@@ -5,7 +5,9 @@
     rths inspect RUN.mcap --export OUT.csv|OUT.parquet [--topics T ...]
 
 Exit status: 0; 1 when steps are missing or repeated or the file is cut short (the summary is
-still printed); 2 when the file is not a usable ROS 2 recording.  The recording is only read.
+still printed, of the file's readable prefix); 2 when the file is not a usable ROS 2
+recording or an argument is wrong (checked before the file's messages are read).  The
+recording is only read, once.
 """
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ import warnings
 from pathlib import Path
 
 from .cli import warning_line
+from .recording.reader import reports_cut_files
 
 log = logging.getLogger(__name__)
 
@@ -36,33 +39,64 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='--export: these topics (default: every data topic)')
 
 
+@reports_cut_files
 def run(args) -> int:
     from .recording.reader import RecordingError
-    from .replay.stats import inspect
+    from .replay.recording import Recording
 
     logging.basicConfig(level=logging.INFO, format='%(message)s')
     saved, warnings.formatwarning = warnings.formatwarning, warning_line
     try:
-        report = inspect(args.mcap)
-        print(report.to_json() if args.json else report.text())
-        if args.plots or args.html:
-            from .replay.plots import PLOTS, figures, write_html, write_pngs
-            figs = figures(args.mcap, report, tuple(args.plot or PLOTS))
-            source = report.path
-            if args.plots:
-                for out in write_pngs(figs, args.plots, Path(source)):
-                    print(f'wrote {out}')
-            if args.html:
-                print(f'wrote {write_html(figs, args.html, report, Path(source))}')
-        if args.export:
-            from .replay.export import export
-            columns = export(args.mcap, args.export, args.topics)
-            print(f'wrote {args.export}: {len(columns["step [-]"])} rows x '
-                  f'{len(columns)} columns')
+        rec = Recording(args.mcap)
+        needed = _check_arguments(args, rec)          # before any message is read
+        rec.load(needed)
+        return _report(args, rec)
     except (RecordingError, ValueError) as exc:
         print(f'rths inspect: {exc}', file=sys.stderr)
         return 2
+    except OSError as exc:
+        print(f'rths inspect: cannot write {exc.filename}: {exc.strerror}', file=sys.stderr)
+        return 2
     finally:
         warnings.formatwarning = saved
+
+
+def _check_arguments(args, rec) -> list[str]:
+    """Check every output path and topic name against the recording's head; return the
+    topics the one read of the file must keep."""
+    from . import topics as t
+    from .replay.export import check_export, check_output
+    from .replay.plots import PLOT_TOPICS
+    if args.topics and not args.export:
+        raise ValueError('--topics selects what --export writes; give --export OUT too')
+    needed = [t.EVENT]
+    if args.export:
+        needed += check_export(rec, args.export, args.topics)[2]
+    if args.plots:
+        check_output(Path(args.plots), rec.path, directory=True)
+    if args.html:
+        check_output(Path(args.html), rec.path)
+    if args.plots or args.html:
+        needed += PLOT_TOPICS
+    return [n for n in dict.fromkeys(needed) if n in rec.topic_types()]
+
+
+def _report(args, rec) -> int:
+    from .replay.stats import inspect
+    report = inspect(rec)
+    print(report.to_json() if args.json else report.text())
+    if args.plots or args.html:
+        from .replay.plots import PLOTS, figures, write_html, write_pngs
+        figs = figures(rec, report, tuple(args.plot or PLOTS))
+        if args.plots:
+            for out in write_pngs(figs, args.plots, rec.path):
+                print(f'wrote {out}')
+        if args.html:
+            print(f'wrote {write_html(figs, args.html, report, rec.path)}')
+    if args.export:
+        from .replay.export import export
+        columns = export(rec, args.export, args.topics)
+        print(f'wrote {args.export}: {len(columns["step [-]"])} rows x '
+              f'{len(columns)} columns')
     flawed = report.truncated or any(s.missing or s.repeated for s in report.topics)
     return 1 if flawed else 0

@@ -7,7 +7,8 @@
 A bound B is a step (250) or a simulated lab time with its unit (0.5s, 500ms).  Replay exits
 0 when every selected message was published; verify exits 0 when every re-executed output is
 byte-identical to the recorded one, 1 at the first difference (printed with its step, topic
-and field), 2 when the file or the configuration cannot be used.
+and field), 2 when the file or the configuration cannot be used.  A file cut short is used up
+to its readable prefix, with the warning every reader gives, and either exits 1.
 """
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ import warnings
 
 from .cli import warning_line
 from .config import ConfigError
-from .recording.reader import RecordingError
+from .recording.reader import RecordingError, reports_cut_files
 
 log = logging.getLogger(__name__)
 
@@ -58,6 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         'for S seconds (default 10)')
 
 
+@reports_cut_files
 def run(args) -> int:
     logging.basicConfig(level=logging.INFO, format='%(message)s')
     saved, warnings.formatwarning = warnings.formatwarning, warning_line

@@ -7,11 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from rclpy.serialization import deserialize_message
 
 from . import topics as t
 from .froude import FroudeScaling
-from .recording.reader import read_messages, read_metadata
+from .recording.reader import McapContents, read_recording
 
 
 @dataclass
@@ -61,41 +60,64 @@ class RunSummary:
         return '\n'.join(lines)
 
 
+def end_of_run(contents: McapContents, events: list) -> str:
+    """How the run ended: its end event, else the `rths_run_end` record, else why neither is
+    there: the file is cut short (a killed recorder), or the run was interrupted (a recorder
+    stopped by a signal closes the file whole without an end record)."""
+    ends = [e for e in events if e.kind == 'end']
+    end = contents.metadata.get('rths_run_end', {})
+    if end.get('signal'):
+        return f'interrupted by {end["signal"]} after {end.get("steps", "?")} steps'
+    if ends:
+        return ends[-1].reason
+    if end:
+        return end.get('end_reason', 'ended (no reason recorded)')
+    if contents.cut:
+        return 'incomplete recording (the file is cut short; no end record)'
+    return 'interrupted (no end record)'
+
+
 def summarize(path: str | Path, froude: FroudeScaling | None = None,
               wall_time: float | None = None, dt_con: float | None = None) -> RunSummary:
-    """Summary of a run from its recording; f_out is the load cell's (lab) tension."""
+    """Summary of a run from its recording; f_out is the load cell's (lab) tension.
+
+    A cut file is summarised from its readable prefix (with the shared warning)."""
+    contents = read_recording(path, [t.BODY_STATE, t.ACTUATOR_STATE, t.EVENT])
     if froude is None or dt_con is None:
-        run = read_metadata(path).get('rths_config')
+        run = contents.metadata.get('rths_config')
         config = yaml.safe_load(run['yaml'])['/**']['ros__parameters'] if run else {}
         froude = froude or FroudeScaling(config.get('scale', 12.0), config.get('rho_full', 1025.0),
                                          config.get('rho_lab', 1000.0))
         dt_con = dt_con or config.get('dt_con_ns', 2_000_000) * 1e-9
-    heave, f_out, errors, steps, events = [], [], [], set(), []
-    end_reason = 'incomplete recording (no end event)'
-    for topic, _, payload in read_messages(path, [t.BODY_STATE, t.ACTUATOR_STATE, t.EVENT]):
-        msg = deserialize_message(payload, t.message_class(t.TOPICS[topic].type_name))
-        if topic == t.BODY_STATE:
-            heave.append(msg.position[2])
-            steps.add(msg.step)
-        elif topic == t.ACTUATOR_STATE:
-            f_out.append(msg.f_out)
-            errors.append(msg.tracking_error)
-        elif msg.kind == 'end':
-            end_reason = msg.reason
-        elif msg.kind == 'timing':
-            fields = dict(item.split('=') for item in msg.reason.split())
-            if wall_time is None:
+    actuator = contents.topics.get(t.ACTUATOR_STATE)
+    if actuator is None or not len(actuator):
+        raise ValueError(f'{path}: no actuator states recorded')
+    for topic in (t.BODY_STATE, t.ACTUATOR_STATE, t.EVENT):
+        if topic in contents.topics:
+            contents.message_type(topic)
+    body = contents.topics[t.BODY_STATE].columns() if t.BODY_STATE in contents.topics else {}
+    states = actuator.columns()
+    heave = body['position'][:, 2] if body else np.zeros(1)
+    steps = len(np.unique(body['step'])) if body else 0
+    f_out, errors = states['f_out'], states['tracking_error']
+    records = contents.topics[t.EVENT].decoded() if t.EVENT in contents.topics else []
+    events = []
+    for msg in records:
+        if msg.kind == 'end':
+            continue
+        if msg.kind == 'timing':
+            fields = dict(item.split('=', 1) for item in msg.reason.split() if '=' in item)
+            if wall_time is None and 'wall_time_s' in fields:
                 wall_time = float(fields['wall_time_s'])
             if int(fields.get('overruns', 0)):
                 events.append(f'{fields["overruns"]} real-time overruns')
         else:
             events.append(f'{msg.kind} at step {msg.step} ({msg.node}): {msg.reason}')
-    if not f_out:
-        raise ValueError(f'{path}: no actuator states recorded')
-    f_out, errors = np.array(f_out), np.array(errors)
+    if contents.cut:
+        events.append(contents.warning)
     lab = (float(f_out.mean()), float(f_out.max()), float(f_out.min()))
     full = tuple(float(froude.to_full(v, 'force')) for v in lab)
-    return RunSummary(Path(path), len(steps), len(steps) * dt_con, wall_time,
-                      float(min(heave)), float(max(heave)), lab, full,
+    return RunSummary(Path(path), steps, steps * dt_con, wall_time,
+                      float(heave.min()), float(heave.max()), lab, full,
                       float(math.sqrt(np.mean(errors ** 2))), float(np.abs(errors).max()),
-                      end_reason, events)
+                      end_of_run(contents, records), events)

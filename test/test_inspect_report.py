@@ -93,8 +93,11 @@ def test_csv_export_one_row_per_step_with_units(run, tmp_path):
     assert 'target/actuator_state.f_out [N]' in header
     assert 'target/body_state.position.heave [m]' in header
     assert 'host/fairlead_force.tension [N full]' in header
-    # one row per step 0..STEPS-1, plus the row of the last answer's target step
-    assert [int(r[0]) for r in body] == list(range(STEPS + 1))
+    # one row per control step 0..STEPS-1: the last answer, whose target step the run never
+    # reached, has no row of its own
+    assert [int(r[0]) for r in body] == list(range(STEPS))
+    state = [header.index(n) for n in header if n.startswith('target/')]
+    assert all(r[i] for r in body for i in state)         # every per-step cell is filled
     f_out = header.index('target/actuator_state.f_out [N]')
     recorded = [m for m in read_messages(run, [t.ACTUATOR_STATE])]
     from rclpy.serialization import deserialize_message
@@ -103,7 +106,7 @@ def test_csv_export_one_row_per_step_with_units(run, tmp_path):
     assert [float(r[f_out]) for r in body[:STEPS]] == values        # exact round trip
     tension = header.index('host/fairlead_force.tension [N full]')
     filled = [int(r[0]) for r in body if r[tension]]
-    assert filled == list(range(0, STEPS + 1, 5))                   # one answer per exchange
+    assert filled == list(range(0, STEPS, 5))                       # one answer per exchange
 
 
 def test_parquet_export(run, tmp_path):

@@ -24,7 +24,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from .. import topics as t
-from .export import table
+from .export import check_output, table
 from .recording import Recording
 from .stats import InspectReport
 
@@ -150,16 +150,20 @@ def step_timing(columns, report, stamps_ns=None) -> Figure:
     return fig
 
 
-def figures(path: str | Path, report: InspectReport | None = None,
+PLOT_TOPICS = (t.BODY_STATE, t.FAIRLEAD_FORCE, t.FORCE_COMMAND, t.ACTUATOR_STATE, t.STEP)
+
+
+def figures(source: str | Path | Recording, report: InspectReport | None = None,
             which: tuple[str, ...] = PLOTS) -> dict[str, Figure]:
-    rec = Recording(path)
+    """The figures `which` of a recording (a path or an open Recording)."""
+    rec = source if isinstance(source, Recording) else Recording(source)
     unknown = [w for w in which if w not in PLOTS]
     if unknown:
         raise ValueError(f'unknown plot {unknown[0]!r}; choose from {", ".join(PLOTS)}')
-    wanted = [n for n in (t.BODY_STATE, t.FAIRLEAD_FORCE, t.FORCE_COMMAND, t.ACTUATOR_STATE)
-              if n in rec.topic_types()]
-    columns = table(rec, wanted)
-    stamps = [m.log_time for m in rec.messages([t.STEP])] if t.STEP in rec.topic_types() else []
+    recorded = [n for n in PLOT_TOPICS if n in rec.topic_types()]
+    rec.load(recorded)
+    columns = table(rec, [n for n in recorded if n != t.STEP])
+    stamps = rec.contents.topics[t.STEP].log_time if t.STEP in recorded else []
     made = {}
     for name in which:
         fn = globals()[name]
@@ -174,18 +178,13 @@ def _png(fig: Figure) -> bytes:
     return buffer.getvalue()
 
 
-def _refuse(path: Path, source: Path) -> None:
-    if path.exists() and path.resolve() == source.resolve():
-        raise ValueError(f'{path} is the recording being read; refusing to write into it')
-
-
 def write_pngs(figs: dict[str, Figure], directory: str | Path, source: Path) -> list[Path]:
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     written = []
     for name, fig in figs.items():
         out = directory / f'{name}.png'
-        _refuse(out, source)
+        check_output(out, source)
         out.write_bytes(_png(fig))
         written.append(out)
     return written
@@ -195,7 +194,7 @@ def write_html(figs: dict[str, Figure], path: str | Path, report: InspectReport 
                source: Path) -> Path:
     """One self-contained page: the inspect summary and every figure (inline PNG)."""
     path = Path(path)
-    _refuse(path, source)
+    check_output(path, source)
     path.parent.mkdir(parents=True, exist_ok=True)
     parts = ['<!DOCTYPE html><html><head><meta charset="utf-8">',
              f'<title>rths run {html.escape(source.name)}</title></head><body>',

@@ -1,46 +1,34 @@
 """A run's MCAP file opened for reading only: the ROS 2 profile checked, channels and schemas
-described, messages streamed in file order or grouped by control step, and a file cut short
-(a killed run, a partial copy) read up to its last readable record with a warning that names
-the last complete step.
+described, messages in file order or grouped by control step, and a file cut short (a killed
+run, a partial copy) read up to its last readable record with the shared warning that names
+the last complete step (rths_nodes.recording.reader).
 
-The file is opened 'rb' and never written.  Nothing here imports rclpy: payloads stay bytes,
-and the step index comes straight from the CDR (rths_nodes.recording.cdr).
+Opening reads only the file's head, so arguments can be checked against its topics before
+the one pass over the messages (`load`), which every later question reuses.  The file is
+opened 'rb' and never written.  Nothing here imports rclpy: payloads stay bytes, and the
+step index comes straight from the CDR.
 """
 from __future__ import annotations
 
-import heapq
 import logging
 import warnings
-from collections import defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import Iterable, Iterator, NamedTuple
 
+import numpy as np
 import yaml
-from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
 
 from .. import topics as t
-from ..recording.cdr import stamp_and_step
-from ..recording.reader import RecordingError
-from ..recording.schema import message_definition
+from ..recording.reader import (ChannelRecord, McapContents, RecordingError, SchemaRecord,
+                                TruncatedRecordingWarning, read_head, read_recording)
+from ..recording.steps import EXCHANGE_TOPICS, PER_STEP_TOPICS, StepAccount
 
 log = logging.getLogger(__name__)
 
 PROFILE = 'ros2'
 SCHEMA_ENCODINGS = ('ros2msg', 'ros2idl')
 MESSAGE_ENCODING = 'cdr'
-# Topics with exactly one message per control step, and those of the host exchange (every N
-# steps; fairlead_force carries two at step 0: the initial force and the first answer).
-PER_STEP_TOPICS = (t.STEP, t.BODY_STATE, t.FORCE_COMMAND, t.ACTUATOR_STATE, t.BODY_WRENCH)
-EXCHANGE_TOPICS = (t.FAIRLEAD_STATE, t.FAIRLEAD_FORCE)
-# How far (in steps) a graph recording's arrival order may lag behind step order: the loop
-# QoS depth bounds how many steps any topic can have in flight.
-REORDER_WINDOW = t.QOS_DEPTH
-
-
-class TruncatedRecordingWarning(UserWarning):
-    """The file ends before its MCAP footer: only its readable prefix is used."""
 
 
 @dataclass(frozen=True)
@@ -62,67 +50,12 @@ class ChannelInfo:
         return profiles[0] if isinstance(profiles, list) and profiles else {}
 
 
-@dataclass(frozen=True)
-class RecordedMessage:
+class RecordedMessage(NamedTuple):
     topic: str
     log_time: int                   # [ns], simulated time
     step: int                       # control step k
     data: bytes                     # CDR payload exactly as recorded
-    index: int                      # position in the file [-]
-
-
-@dataclass
-class StepAccount:
-    """Which steps the messages read so far cover, per topic (for 'missing or repeated')."""
-
-    exchange_every: int
-    counts: dict[str, dict[int, int]] = field(default_factory=lambda: defaultdict(
-        lambda: defaultdict(int)))
-
-    def add(self, topic: str, step: int) -> None:
-        self.counts[topic][step] += 1
-
-    def expected(self, topic: str, step: int) -> int:
-        """How many messages a complete recording holds for `topic` at control step k."""
-        if topic in PER_STEP_TOPICS:
-            return 1
-        if topic in EXCHANGE_TOPICS:
-            if step % self.exchange_every:
-                return 0
-            return 2 if topic == t.FAIRLEAD_FORCE and step == 0 else 1
-        return 0
-
-    def checked_topics(self) -> list[str]:
-        return [n for n in PER_STEP_TOPICS + EXCHANGE_TOPICS if self.counts.get(n)]
-
-    def last_step(self) -> int:
-        """Highest control step any checked topic reached (-1 if none)."""
-        return max((max(self.counts[n]) for n in self.checked_topics()), default=-1)
-
-    def complete(self, step: int) -> bool:
-        return all(self.counts[n].get(step, 0) >= self.expected(n, step)
-                   for n in self.checked_topics())
-
-    def last_complete_step(self) -> int:
-        """Largest k such that steps 0..k are all complete (-1 if step 0 is not)."""
-        k = -1
-        while k + 1 <= self.last_step() and self.complete(k + 1):
-            k += 1
-        return k
-
-    def gaps(self, topic: str, last: int | None = None) -> tuple[list[int], list[int]]:
-        """(missing steps, repeated steps) of one checked topic over 0..last."""
-        last = self.last_step() if last is None else last
-        have = self.counts[topic]
-        missing, repeated = [], []
-        for k in range(last + 1):
-            want, got = self.expected(topic, k), have.get(k, 0)
-            if got < want:
-                missing.append(k)
-            elif got > want:
-                repeated.append(k)
-        repeated += sorted(k for k in have if k > last and have[k] > self.expected(topic, k))
-        return missing, repeated
+    index: int                      # position in the file, from 1 [-]
 
 
 def _ranges(steps: list[int]) -> str:
@@ -142,82 +75,40 @@ class Recording:
 
     Opening reads the file's head (header, metadata, schemas, channels) and checks it is a
     ROS 2 MCAP (profile 'ros2', schemas 'ros2msg'/'ros2idl', messages 'cdr'); anything else
-    raises RecordingError naming the file and what is wrong.
+    raises RecordingError naming the file and what is wrong.  `load` reads the messages.
     """
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
         if not self.path.is_file():
             raise RecordingError(f'{self.path}: no such file')
-        self.profile: str | None = None
-        self.library: str = ''
+        head = self._head = read_head(self.path)
+        self.profile: str | None = head.profile
+        self.library: str = head.library
+        if head.profile != PROFILE:
+            raise RecordingError(
+                f'{self.path}: MCAP profile is {head.profile!r}, not {PROFILE!r}: '
+                'not a ROS 2 recording (rths and rosbag2 write profile ros2)')
         self.channels: dict[int, ChannelInfo] = {}
-        self._schemas: dict[int, Schema] = {}
-        self.metadata: dict[str, dict[str, str]] = {}
-        self.truncated: str | None = None     # why the last read stopped early, or None
+        self._describe(head)
+        self.metadata: dict[str, dict[str, str]] = head.metadata
+        self.truncated: str | None = None     # why the read stopped early, or None
         self.account: StepAccount | None = None
         self.message_count = 0
-        self._scan_head_and_metadata()
+        self.contents: McapContents | None = None
         run = self.metadata.get('rths_run', {})
         self.dt_con_ns = int(run.get('dt_con_ns', 2_000_000))         # Δt_con [ns]
         self.exchange_every = int(run.get('exchange_every', 5))       # N [-]
 
     # -- the file's structure ---------------------------------------------------------------
-    def _records(self, emit_chunks: bool) -> Iterator:
-        """Records in file order; a read error ends the stream and sets self.truncated."""
-        self.truncated = None
-        try:
-            with open(self.path, 'rb') as stream:
-                reader = StreamReader(stream, skip_magic=False, emit_chunks=emit_chunks,
-                                      validate_crcs=True)
-                footer = False
-                try:
-                    for record in reader.records:
-                        if isinstance(record, Footer):
-                            footer = True
-                        yield record
-                except Exception as exc:   # noqa: BLE001  mcap raises many types on a bad file
-                    self.truncated = f'{type(exc).__name__}: {exc}'.rstrip(': ') \
-                        + f' after byte {stream.tell()}'
-                    return
-                if not footer:
-                    self.truncated = 'no MCAP footer'
-        except OSError as exc:
-            raise RecordingError(f'cannot read {self.path}: {exc.strerror}') from None
+    def _describe(self, contents: McapContents) -> None:
+        for cid, record in sorted(contents.channels.items()):
+            if cid not in self.channels:
+                self.channels[cid] = self._channel_info(record, contents.schemas)
 
-    def _scan_head_and_metadata(self) -> None:
-        first = True
-        for record in self._records(emit_chunks=True):
-            if first:
-                first = False
-                if not isinstance(record, Header):
-                    raise RecordingError(f'{self.path}: not an MCAP file (no header record)')
-                self.profile, self.library = record.profile, record.library
-                if record.profile != PROFILE:
-                    raise RecordingError(
-                        f'{self.path}: MCAP profile is {record.profile!r}, not {PROFILE!r}: '
-                        'not a ROS 2 recording (rths and rosbag2 write profile ros2)')
-            elif isinstance(record, Metadata):
-                self.metadata[record.name] = dict(record.metadata)
-            elif isinstance(record, (Schema, Channel)):
-                self._register(record)
-        if first:
-            raise RecordingError(f'{self.path}: not an MCAP file ({self.truncated})')
-        if self.truncated and not self.channels:
-            # channels live in the first chunk; read it to describe the file
-            for record in self._records(emit_chunks=False):
-                if isinstance(record, (Schema, Channel)):
-                    self._register(record)
-                elif isinstance(record, Message):
-                    break
-
-    def _register(self, record) -> None:
-        if isinstance(record, Schema):
-            self._schemas[record.id] = record
-            return
-        if record.id in self.channels:
-            return
-        schema = self._schemas.get(record.schema_id)
+    def _channel_info(self, record: ChannelRecord, schemas: dict[int, SchemaRecord]
+                      ) -> ChannelInfo:
+        schema = schemas.get(record.schema_id)
         if schema is None:
             raise RecordingError(f'{self.path}: channel {record.topic!r} refers to schema '
                                  f'{record.schema_id}, which the file does not define')
@@ -229,20 +120,17 @@ class Recording:
             raise RecordingError(
                 f'{self.path}: channel {record.topic!r} has message encoding '
                 f'{record.message_encoding!r}; a ROS 2 recording uses {MESSAGE_ENCODING!r}')
-        self.channels[record.id] = ChannelInfo(
-            record.id, record.topic, schema.name, schema.encoding, record.message_encoding,
-            schema.data.decode(errors='replace'), dict(record.metadata))
+        return ChannelInfo(record.id, record.topic, schema.name, schema.encoding,
+                           record.message_encoding, schema.data.decode(errors='replace'),
+                           dict(record.metadata))
 
     def topic_types(self) -> dict[str, str]:
         """{topic: 'package/msg/Type'} of every channel."""
         return {c.topic: c.type_name for c in self.channels.values()}
 
     def channel(self, topic: str) -> ChannelInfo:
-        for c in self.channels.values():
-            if c.topic == topic:
-                return c
-        raise RecordingError(f'{self.path}: no topic {topic!r} (recorded topics: '
-                             f'{", ".join(sorted(self.topic_types()))})')
+        """The channel of a topic; an unknown name raises RecordingError listing the topics."""
+        return self.channels[(self.contents or self._head).channel(topic).id]
 
     def check_topics(self, topics: Iterable[str] | None) -> list[str]:
         """The recorded topics named (all if None); an unknown name raises RecordingError."""
@@ -251,104 +139,107 @@ class Recording:
         return [self.channel(n).topic for n in topics]
 
     def message_type(self, topic: str):
-        """The installed Python class for a topic, checked against the file's own schema.
-
-        Raises RecordingError if the type is not installed here, or if the recorded ros2msg
-        text differs from the installed definition (the bytes would decode wrongly)."""
-        channel = self.channel(topic)
-        try:
-            cls = t.message_class(channel.type_name)
-        except (ImportError, AttributeError, ValueError):
-            raise RecordingError(
-                f'{self.path}: topic {topic!r} has schema {channel.type_name!r}, whose message '
-                'type is not installed here: cannot decode it (unknown schema)') from None
-        if channel.schema_encoding == 'ros2msg':
-            try:
-                installed = message_definition(channel.type_name)
-            except (OSError, LookupError, ValueError):
-                installed = None
-            if installed is not None and installed.strip() != channel.schema_text.strip():
-                raise RecordingError(
-                    f'{self.path}: topic {topic!r}: the recorded definition of '
-                    f'{channel.type_name} differs from the installed one; the recording was '
-                    'made with another version of the message')
-        return cls
+        """The installed Python class for a topic, checked against the file's own schema
+        (McapContents.message_type)."""
+        self.channel(topic)
+        return (self.contents or self._head).message_type(topic)
 
     # -- messages ---------------------------------------------------------------------------
-    def messages(self, topics: Iterable[str] | None = None) -> Iterator[RecordedMessage]:
-        """Every message (of `topics`, default all) in file order.
-
-        On a file cut short, stops at its last readable record and warns
+    def load(self, topics: Iterable[str] | None = None) -> McapContents:
+        """Read the file (once): payloads of `topics` (default all) kept, every message's step
+        counted.  A later call that needs more topics reads again; a cut file warns once
         (TruncatedRecordingWarning) with the last complete step."""
-        wanted = set(topics) if topics is not None else None
-        self.account = StepAccount(self.exchange_every)
-        channels: dict[int, ChannelInfo] = dict(self.channels)
-        index = 0
-        for record in self._records(emit_chunks=False):
-            if isinstance(record, (Schema, Channel)):
-                self._register(record)
-                if isinstance(record, Channel):
-                    channels[record.id] = self.channels[record.id]
-                continue
-            if not isinstance(record, Message):
-                continue
-            channel = channels.get(record.channel_id)
-            if channel is None:
-                continue
-            try:
-                _, step = stamp_and_step(record.data)
-            except Exception:   # noqa: BLE001  not an rths message: its step from the time
-                step = record.log_time // self.dt_con_ns
-            self.account.add(channel.topic, step)
-            index += 1
-            if wanted is None or channel.topic in wanted:
-                yield RecordedMessage(channel.topic, record.log_time, step, record.data, index)
-        self.message_count = index
-        if self.truncated:
-            warnings.warn(self.truncation_message(), TruncatedRecordingWarning, stacklevel=2)
+        wanted = None if topics is None else set(topics)
+        have = self.contents
+        if have is not None:
+            kept = {n for n, d in have.topics.items() if d.kept}
+            if have.topics and (wanted is None and kept == set(have.topics)
+                                or wanted is not None and wanted <= kept | _absent(have)):
+                return have
+            if wanted is not None:
+                wanted |= kept
+        first = have is None
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', TruncatedRecordingWarning)
+            contents = read_recording(self.path, wanted)
+        self.contents = contents
+        self._describe(contents)
+        self.metadata = contents.metadata
+        self.truncated = contents.truncated
+        self.account = contents.account
+        self.message_count = contents.message_count
+        if contents.cut and first:
+            warnings.warn(contents.warning, TruncatedRecordingWarning, stacklevel=3)
+        return contents
 
-    def truncation_message(self) -> str:
-        last = self.account.last_complete_step() if self.account else -1
-        where = (f'the last complete step is {last} (t = {last * self.dt_con_ns / 1e9:.3f} s)'
-                 if last >= 0 else 'no step is complete')
-        return (f'{self.path}: recording ends early ({self.truncated}); using its readable '
-                f'prefix of {self.message_count} messages: {where}')
+    def truncation_message(self) -> str | None:
+        return self.contents.warning if self.contents else None
 
-    def steps(self, topics: Iterable[str] | None = None, window: int = REORDER_WINDOW
+    def columns(self, topic: str) -> dict[str, np.ndarray]:
+        """{dotted field: values} of every message of `topic`, in file order (decoded in
+        bulk; see rths_nodes.recording.bulk)."""
+        self.message_type(topic)
+        return self.load([topic]).topics[topic].columns()
+
+    def decoded(self, topic: str) -> list:
+        """Each message of `topic` decoded on its own (rths_nodes.cdr.Decoded)."""
+        self.message_type(topic)
+        return self.load([topic]).topics[topic].decoded()
+
+    def _selected(self, topics: Iterable[str] | None):
+        contents = self.load(topics)
+        names = set(contents.topics) if topics is None else set(topics)
+        data = [d for n, d in contents.topics.items() if n in names and len(d)]
+        if not data:
+            return []
+        order = np.concatenate([d.order for d in data])
+        step = np.concatenate([d.step for d in data])
+        entries = [(d.topic, time_ns, k, payload) for d in data
+                   for time_ns, k, payload in zip(d.log_time.tolist(), d.step.tolist(),
+                                                   d.payloads())]
+        return order, step, entries
+
+    def messages(self, topics: Iterable[str] | None = None) -> Iterator[RecordedMessage]:
+        """Every message (of `topics`, default all) in file order."""
+        selected = self._selected(topics)
+        if not selected:
+            return
+        order, _, entries = selected
+        for i in np.argsort(order, kind='stable').tolist():
+            topic, time_ns, k, payload = entries[i]
+            yield RecordedMessage(topic, time_ns, k, payload, int(order[i]) + 1)
+
+    def steps(self, topics: Iterable[str] | None = None
               ) -> Iterator[tuple[int, list[RecordedMessage]]]:
         """(k, messages of step k in file order) for every step, in step order.
 
         A graph recording holds messages in arrival order, which may interleave neighbouring
-        steps; a bounded reorder buffer of `window` steps restores step order."""
-        pending: dict[int, list[RecordedMessage]] = {}
-        heap: list[int] = []
-        newest, emitted, late = -1, -1, 0
-        for msg in self.messages(topics):
-            if msg.step <= emitted:
-                late += 1
-            if msg.step not in pending:
-                pending[msg.step] = []
-                heapq.heappush(heap, msg.step)
-            pending[msg.step].append(msg)
-            newest = max(newest, msg.step)
-            while heap and heap[0] < newest - window:
-                k = heapq.heappop(heap)
-                emitted = max(emitted, k)
-                yield k, pending.pop(k)
-        while heap:
-            k = heapq.heappop(heap)
-            yield k, pending.pop(k)
-        if late:
-            log.warning('%s: %d messages arrived more than %d steps late and are out of step '
-                        'order', self.path, late, window)
+        steps; they are put back in step order (a stable sort on k, then file position)."""
+        selected = self._selected(topics)
+        if not selected:
+            return
+        order, step, entries = selected
+        index = np.lexsort((order, step))
+        sorted_steps = step[index]
+        bounds = np.flatnonzero(np.diff(sorted_steps)) + 1
+        for group in np.split(index, bounds):
+            batch = []
+            for i in group.tolist():
+                topic, time_ns, k, payload = entries[i]
+                batch.append(RecordedMessage(topic, time_ns, k, payload, int(order[i]) + 1))
+            yield batch[0].step, batch
 
     def gap_report(self) -> dict[str, tuple[list[int], list[int]]]:
-        """After a full read: {topic: (missing steps, repeated steps)} up to the last step."""
+        """{topic: (missing steps, repeated steps)} up to the last step."""
         if self.account is None:
-            for _ in self.messages():
-                pass
+            self.load(())
         return {n: self.account.gaps(n) for n in self.account.checked_topics()}
 
 
-__all__ = ['ChannelInfo', 'PER_STEP_TOPICS', 'EXCHANGE_TOPICS', 'RecordedMessage', 'Recording',
+def _absent(contents: McapContents) -> set[str]:
+    """Topics a file does not have (asking for them needs no second read)."""
+    return set(t.TOPICS) - set(contents.topics)
+
+
+__all__ = ['ChannelInfo', 'EXCHANGE_TOPICS', 'PER_STEP_TOPICS', 'RecordedMessage', 'Recording',
            'RecordingError', 'StepAccount', 'TruncatedRecordingWarning', '_ranges']

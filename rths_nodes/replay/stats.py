@@ -6,7 +6,7 @@ import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from rclpy.serialization import deserialize_message
+import numpy as np
 
 from .. import topics as t
 from .recording import Recording, RecordingError, _ranges
@@ -88,32 +88,44 @@ class InspectReport:
         return '\n'.join(lines)
 
 
-def inspect(path: str | Path) -> InspectReport:
-    rec = Recording(path)
+def end_of_run(rec: Recording, events: list) -> str:
+    """How the run ended: its end event, else its rths_run_end metadata, else why neither
+    is there (a cut file; a whole file without either was closed by an interrupt)."""
+    for e in reversed(events):
+        if e.kind == 'end':
+            return f'ended: {e.reason} at step {e.step}'
+    end = rec.metadata.get('rths_run_end')
+    if end:
+        return f'ended: {end.get("end_reason")} ({end.get("steps")} steps)'
+    if rec.truncated:
+        return 'no end event (incomplete recording: the file is cut short)'
+    return 'interrupted (no end record)'
+
+
+def inspect(source: str | Path | Recording) -> InspectReport:
+    """The inspect summary of a recording (a path, or a Recording already open)."""
+    rec = source if isinstance(source, Recording) else Recording(source)
+    contents = rec.load([t.EVENT] if t.EVENT in rec.topic_types() else ())
     stats = {c.topic: TopicStats(c.topic, c.type_name) for c in rec.channels.values()}
-    event_type = None
-    events, end_reason, wall_time = [], 'no end event (incomplete recording)', None
-    steps: set[int] = set()
-    for m in rec.messages():
-        s = stats[m.topic]
-        s.count += 1
-        s.first_step = m.step if s.first_step is None else min(s.first_step, m.step)
-        s.last_step = m.step if s.last_step is None else max(s.last_step, m.step)
-        steps.add(m.step)
-        if m.topic == t.EVENT:
-            event_type = event_type or rec.message_type(t.EVENT)
-            e = deserialize_message(m.data, event_type)
-            if e.kind == 'end':
-                end_reason = f'ended: {e.reason} at step {e.step}'
-            elif e.kind == 'timing':
-                fields = dict(item.split('=', 1) for item in e.reason.split() if '=' in item)
-                wall_time = float(fields['wall_time_s']) if 'wall_time_s' in fields else None
-                events.append(f'timing at step {e.step} ({e.node}): {e.reason}')
-            else:
-                events.append(f'{e.kind} at step {e.step} ({e.node}): {e.reason}')
+    steps = np.zeros(0, dtype=np.int64)
+    for name, data in contents.topics.items():
+        s = stats[name]
+        s.count = len(data)
+        if s.count:
+            s.first_step, s.last_step = int(data.step.min()), int(data.step.max())
+            steps = np.union1d(steps, data.step)
+    records = rec.decoded(t.EVENT) if t.EVENT in contents.topics else []
+    events, wall_time = [], None
+    for e in records:
+        if e.kind == 'end':
+            continue
+        if e.kind == 'timing':
+            fields = dict(item.split('=', 1) for item in e.reason.split() if '=' in item)
+            wall_time = float(fields['wall_time_s']) if 'wall_time_s' in fields else None
+        events.append(f'{e.kind} at step {e.step} ({e.node}): {e.reason}')
     dt = rec.dt_con_ns / 1e9
-    first, last = (min(steps), max(steps)) if steps else (None, None)
-    duration = (last - first + 1) * dt if steps else 0.0
+    first, last = (int(steps[0]), int(steps[-1])) if steps.size else (None, None)
+    duration = (last - first + 1) * dt if steps.size else 0.0
     # a cut file's incomplete tail is the truncation, reported as such, not as missing steps
     upto = rec.account.last_complete_step() if rec.truncated else None
     for topic in rec.account.checked_topics():
@@ -124,10 +136,8 @@ def inspect(path: str | Path) -> InspectReport:
             rec.message_type(s.topic)
         except RecordingError as exc:
             s.decodable = str(exc).split(': ', 1)[-1]
-    end = rec.metadata.get('rths_run_end')
-    if end and end_reason.startswith('no end'):
-        end_reason = f'ended: {end.get("end_reason")} ({end.get("steps")} steps)'
     return InspectReport(str(rec.path), rec.profile or '', rec.library, rec.path.stat().st_size,
-                         rec.message_count, len(steps), first, last, duration, dt,
-                         rec.account.last_complete_step(), rec.truncated, end_reason, wall_time,
+                         rec.message_count, int(steps.size), first, last, duration, dt,
+                         rec.account.last_complete_step(), rec.truncated,
+                         end_of_run(rec, records), wall_time,
                          sorted(stats.values(), key=lambda s: s.topic), events, rec.metadata)

@@ -29,6 +29,7 @@ from typing import Any, Iterable
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 
+from .. import cdr
 from .. import messages as msgs
 from .. import topics as t
 from ..actuator import Actuator
@@ -245,7 +246,12 @@ class _Check:
         self.result = NodeResult(node)
         self.done = False
 
-    def decode(self, topic: str, payload: bytes):
+    def decode(self, topic: str, payload: bytes) -> cdr.Decoded:
+        """A recorded input, decoded as the node decodes what it receives."""
+        return cdr.decode(t.TOPICS[topic].type_name, payload)
+
+    def message(self, topic: str, payload: bytes):
+        """The installed message object (to name the field of a difference)."""
         return deserialize_message(payload, self.types[topic])
 
     def compare(self, step: int, topic: str, produced: list, recorded: list[bytes]) -> bool:
@@ -261,8 +267,8 @@ class _Check:
                                     f'({len(recorded)} recorded vs {len(produced)})')
             data = payload(produced[i])
             if data != recorded[i]:
-                name, a, b = first_field_difference(self.decode(topic, recorded[i]),
-                                                    self.decode(topic, data))
+                name, a, b = first_field_difference(self.message(topic, recorded[i]),
+                                                    self.message(topic, data))
                 if not name:
                     return self._differ(step, topic, '(serialization)', None, None,
                                         'every field is equal but the bytes differ '
@@ -448,7 +454,7 @@ def _run_checks(rec, checks, needed, types, report) -> None:
         got: dict[str, Any] = {}
         for m in messages:
             got.setdefault(m.topic, []).append(m.data)
-        events = [deserialize_message(b, types[t.EVENT]) for b in got.get(t.EVENT, [])]
+        events = [cdr.decode(t.TOPICS[t.EVENT].type_name, b) for b in got.get(t.EVENT, [])]
         got['events'] = events
         got['event_bytes'] = list(zip(events, got.get(t.EVENT, [])))
         if k != expect:
