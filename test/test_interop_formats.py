@@ -115,3 +115,23 @@ def test_the_summary_statistics_count_what_the_file_holds(run):
     assert dict(stats.channel_message_counts) == dict(per_channel)
     assert (stats.message_start_time, stats.message_end_time) == (min(times), max(times))
     assert stats.chunk_count == len(summary.chunk_indexes) > 1
+
+
+def test_the_shared_reader_gives_what_the_mcap_library_reads(run):
+    """Messages in file order with their log times and bytes, and every data topic decoded
+    in bulk to exactly the values rclpy deserializes."""
+    from rths_nodes.recording.reader import read_recording
+    with open(run, 'rb') as stream:
+        library = [(c.topic, m.log_time, m.data) for _, c, m in make_reader(stream).iter_messages(
+            log_time_order=False)]
+    assert list(read_messages(run)) == library
+    contents = read_recording(run)
+    for topic in t.DATA_TOPICS:
+        columns = contents.topics[topic].columns()
+        for i, msg in enumerate(rclpy_decoded(run, topic)):
+            for name, values in columns.items():
+                value = msg
+                for part in name.split('.'):
+                    value = getattr(value, part)
+                value = value.encode() if isinstance(value, str) else value
+                np.testing.assert_array_equal(values[i], value, err_msg=f'{topic}.{name}')

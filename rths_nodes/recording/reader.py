@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import functools
 import mmap
+import os
 import struct
 import warnings
 import zlib
@@ -570,7 +571,7 @@ def read_ros2_messages(source: str | Path | BinaryIO, topics: Iterable[str] | No
     that reads a cut file to its readable prefix with the shared warning instead of raising.
 
     Messages come in file order."""
-    path = getattr(source, 'name', source)
+    path = source if isinstance(source, (str, os.PathLike)) else source.name
     contents = read_recording(path, topics)
     by_topic = {c.topic: c for c in contents.channels.values()}
     items = []
