@@ -14,8 +14,6 @@ from mcap.records import Channel, Message
 
 from rths_nodes import cli
 from rths_nodes import topics as t
-from rths_nodes.config import load_config
-from rths_nodes.engine import Engine
 from rths_nodes.recording import reader
 from rths_nodes.recording.reader import (EXIT_CUT_SHORT, TruncatedRecordingWarning,
                                          read_recording, read_ros2_messages)
@@ -23,17 +21,9 @@ from rths_nodes.recording.steps import StepAccount
 from rths_nodes.recording.writer import RunWriter
 from rths_nodes.summary import summarize
 
+from test_replay_bad_input import STEPS, run  # noqa: F401  the same 600-step run, small chunks
+
 ROOT = Path(__file__).resolve().parent.parent
-STEPS = 600
-
-
-@pytest.fixture(scope='module')
-def run(tmp_path_factory):
-    path = tmp_path_factory.mktemp('prefix') / 'run.mcap'
-    config = load_config(overrides={'clock': {'duration': STEPS * 0.002},
-                                    'recorder': {'chunk_size': 16384}})
-    Engine(config, path).run()
-    return path
 
 
 @pytest.fixture(scope='module')
