@@ -1,25 +1,42 @@
 #!/usr/bin/env python3
-"""Concealed-effects sweep: run `diagnose` blind on truth-plant recordings and print the table.
+"""Concealed-effects sweep: run `diagnose` blind on truth-plant recordings of two generators.
+
+The same case list runs on both generators, side by side:
+  concealed    rths_nodes/diagnosis/concealed.py: the actuator family's own kernel with twice
+               its substeps, Table-1 parameters, ideal sensors, the ramp-in recorded;
+  independent  rths_nodes/validation/truth_plant.py: a plant written without the fitted
+               kernels (own RK4 with located stick/slip events), Table-1 parameters moved by
+               up to ±15 % (seeded), a 2^20-count encoder, the record starting after the
+               pretension has settled.
+Then rows only the independent generator can make: nulls with nominal parameters and an exact
+encoder (the generator itself against the tool), and the friction laws of real benches
+(tanh-regularised, Dahl, LuGre), whose library names are regularised_friction and
+presliding_friction.
 
 FULL SWEEP (default): every library mechanism the actuator bench can reveal, on each carriage
-(fixed, moving) that can show it: near the detection limit (magnitude from
-`concealed.near_limit`: expected ΔBIC = NEAR_LIMIT_DBIC) with seeds 0–2, and well above it
-with seed 0 (there detection does not hinge on the noise realisation; the parameter errors of
-those fits are printed); two-effect combinations; 5 null cases per carriage.  95 recordings of
-18 s at 1 kHz; about 8 min with --jobs 2 on a shared 2-core machine.
-`--quick` runs the reduced set the test suite uses (strong magnitudes, one seed).
+that can show it, near its detection limit (`concealed.near_limit`, seeds 0–2) and well above
+it (seed 0); two-effect combinations; 5 nulls per carriage.  About 20 s–60 s per recording on
+a shared 2-core machine, twice the concealed-only sweep.
+`--quick`: strong magnitudes, one seed, 2 nulls per carriage, two pairs (17 cases per
+generator plus the independent-only rows).
 
-The tool sees only the CSV and config/actuator.yaml.  Columns: detection rate (the hidden
-mechanism is a finding), confusable rate (named only as confusable_with a finding), wrong
-findings, and held-out RMSE of f_out after modelling over the noise floor.
+The tool sees only the CSV and config/actuator.yaml.  Columns per generator: detection rate
+(every hidden mechanism is a finding), confusable rate (a finding or named in
+confusable_with), wrong findings, held-out RMSE of f_out after modelling over the noise floor,
+and the verdicts (a = adequate, m = missing_physics, u = unexplained).  Goals (issue 9):
+nulls 0 false alarms and `adequate`; strong effects named 100 %; final RMSE/floor ≤ 1.1 where
+the effect is in the library; `unexplained` where it is not.
 """
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import tempfile
+import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -29,23 +46,94 @@ from rths_nodes.diagnosis.concealed import Case, MAGNITUDES, cases, write_case  
 
 PAIRS = [('cable_damping', 'slack'), ('coulomb_friction', 'quadratic_friction'),
          ('time_delay', 'offset')]
+GENERATORS = ('concealed', 'independent')
+# the library's name for each friction law of the independent plant (set-valued is nominal)
+LAW_MECHANISM = {'tanh': 'regularised_friction', 'dahl': 'presliding_friction',
+                 'lugre': 'presliding_friction'}
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
+
+
+@dataclass(frozen=True)
+class Job:
+    """One recording: the case, which generator makes it, and the independent plant's
+    friction law, parameter move and sensors."""
+
+    generator: str
+    case: Case
+    law: str = 'set_valued'
+    move: float = 0.15
+    ideal: bool = False
+
+    @property
+    def truth(self) -> list[str]:
+        extra = [LAW_MECHANISM[self.law]] if self.law in LAW_MECHANISM else []
+        return sorted(set(self.case.hidden) | set(extra))
+
+
+def write_job(job: Job, directory: str) -> str:
+    """Write the recording of `job` as bench CSV; returns the path."""
+    if job.generator == 'concealed':
+        return write_case(job.case, directory)
+    from rths_nodes.validation import truth_plant as tp
+    c = job.case
+    run = tp.BenchRun(seed=c.seed, moving=c.moving, periods=c.periods)
+    if job.ideal:
+        run.encoder_counts = None            # load-cell noise stays: the floor
+    plant = tp.case_plant(c.hidden, c.seed, job.law, job.move)
+    return tp.write(f'{c.name}-independent', plant, run, directory)
+
+
+def _get(d, *keys, default=float('nan')):
+    for k in keys:
+        if not isinstance(d, dict) or k not in d:
+            return default
+        d = d[k]
+    return d
+
+
+def run_job(args) -> dict:
+    job, directory = args
+    from rths_nodes.diagnosis.families import load_model
+    from rths_nodes.diagnosis.selection import diagnose
+    family = load_model(os.path.join(ROOT, 'config', 'actuator.yaml'))
+    path = write_job(job, directory)
+    t0 = time.perf_counter()
+    r = diagnose(family, [family.load(path)])['report']
+    found = [f['mechanism'] for f in r['findings']]
+    confusable = {c['mechanism'] for f in r['findings'] for c in f.get('confusable_with', [])}
+    floor = r.get('noise_floor_primary', float('nan'))
+    if isinstance(floor, dict):
+        floor = floor.get('sigma', float('nan'))
+    final = _get(r, 'final', 'validation_rmse', 'f_out')
+    changes = [c.get('parameter', c.get('name', '?')) for c in r.get('parameter_changes', [])
+               if isinstance(c, dict)]
+    return {'generator': job.generator, 'case': job.case.name, 'label': label(job),
+            'truth': job.truth, 'hidden': job.case.hidden, 'found': found,
+            'confusable': sorted(confusable), 'verdict': r['verdict'],
+            'rmse_over_floor': float(final) / float(floor) if floor else float('nan'),
+            'parameter_changes': changes, 'seconds': time.perf_counter() - t0,
+            'parameters': {f['mechanism']: {k: v['value'] for k, v in f['parameters'].items()}
+                           for f in r['findings']}}
 
 
 def run_case(args) -> dict:
+    """`run_job` for a case of the concealed generator (what test_diagnosis_concealed uses)."""
     case, directory = args
-    from rths_nodes.diagnosis.families import load_model
-    from rths_nodes.diagnosis.selection import diagnose
-    root = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
-    family = load_model(os.path.join(root, 'config', 'actuator.yaml'))
-    path = write_case(case, directory)
-    r = diagnose(family, [family.load(path)])['report']
-    found = [f['mechanism'] for f in r['findings']]
-    confusable = {c['mechanism'] for f in r['findings'] for c in f['confusable_with']}
-    return {'case': case.name, 'hidden': sorted(case.hidden), 'truth': case.hidden, 'found': found,
-            'confusable': sorted(confusable), 'verdict': r['verdict'],
-            'rmse_over_floor': r['final']['validation_rmse']['f_out'] / r['noise_floor_primary'],
-            'parameters': {f['mechanism']: {k: v['value'] for k, v in f['parameters'].items()}
-                           for f in r['findings']}}
+    return run_job((Job('concealed', case), directory))
+
+
+def label(job: Job) -> str:
+    """The table row a job belongs to."""
+    name = job.case.name
+    carriage = 'moving' if job.case.moving else 'fixed'
+    if job.law != 'set_valued':
+        return f'{job.law} friction law-{carriage}'
+    if not job.case.hidden:
+        kind = 'null, nominal params, exact encoder' if job.ideal else 'null'
+        return f'{kind}-{carriage}'
+    if '+' in name:
+        return name
+    return '-'.join(name.split('-')[:3])
 
 
 def quick_cases() -> list[Case]:
@@ -65,82 +153,108 @@ def quick_cases() -> list[Case]:
     return out
 
 
+def independent_only() -> list[Job]:
+    """Rows only the independent plant can make."""
+    jobs = []
+    for moving in (False, True):
+        carriage = 'moving' if moving else 'fixed'
+        jobs.append(Job('independent', Case(f'null-ideal-{carriage}-s200', {}, moving, 200),
+                        move=0.0, ideal=True))
+        for law, seed in (('tanh', 210), ('dahl', 220), ('lugre', 230)):
+            jobs.append(Job('independent', Case(f'{law}-{carriage}-s{seed}', {}, moving, seed),
+                            law=law))
+    return jobs
+
+
+def _row(rs: list[dict]) -> str:
+    """n, detected, confusable, wrong, RMSE/floor, verdict counts of one group."""
+    if not rs:
+        return f'{"—":>36s}'
+    n = len(rs)
+    verdicts = ''.join(v[0] for v in sorted(r['verdict'] for r in rs))
+    rf = np.nanmean([r['rmse_over_floor'] for r in rs])
+    if not rs[0]['truth']:
+        fa = sum(r['verdict'] != 'adequate' for r in rs)
+        wrong = sum(len(r['found']) for r in rs)
+        return f'{n:2d} {"FA " + str(fa):>9s} {"":>5s} {wrong:5d} {rf:6.2f} {verdicts:>5s}'
+    det = np.mean([all(h in r['found'] for h in r['truth']) for r in rs])
+    conf = np.mean([all(h in r['found'] or h in r['confusable'] for h in r['truth'])
+                    for r in rs])
+    wrong = sum(len(set(r['found']) - set(r['truth'])) for r in rs)
+    return f'{n:2d} {det:9.2f} {conf:5.2f} {wrong:5d} {rf:6.2f} {verdicts:>5s}'
+
+
 def table(results: list[dict]) -> str:
-    groups: dict[str, list[dict]] = {}
-    for res in results:
-        name = res['case']
-        key = 'null' if not res['hidden'] else '-'.join(name.split('-')[:3]) \
-            if '+' not in name else name
-        groups.setdefault(key, []).append(res)
-    lines = [f'{"case":44s} {"n":>3s} {"detected":>9s} {"confusable":>10s} {"wrong":>6s} '
-             f'{"RMSE/floor":>10s}']
-    for key, rs in groups.items():
-        n = len(rs)
-        if key == 'null':
-            fa = sum(r['verdict'] != 'adequate' for r in rs)
-            lines.append(f'{"null (false alarms)":44s} {n:3d} {"":>9s} {"":>10s} {fa:6d} '
-                         f'{np.mean([r["rmse_over_floor"] for r in rs]):10.3f}')
-            continue
-        det = np.mean([all(h in r['found'] for h in r['hidden']) for r in rs])
-        conf = np.mean([all(h in r['found'] or h in r['confusable'] for h in r['hidden'])
-                        for r in rs])
-        wrong = sum(len(set(r['found']) - set(r['hidden'])) for r in rs)
-        lines.append(f'{key:44s} {n:3d} {det:9.2f} {conf:10.2f} {wrong:6d} '
-                     f'{np.mean([r["rmse_over_floor"] for r in rs]):10.3f}')
+    """The side-by-side table: one row per case group, one block of columns per generator."""
+    keys = list(dict.fromkeys(r['label'] for r in results))
+    head = f'{"n":>2s} {"detected":>9s} {"conf":>5s} {"wrong":>5s} {"R/F":>6s} {"verd":>5s}'
+    lines = [f'{"":44s} | {"concealed generator":^36s} | {"independent generator":^36s}',
+             f'{"case group":44s} | {head} | {head}']
+    for key in keys:
+        cols = [_row([r for r in results if r['label'] == key and r['generator'] == g])
+                for g in GENERATORS]
+        lines.append(f'{key:44s} | {cols[0]:36s} | {cols[1]:36s}')
     return '\n'.join(lines)
 
 
-def summary(results: list[dict]) -> str:
-    """Detection rate per mechanism and level (carriages pooled), false alarms on the nulls,
-    and held-out RMSE after modelling over the noise floor."""
-    lines = [f'{"mechanism":22s} {"near: detected":>15s} {"strong: detected":>17s} '
-             f'{"RMSE/floor (detected)":>22s}']
-    single = [r for r in results if len(r['hidden']) == 1]
-    for mech in dict.fromkeys(r['hidden'][0] for r in single):
-        cols = []
-        for level in ('near', 'strong'):
-            rs = [r for r in single if r['hidden'] == [mech] and f'-{level}-' in r['case']]
-            k = sum(mech in r['found'] for r in rs)
-            cols.append(f'{k}/{len(rs)} = {k / len(rs):.2f}' if rs else '-')
-        det = [r['rmse_over_floor'] for r in single if r['hidden'] == [mech] and
-               mech in r['found']]
-        rm = f'{np.mean(det):.3f} (max {np.max(det):.3f})' if det else '-'
-        lines.append(f'{mech:22s} {cols[0]:>15s} {cols[1]:>17s} {rm:>22s}')
-    nulls = [r for r in results if not r['hidden']]
-    fa = sum(r['verdict'] != 'adequate' for r in nulls)
-    lines.append(f'false alarms on nulls: {fa}/{len(nulls)}; null RMSE/floor '
-                 f'{np.mean([r["rmse_over_floor"] for r in nulls]):.3f}')
-    multi = [r for r in results if len(r['hidden']) > 1]
-    both = sum(all(h in r['found'] for h in r['hidden']) for r in multi)
-    if multi:
-        lines.append(f'two-effect cases with both effects found: {both}/{len(multi)}')
+def goals(results: list[dict]) -> str:
+    """The issue's goals, per generator."""
+    from rths_nodes.diagnosis.mechanisms import LIBRARY
+    lines = []
+    for g in GENERATORS:
+        rs = [r for r in results if r['generator'] == g]
+        if not rs:
+            continue
+        nulls = [r for r in rs if not r['truth']]
+        strong = [r for r in rs if r['truth'] and '-near-' not in r['case']]
+        inlib = [r for r in strong if all(h in LIBRARY for h in r['truth'])]
+        outlib = [r for r in strong if not all(h in LIBRARY for h in r['truth'])]
+        named = sum(all(h in r['found'] for h in r['truth']) for r in inlib)
+        at_floor = sum(r['rmse_over_floor'] <= 1.1 for r in inlib)
+        unexpl = sum(r['verdict'] == 'unexplained' for r in outlib)
+        fa = sum(r['verdict'] != 'adequate' for r in nulls)
+        lines.append(f'{g:12s} nulls: {fa}/{len(nulls)} false alarms (goal 0); strong effects '
+                     f'in the library named: {named}/{len(inlib)} (goal all); final RMSE/floor '
+                     f'≤ 1.1: {at_floor}/{len(inlib)}; effects outside the library called '
+                     f'unexplained: {unexpl}/{len(outlib)}')
     return '\n'.join(lines)
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true', help='the reduced test-suite set')
+    parser.add_argument('--quick', action='store_true', help='the reduced set')
     parser.add_argument('--jobs', type=int, default=2)
     parser.add_argument('--only', nargs='*', help='mechanisms to include (full sweep)')
+    parser.add_argument('--generator', choices=GENERATORS + ('both',), default='both')
+    parser.add_argument('--out', help='also write the table and goals to this file')
     args = parser.parse_args(argv)
     if args.quick:
         todo = quick_cases()
     else:
         from rths_nodes.diagnosis.families import load_model
-        root = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
-        family = load_model(os.path.join(root, 'config', 'actuator.yaml'))
+        family = load_model(os.path.join(ROOT, 'config', 'actuator.yaml'))
         todo = cases(family, mechanisms=args.only, pairs=PAIRS)
+    gens = GENERATORS if args.generator == 'both' else (args.generator,)
+    jobs = [Job(g, c) for c in todo for g in gens]
+    if 'independent' in gens and not args.only:
+        jobs += independent_only()
+    t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        with ProcessPoolExecutor(args.jobs) as pool:
-            results = list(pool.map(run_case, [(c, tmp) for c in todo]))
+        with ProcessPoolExecutor(max(1, min(args.jobs, 2))) as pool:
+            results = list(pool.map(run_job, [(j, tmp) for j in jobs]))
+    wall = time.perf_counter() - t0
     for r in results:
-        print(f'{r["case"]:44s} truth {r["truth"]} found {r["found"]} confusable '
-              f'{r["confusable"]} {r["parameters"]}')
+        print(f'{r["generator"]:11s} {r["case"]:44s} truth {r["truth"]} verdict {r["verdict"]} '
+              f'found {r["found"]} confusable {r["confusable"]} R/F {r["rmse_over_floor"]:.2f} '
+              f'changes {r["parameter_changes"]} {r["parameters"]} ({r["seconds"]:.0f} s)')
+    text = f'{table(results)}\n\n{goals(results)}\n\n{len(results)} recordings, wall time ' \
+           f'{wall / 60:.1f} min with --jobs {min(args.jobs, 2)}'
     print()
-    print(table(results))
-    print()
-    print(summary(results))
-    return 0
+    print(text)
+    if args.out:
+        with open(args.out, 'w') as fh:
+            fh.write(text + '\n')
+    return 0 if all(math.isfinite(r['rmse_over_floor']) for r in results) else 1
 
 
 if __name__ == '__main__':
