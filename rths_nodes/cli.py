@@ -18,6 +18,8 @@ command and its options."""
 
 SUBCOMMANDS = {
     'run': ('rths_nodes.run_cli', 'run the virtual RTHS in one process (the engine)'),
+    'reference': ('rths_nodes.reference_cli',
+                  'the monolithic solution (body and MoorDyn coupled directly) a run stands for'),
     'sysid': ('rths_nodes.sysid.cli', 'actuator system identification from bench tests'),
     'diagnose': ('rths_nodes.diagnosis.cli', 'locate and model a simulation/recording mismatch'),
     'replay': ('rths_nodes.replay_cli', 'republish or verify an MCAP recording'),
