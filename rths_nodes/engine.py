@@ -132,10 +132,7 @@ class Engine:
             self.mooring.close()
             wall = time.perf_counter() - start
             if self.writer is not None:
-                last = max(completed - 1, 0)
-                self._record(t.EVENT, last, msgs.event_msg, sch, last, 'clock', 'end', end_reason)
-                self.writer.close({'rths_run_end': {'steps': str(completed),
-                                                    'end_reason': end_reason}})
+                self.writer.end_run(sch, completed, 'clock', end_reason)
         return EngineResult(completed, wall, end_reason,
                             self.writer.path if self.writer else None, self.mooring.solve_time,
                             self.mooring.exchanges, step_times)

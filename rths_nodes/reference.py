@@ -147,11 +147,7 @@ class ReferenceSolution:
             self.mooring.close()
             wall = time.perf_counter() - start
             if self.writer is not None:
-                last = max(completed - 1, 0)
-                self._record(t.EVENT, last, msgs.event_msg, sch, last, 'reference', 'end',
-                             end_reason)
-                self.writer.close({'rths_run_end': {'steps': str(completed),
-                                                    'end_reason': end_reason}})
+                self.writer.end_run(sch, completed, 'reference', end_reason)
         return ReferenceResult(completed, wall, end_reason,
                                self.writer.path if self.writer else None,
                                sch.dt_con_ns * 1e-9, heave[:completed], tension[:completed])

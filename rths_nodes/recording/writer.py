@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from ..topics import QOS_DEPTH, TOPICS
+from ..topics import EVENT, QOS_DEPTH, TOPICS
 from .mcap_file import McapFileWriter
 from .schema import message_definition
 
@@ -67,6 +67,15 @@ class RunWriter:
     def flush(self) -> None:
         """Write the current chunk out (the recorder calls this every few hundred steps)."""
         self._writer.flush_chunk()
+
+    def end_run(self, schedule, steps: int, node: str, end_reason: str) -> None:
+        """Close the recording of a run stepped in one process (engine, reference): the
+        `end` event of its last step in `node`'s name, then the rths_run_end metadata."""
+        from ..messages import event_msg
+        last = max(steps - 1, 0)
+        self.write(EVENT, schedule.time_ns(last),
+                   event_msg(schedule, last, node, 'end', end_reason))
+        self.close({'rths_run_end': {'steps': str(steps), 'end_reason': end_reason}})
 
     def close(self, metadata: dict[str, dict[str, str]] | None = None) -> None:
         if self.closed:
