@@ -22,6 +22,8 @@ SUBCOMMANDS = {
                   'the monolithic solution (body and MoorDyn coupled directly) a run stands for'),
     'sysid': ('rths_nodes.sysid.cli', 'actuator system identification from bench tests'),
     'diagnose': ('rths_nodes.diagnosis.cli', 'locate and model a simulation/recording mismatch'),
+    'metrics': ('rths_nodes.metrics_cli',
+                'how accurate a hybrid run is: force tracking, and against a reference'),
     'replay': ('rths_nodes.replay_cli', 'republish or verify an MCAP recording'),
     'inspect': ('rths_nodes.inspect_cli', 'summarise and plot an MCAP recording'),
 }

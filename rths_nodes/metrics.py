@@ -7,8 +7,13 @@ monolithic reference solution) and the signal y that should follow it, sampled e
     J1  time delay [s]: the lag of the peak of the cross-correlation of y with r, refined
         between samples by a parabola through the peak and its two neighbours; > 0 when y
         lags r.
-    J2  normalised RMS error [%]: 100 · RMS(y − r) / RMS(r).
-    J3  normalised peak error [%]: 100 · max|y − r| / max|r|.
+    J2  normalised RMS error [%]: 100 · RMS(y − r) / RMS(r − r̄).
+    J3  normalised peak error [%]: 100 · max|y − r| / max|r − r̄|.
+
+The benchmark's signals swing about zero; a line force swings about its pretension, whose
+size would hide any error (0.4 % of a 230 N pretension is 1 N).  So J2 and J3 are normalised
+by the reference's dynamic part, r − r̄ (r̄ its mean): the benchmark's definition wherever
+r̄ = 0, and the same meaning for a force about a pretension or a motion about an offset.
 
 and the tracking indicator of Mercan & Ricles (2007): the area the synchronisation-subspace
 curve (y against r) encloses, accumulated sample by sample with the trapezoidal rule,
@@ -63,21 +68,24 @@ def time_delay(reference, measured, dt: float, max_delay: float | None = None) -
     return float((lags[i] + shift) * dt)
 
 
+def _dynamic_part(r: np.ndarray, figure: str) -> np.ndarray:
+    swing = r - r.mean()
+    if not np.any(swing):
+        raise ValueError(f'the reference is constant: {figure} is undefined')
+    return swing
+
+
 def nrms_error(reference, measured) -> float:
-    """J2 [%]: RMS of the error over the RMS of the reference."""
+    """J2 [%]: RMS of the error over the RMS of the reference's dynamic part."""
     r, y = _pair(reference, measured)
-    scale = np.sqrt(np.mean(r ** 2))
-    if scale == 0:
-        raise ValueError('the reference is zero everywhere: J2 is undefined')
+    scale = np.sqrt(np.mean(_dynamic_part(r, 'J2') ** 2))
     return float(100.0 * np.sqrt(np.mean((y - r) ** 2)) / scale)
 
 
 def peak_error(reference, measured) -> float:
-    """J3 [%]: largest error over the largest reference magnitude."""
+    """J3 [%]: largest error over the largest swing of the reference about its mean."""
     r, y = _pair(reference, measured)
-    scale = np.max(np.abs(r))
-    if scale == 0:
-        raise ValueError('the reference is zero everywhere: J3 is undefined')
+    scale = np.max(np.abs(_dynamic_part(r, 'J3')))
     return float(100.0 * np.max(np.abs(y - r)) / scale)
 
 

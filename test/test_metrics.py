@@ -32,15 +32,26 @@ def test_j1_returns_the_delay_between_samples(delay):
 def test_j2_and_j3_of_a_pure_gain_are_the_gain_error():
     spec, f, n = band_limited()
     r = delayed(spec, f, n, 0.0)
+    r -= r.mean()
     assert metrics.nrms_error(r, 1.05 * r) == pytest.approx(5.0, rel=1e-9)
     assert metrics.peak_error(r, 0.9 * r) == pytest.approx(10.0, rel=1e-9)
+
+
+def test_j2_and_j3_measure_a_force_against_its_swing_not_its_pretension():
+    spec, f, n = band_limited()
+    swing = delayed(spec, f, n, 0.0)
+    swing -= swing.mean()
+    r = 230.0 + swing                       # a line force about its pretension [N]
+    y = 230.0 + 1.05 * swing
+    assert metrics.nrms_error(r, y) == pytest.approx(5.0, rel=1e-9)
+    assert metrics.peak_error(r, y) == pytest.approx(5.0, rel=1e-9)
 
 
 def test_j2_of_white_noise_is_its_rms_over_the_signals():
     spec, f, n = band_limited()
     r = delayed(spec, f, n, 0.0)
     noise = 0.03 * np.std(r) * np.random.default_rng(5).standard_normal(n)
-    expected = 100 * np.sqrt(np.mean(noise ** 2) / np.mean(r ** 2))
+    expected = 100 * np.sqrt(np.mean(noise ** 2) / np.var(r))
     assert metrics.nrms_error(r, r + noise) == pytest.approx(expected, rel=1e-9)
     assert metrics.time_delay(r, r + noise, DT) == pytest.approx(0.0, abs=0.05 * DT)
 
@@ -78,7 +89,8 @@ def test_tracking_gives_every_figure_with_its_unit():
 
 
 @pytest.mark.parametrize('r, y, message', [
-    (np.zeros(10), np.zeros(10), 'zero everywhere'),
+    (np.zeros(10), np.zeros(10), 'constant'),
+    (np.full(10, 230.0), np.full(10, 231.0), 'constant'),
     (np.ones(10), np.ones(9), 'same length'),
     (np.array([1.0, np.nan, 2.0]), np.ones(3), 'finite'),
 ])
