@@ -14,10 +14,8 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-import warnings
 from pathlib import Path
 
-from .cli import warning_line
 from .recording.reader import reports_cut_files
 
 log = logging.getLogger(__name__)
@@ -45,7 +43,6 @@ def run(args) -> int:
     from .replay.recording import Recording
 
     logging.basicConfig(level=logging.INFO, format='%(message)s')
-    saved, warnings.formatwarning = warnings.formatwarning, warning_line
     try:
         rec = Recording(args.mcap)
         needed = _check_arguments(args, rec)          # before any message is read
@@ -57,8 +54,6 @@ def run(args) -> int:
     except OSError as exc:
         print(f'rths inspect: cannot write {exc.filename}: {exc.strerror}', file=sys.stderr)
         return 2
-    finally:
-        warnings.formatwarning = saved
 
 
 def _check_arguments(args, rec) -> list[str]:

@@ -16,9 +16,7 @@ import argparse
 import logging
 import os
 import sys
-import warnings
 
-from .cli import warning_line
 from .config import ConfigError
 from .recording.reader import RecordingError, reports_cut_files
 
@@ -62,14 +60,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 @reports_cut_files
 def run(args) -> int:
     logging.basicConfig(level=logging.INFO, format='%(message)s')
-    saved, warnings.formatwarning = warnings.formatwarning, warning_line
     try:
         return _verify(args) if args.verify else _replay(args)
     except (RecordingError, ConfigError, ValueError) as exc:
         print(f'rths replay: {exc}', file=sys.stderr)
         return 2
-    finally:
-        warnings.formatwarning = saved
 
 
 def _verify(args) -> int:

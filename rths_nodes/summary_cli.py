@@ -5,9 +5,7 @@ prefix is summarised, with the warning every reader gives).
 """
 import argparse
 import sys
-import warnings
 
-from .cli import warning_line
 from .recording.reader import RecordingError, reports_cut_files
 from .summary import summarize
 
@@ -17,14 +15,11 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('mcap', metavar='RUN.mcap', help='the recording (never modified)')
     args = parser.parse_args(argv)
-    saved, warnings.formatwarning = warnings.formatwarning, warning_line
     try:
         print(summarize(args.mcap).text())
     except (RecordingError, ValueError) as exc:
         print(f'rths: cannot summarise the run: {exc}', file=sys.stderr)
         return 1
-    finally:
-        warnings.formatwarning = saved
     return 0
 
 

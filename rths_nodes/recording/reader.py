@@ -538,31 +538,50 @@ def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
 
 class Ros2Message:
     """One message as mcap_ros2.reader.read_ros2_messages yields it: schema, channel,
-    log_time_ns [ns], data (CDR bytes) and ros_msg, deserialized with the installed message
-    class when first asked for."""
+    log_time_ns [ns], data (CDR bytes) and ros_msg, decoded with the file's own schema (as
+    mcap_ros2 does, so an older message layout still reads) when first asked for."""
 
-    __slots__ = ('schema', 'channel', 'log_time_ns', 'data', '_msg')
+    __slots__ = ('schema', 'channel', 'log_time_ns', 'data', '_decode', '_msg')
 
     def __init__(self, schema: SchemaRecord | None, channel: ChannelRecord, log_time_ns: int,
-                 data: bytes):
+                 data: bytes, decode: Callable[[bytes], object]):
         self.schema, self.channel = schema, channel
-        self.log_time_ns, self.data, self._msg = log_time_ns, data, None
+        self.log_time_ns, self.data = log_time_ns, data
+        self._decode, self._msg = decode, None
 
     @property
     def ros_msg(self):
         if self._msg is None:
-            from rclpy.serialization import deserialize_message
-
-            from ..topics import message_class
-            if self.schema is None:
-                raise RecordingError(f'{self.channel.topic}: the channel has no schema')
-            try:
-                cls = message_class(self.schema.name)
-            except (ImportError, AttributeError, ValueError):
-                raise RecordingError(f'{self.channel.topic}: message type '
-                                     f'{self.schema.name!r} is not installed here') from None
-            self._msg = deserialize_message(self.data, cls)
+            self._msg = self._decode(self.data)
         return self._msg
+
+
+class _SchemaDecoder:
+    """bytes -> message object of one channel, built (once) from the file's own schema."""
+
+    def __init__(self, schema: SchemaRecord | None, channel: ChannelRecord):
+        self.schema, self.channel, self.decoder = schema, channel, None
+
+    def __call__(self, data: bytes):
+        if self.decoder is None:
+            self.decoder = self._build()
+        return self.decoder(data)
+
+    def _build(self):
+        schema, channel = self.schema, self.channel
+        if schema is None:
+            raise RecordingError(f'{channel.topic}: the channel has no schema to decode it')
+        with warnings.catch_warnings():   # mcap_ros2's import warns about its ROS 1 twin
+            warnings.simplefilter('ignore', DeprecationWarning)
+            from mcap.records import Schema
+            from mcap_ros2.decoder import DecoderFactory
+        found = DecoderFactory().decoder_for(channel.message_encoding, Schema(
+            id=schema.id, name=schema.name, encoding=schema.encoding, data=schema.data))
+        if found is None:
+            raise RecordingError(f'{channel.topic}: cannot decode {schema.encoding!r} schema '
+                                 f'{schema.name!r} with message encoding '
+                                 f'{channel.message_encoding!r}')
+        return found
 
 
 def read_ros2_messages(source: str | Path | BinaryIO, topics: Iterable[str] | None = None
@@ -580,12 +599,13 @@ def read_ros2_messages(source: str | Path | BinaryIO, topics: Iterable[str] | No
             continue
         channel = by_topic[data.topic]
         schema = contents.schemas.get(channel.schema_id)
+        decode = _SchemaDecoder(schema, channel)
         for order, log_time, payload in zip(data.order.tolist(), data.log_time.tolist(),
                                             data.payloads()):
-            items.append((order, schema, channel, log_time, payload))
+            items.append((order, schema, channel, log_time, payload, decode))
     items.sort(key=lambda item: item[0])
-    for _, schema, channel, log_time, payload in items:
-        yield Ros2Message(schema, channel, log_time, payload)
+    for _, schema, channel, log_time, payload, decode in items:
+        yield Ros2Message(schema, channel, log_time, payload, decode)
 
 
 # -- exit status --------------------------------------------------------------------------
@@ -598,15 +618,19 @@ def _note_cut(contents: McapContents) -> None:
 
 
 def reports_cut_files(run: Callable[..., int]) -> Callable[..., int]:
-    """Decorate a command's entry point: if it read a cut file and would exit 0, it exits
-    EXIT_CUT_SHORT instead (any other status is kept)."""
+    """Decorate a command's entry point: warnings print as one 'rths: warning: ...' line,
+    and if it read a cut file and would exit 0, it exits EXIT_CUT_SHORT instead (any other
+    status is kept)."""
     @functools.wraps(run)
     def wrapped(*args, **kwargs):
+        from ..cli import warning_line
         cut: list[str] = []
         _trackers.append(cut)
+        saved, warnings.formatwarning = warnings.formatwarning, warning_line
         try:
             code = int(run(*args, **kwargs) or 0)
         finally:
+            warnings.formatwarning = saved
             _trackers.remove(cut)
         return EXIT_CUT_SHORT if cut and code == 0 else code
     return wrapped
