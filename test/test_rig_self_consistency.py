@@ -87,7 +87,7 @@ def test_nominal_model_reproduces_the_recorded_state_to_the_noise(engine_run):
     # what the per-sample model did before: the last substep's torque held over the step
     per_sample = BenchRecording(rec.path, rec.t, rec.tau_in, rec.f_out, rec.theta, rec.z)
     held, _, f_held = simulate_recording(p, per_sample, 2)
-    assert np.sqrt(np.mean(residuals(rec, held, f_held)[0] ** 2)) > 10.0 * NOISE
+    assert np.sqrt(np.mean(residuals(rec, held, f_held)[0] ** 2)) > 5.0 * NOISE
 
 
 def fit_and_compare(run, out):

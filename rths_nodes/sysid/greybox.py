@@ -26,7 +26,8 @@ the first `warmup` seconds are left out of the cost (initial stick state).  The 
 the rig itself carries the torque of every controller substep (the controller changes it
 within a control step, and the state is recorded at the step's end): it is replayed at that
 rate, one plant substep per controller substep, z where the actuator held it, exactly as the
-actuator ran; other recordings hold each sample's torque over its interval (`substeps`).
+actuator ran; other recordings hold each sample's torque over its interval (`substeps`) while
+a moving carriage moves on within it (`simulate_recording`).
 """
 from __future__ import annotations
 
@@ -169,21 +170,64 @@ class Problem:
             self.sigma_theta = max(float(np.sqrt(np.mean(et ** 2) * c)), 1e-15)
 
 
+CARRIAGE_LINE = 1e3     # a carriage line: periodogram power above this × the noise level [-]
+CARRIAGE_MARGIN = 5.0   # low-pass cutoff / highest carriage line [-]
+
+
+def carriage_input(z: np.ndarray, dt: float) -> np.ndarray:
+    """The measured carriage displacement z [m] as the model's input: low-passed (4th-order
+    Butterworth, zero phase) at CARRIAGE_MARGIN × the highest frequency where z's
+    Hann-windowed periodogram stands CARRIAGE_LINE above its noise level (the median above a
+    quarter of the sample rate).  The sensor's noise is an input error that k_cable
+    multiplies (2 µm is 0.8 N at Table 1's stiffness) and, left in, biases b and τ_c; the
+    carriage's own motion lies far below the cutoff.  Unchanged when the cutoff would pass
+    0.4 × the sample rate (nothing to remove) or the record is too short to filter."""
+    from scipy.signal import butter, sosfiltfilt
+    n = z.shape[0]
+    if n < 256 or np.ptp(z) == 0.0:
+        return z
+    x = np.arange(n)
+    d = z - np.polyval(np.polyfit(x, z, 1), x)
+    power = np.abs(np.fft.rfft(d * np.hanning(n))) ** 2
+    freq = np.fft.rfftfreq(n, dt)
+    level = float(np.median(power[freq > 0.25 / dt]))
+    lines = np.flatnonzero(power > CARRIAGE_LINE * level)
+    if level == 0.0 or lines.size == 0:
+        return z
+    cutoff = CARRIAGE_MARGIN * max(float(freq[lines[-1]]), 1.0 / (n * dt))
+    if cutoff >= 0.4 / dt:
+        return z
+    sos = butter(4, cutoff, fs=1.0 / dt, output='sos')
+    return np.ascontiguousarray(sosfiltfilt(sos, z, padlen=min(n - 1, int(3.0 / (cutoff * dt)))))
+
+
 def simulate_recording(p: MotorCableParams, rec: BenchRecording, substeps: int):
     """(θ [rad], θ̇ [rad/s], f_out [N]) of Eq. 3 at the recording's samples, from rest at the
     static angle of the first ten samples' mean force.  Substep torques, when recorded, are
-    replayed one plant substep each (BenchRecording.substep_inputs); otherwise each sample's
-    torque and z are held over its interval in `substeps` substeps."""
-    z = np.zeros_like(rec.tau_in) if rec.z is None else rec.z
-    theta0 = p.equilibrium_angle(float(np.mean(rec.f_out[:10])), float(z[0]))
+    replayed one plant substep each (BenchRecording.substep_inputs).  Otherwise each
+    sample's torque is held over its interval (a DAC's zero-order hold) in `substeps`
+    substeps, and a moving carriage (`carriage_input`) moves on within the interval: each
+    substep holds z interpolated to its midpoint.  The load cell reads k_cable·(z + r·θ) at
+    the sample instants."""
     fine = rec.substep_inputs()
-    if fine is None:
+    if fine is None and rec.z is None:
+        z = np.zeros_like(rec.tau_in)
+        theta0 = p.equilibrium_angle(float(np.mean(rec.f_out[:10])), 0.0)
         return simulate(rec.tau_in, z, rec.dt, substeps, p.as_array(), theta0, 0.0)
-    tau, z_fine, _, h = fine
-    s = rec.tau_sub.shape[1]
+    if fine is None:
+        z = carriage_input(rec.z, rec.dt)
+        s = int(substeps)
+        ahead = np.append(z[1:], 2.0 * z[-1] - z[-2]) - z
+        tau = np.repeat(rec.tau_in, s)
+        z_fine = (z[:, None] + ahead[:, None] * ((np.arange(s) + 0.5) / s)).ravel()
+        h = rec.dt / s
+    else:
+        z = np.zeros_like(rec.tau_in) if rec.z is None else rec.z
+        tau, z_fine, _, h = fine
+        s = rec.tau_sub.shape[1]
+    theta0 = p.equilibrium_angle(float(np.mean(rec.f_out[:10])), float(z[0]))
     theta, theta_dot, _ = simulate(tau, z_fine, h, 1, p.as_array(), theta0, 0.0)
     theta, theta_dot = theta[::s], theta_dot[::s]
-    # the load cell reads the line at the step's end, with the far end where it then is
     return theta, theta_dot, p.cable_stiffness * (z + p.pulley_radius * theta)
 
 
