@@ -136,7 +136,8 @@ def test_a_whole_file_gives_no_warning_and_exit_zero(run):
     (['--export', '{tmp}'], '{tmp}: is a directory'),
     (['--plots', '{file}'], '{file}: is not a directory'),
     (['--html', '{file}/page.html'], '{file} is not a directory'),
-    (['--export', '{tmp}/x.csv', '--topics', 'no/such_topic'], "'no/such_topic' is not a per-step data topic"),
+    (['--export', '{tmp}/x.csv', '--topics', 'no/such_topic'],
+     "'no/such_topic' is not a per-step data topic"),
     (['--topics', t.BODY_STATE], '--topics selects what --export writes'),
 ])
 def test_bad_arguments_fail_before_any_reading(run, tmp_path, monkeypatch, capsys, args,
