@@ -200,6 +200,10 @@ def test_interrupt_or_kill_leaves_no_orphans_and_a_readable_mcap(tmp_path, ros_e
     with open(out, 'rb') as stream:
         summary = make_reader(stream).get_summary()
     assert summary is not None and summary.statistics.message_count > 5 * n
+    # and it says the run was interrupted, by which signal (the launcher's death reaches the
+    # nodes as SIGTERM)
+    assert summarize(out).end_reason.startswith(
+        'interrupted by ' + ('SIGTERM' if launcher_only else 'SIGINT'))
 
 
 def test_real_time_priority_puts_every_node_under_sched_fifo(tmp_path, ros_env):

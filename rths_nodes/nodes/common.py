@@ -182,14 +182,20 @@ class RthsNode(Node):
         """Release what the core holds (files, MoorDyn); called once on the way out."""
 
 
+STOPPED_BY: list[str] = []   # the signal that stopped this process ('SIGINT', 'SIGTERM')
+
+
 def prepare_process() -> None:
     """A node process ends cleanly on Ctrl-C, on SIGTERM and when its launcher dies."""
     _die_with_parent()
+    signal.signal(signal.SIGINT, _stop_like_ctrl_c)
     signal.signal(signal.SIGTERM, _stop_like_ctrl_c)
 
 
 def _stop_like_ctrl_c(signum, frame):
-    """SIGTERM (the launcher's, or the parent-death signal) ends a node as Ctrl-C does."""
+    """SIGINT (Ctrl-C) and SIGTERM (the launcher's, or the parent-death signal) end a node
+    as Ctrl-C does; which one it was is kept in STOPPED_BY (the recorder records it)."""
+    STOPPED_BY.append(signal.Signals(signum).name)
     raise KeyboardInterrupt
 
 

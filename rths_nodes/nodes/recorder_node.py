@@ -13,7 +13,7 @@ from ..recording.ledger import StepLedger
 from ..recording.writer import RunWriter
 from ..config import load_config
 from ..run_metadata import run_metadata
-from .common import READY, RthsNode, spin_node
+from .common import READY, STOPPED_BY, RthsNode, spin_node
 
 FLUSH_EVERY = 500   # steps
 
@@ -61,7 +61,14 @@ class RecorderNode(RthsNode):
         self.finished = True
 
     def close(self):
-        self.writer.close()
+        """Close the file; a run stopped by a signal before its end event says so in the
+        rths_run_end metadata (the signal and the steps recorded whole)."""
+        interrupted = None
+        if not self.finished:
+            interrupted = {'rths_run_end': {
+                'signal': STOPPED_BY[0] if STOPPED_BY else 'an external shutdown',
+                'steps': str(self.ledger.next_complete)}}
+        self.writer.close(interrupted)
         self.get_logger().info(f'closed {self.writer.path} ({self.writer.count} messages)')
 
 
