@@ -10,7 +10,7 @@ import yaml
 
 from . import topics as t
 from .froude import FroudeScaling
-from .recording.reader import McapContents, read_recording
+from .recording.reader import read_recording, run_end
 
 
 @dataclass
@@ -60,23 +60,6 @@ class RunSummary:
         return '\n'.join(lines)
 
 
-def end_of_run(contents: McapContents, events: list) -> str:
-    """How the run ended: its end event, else the `rths_run_end` record, else why neither is
-    there: the file is cut short (a killed recorder), or the run was interrupted (a recorder
-    stopped by a signal closes the file whole without an end record)."""
-    ends = [e for e in events if e.kind == 'end']
-    end = contents.metadata.get('rths_run_end', {})
-    if end.get('signal'):
-        return f'interrupted by {end["signal"]} after {end.get("steps", "?")} steps'
-    if ends:
-        return ends[-1].reason
-    if end:
-        return end.get('end_reason', 'ended (no reason recorded)')
-    if contents.cut:
-        return 'incomplete recording (the file is cut short; no end record)'
-    return 'interrupted (no end record)'
-
-
 def summarize(path: str | Path, froude: FroudeScaling | None = None,
               wall_time: float | None = None, dt_con: float | None = None) -> RunSummary:
     """Summary of a run from its recording; f_out is the load cell's (lab) tension.
@@ -120,4 +103,4 @@ def summarize(path: str | Path, froude: FroudeScaling | None = None,
     return RunSummary(Path(path), steps, steps * dt_con, wall_time,
                       float(heave.min()), float(heave.max()), lab, full,
                       float(math.sqrt(np.mean(errors ** 2))), float(np.abs(errors).max()),
-                      end_of_run(contents, records), events)
+                      run_end(contents.metadata, contents.cut, records), events)

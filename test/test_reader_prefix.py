@@ -19,6 +19,7 @@ from rths_nodes.recording.reader import (EXIT_CUT_SHORT, TruncatedRecordingWarni
                                          read_recording, read_ros2_messages)
 from rths_nodes.recording.steps import StepAccount
 from rths_nodes.recording.writer import RunWriter
+from rths_nodes.replay.stats import inspect
 from rths_nodes.summary import summarize
 
 from test_replay_bad_input import STEPS, run  # noqa: F401  the same 600-step run, small chunks
@@ -173,15 +174,18 @@ def _copy(src, dst, end_metadata=None, keep_end_event=False):
     return dst
 
 
-def test_summary_of_an_interrupted_run(run, tmp_path):
+def test_summary_and_inspect_of_an_interrupted_run(run, tmp_path):
     assert summarize(run).end_reason == 'completed'
+    assert inspect(run).end_reason == f'ended: completed at step {STEPS - 1}'
     stopped = _copy(run, tmp_path / 'stopped.mcap')
     assert summarize(stopped).end_reason == 'interrupted (no end record)'
+    assert inspect(stopped).end_reason == 'interrupted (no end record)'
+    # what the graph's recorder writes when a signal stops it before the run's end
     signalled = _copy(run, tmp_path / 'signalled.mcap',
-                      {'rths_run_end': {'end_reason': 'interrupted', 'signal': 'SIGTERM',
-                                        'steps': '412'}})
+                      {'rths_run_end': {'signal': 'SIGTERM', 'steps': '412'}})
     assert summarize(signalled).end_reason == 'interrupted by SIGTERM after 412 steps'
     assert 'run:                 interrupted by SIGTERM' in summarize(signalled).text()
+    assert inspect(signalled).end_reason == 'interrupted by SIGTERM after 412 steps'
 
 
 def test_step_account_matches_a_step_by_step_count():

@@ -207,6 +207,23 @@ class McapContents:
                            self.last_complete_step(), self.dt_con_ns)
 
 
+def run_end(metadata: dict[str, dict[str, str]], cut: bool, events: list) -> str:
+    """How a run ended, from its recording: stopped by a signal (the recorder's rths_run_end
+    record names it), else its last `end` event, else the end_reason of rths_run_end, else
+    why there is no end record: a cut file, or a run interrupted without saying how."""
+    end = metadata.get('rths_run_end', {})
+    if end.get('signal'):
+        return f'interrupted by {end["signal"]} after {end.get("steps", "?")} steps'
+    ends = [e for e in events if e.kind == 'end']
+    if ends:
+        return ends[-1].reason
+    if end.get('end_reason'):
+        return end['end_reason']
+    if cut:
+        return 'incomplete recording (the file is cut short; no end record)'
+    return 'interrupted (no end record)'
+
+
 def cut_warning(path, reason: str, messages: int, last_complete: int, dt_con_ns: int) -> str:
     where = (f'the last complete step is {last_complete} '
              f'(t = {last_complete * dt_con_ns / 1e9:.3f} s)'

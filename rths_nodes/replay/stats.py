@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import topics as t
+from ..recording.reader import run_end
 from .recording import Recording, RecordingError, _ranges
 
 
@@ -89,17 +90,16 @@ class InspectReport:
 
 
 def end_of_run(rec: Recording, events: list) -> str:
-    """How the run ended: its end event, else its rths_run_end metadata, else why neither
-    is there (a cut file; a whole file without either was closed by an interrupt)."""
-    for e in reversed(events):
-        if e.kind == 'end':
-            return f'ended: {e.reason} at step {e.step}'
-    end = rec.metadata.get('rths_run_end')
-    if end:
-        return f'ended: {end.get("end_reason")} ({end.get("steps")} steps)'
-    if rec.truncated:
-        return 'no end event (incomplete recording: the file is cut short)'
-    return 'interrupted (no end record)'
+    """How the run ended (rths_nodes.recording.reader.run_end), with the step of its end
+    event when it has one."""
+    reason = run_end(rec.metadata, bool(rec.truncated), events)
+    ends = [e for e in events if e.kind == 'end']
+    if ends and ends[-1].reason == reason:
+        return f'ended: {reason} at step {ends[-1].step}'
+    end = rec.metadata.get('rths_run_end', {})
+    if end.get('end_reason') == reason:
+        return f'ended: {reason} ({end.get("steps")} steps)'
+    return reason
 
 
 def inspect(source: str | Path | Recording) -> InspectReport:
