@@ -91,6 +91,8 @@ export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( ($$ % 100) + 1 ))}
 export AMENT_PREFIX_PATH=${AMENT_PREFIX_PATH:-$venv}
 export PYTHONUNBUFFERED=1
+export RTHS_NODE_EXITS="$rundir/node_exits"     # "NODE HOW" of every node that ended early
+rm -f "$RTHS_NODE_EXITS"
 
 declare -A pids=()
 stop_all() {
@@ -162,8 +164,9 @@ while kill -0 "${pids[$main]}" 2>/dev/null && [ $interrupted = 0 ]; do
   for n in "${!pids[@]}"; do
     if [ "$n" != "$main" ] && [ -z "${died[$n]:-}" ] && ! kill -0 "${pids[$n]}" 2>/dev/null; then
       wait "${pids[$n]}" 2>/dev/null; died[$n]=$(how_it_ended $?)
-      echo "rths_launch: $n ended during the run (${died[$n]}); the clock stops the run" \
-           "when its step times out" >&2
+      echo "rths_launch: $n ended during the run (${died[$n]}); stopping the run" >&2
+      echo "$n ${died[$n]}" >> "$RTHS_NODE_EXITS"     # the clock reads it on SIGUSR1
+      [ -n "${pids[clock]:-}" ] && kill -USR1 "${pids[clock]}" 2>/dev/null
     fi
   done
   sleep 0.1
@@ -187,8 +190,7 @@ fi
 "$py" -m rths_nodes.summary_cli "$out"
 summary_status=$?
 for n in "${!died[@]}"; do
-  echo "rths_launch: the run ended because $n's process ended (${died[$n]}); nodes" \
-       "waiting for it are named in the fault above" >&2
+  echo "rths_launch: the run ended because $n's process ended (${died[$n]})" >&2
 done
 [ $interrupted = 1 ] && exit 130
 [ $summary_status -ne 0 ] && exit $summary_status

@@ -116,8 +116,9 @@ def test_a_node_that_dies_stops_the_run_naming_it(tmp_path, ros_env, layout, vic
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 1
     faults = [e for e in events(out) if e.kind == 'fault']
-    assert faults and victim in faults[0].reason and f'step {faults[0].step}' in \
-        faults[0].reason
+    # the dead node alone, with how its process ended
+    assert faults and faults[0].reason == f"{victim}'s process ended (killed by signal 9 " \
+        "(SIGKILL))", faults[0].reason
     # every step before the fault is in the file
     assert steps_recorded(out) >= faults[0].step
     assert victim in stdout

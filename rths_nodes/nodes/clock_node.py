@@ -7,7 +7,14 @@ it never releases step k before its slot of Δt_con wall time (counted from the 
 after its slot; pacing then continues from that moment.  A participant that stays silent
 for `step_timeout` ends the run with a fault naming it and the step; so does a fault or safe
 stop any node reports.  Every `progress_every` s of wall time it logs the progress.
+
+A node whose process ends is named at once, alone: the launcher, which sees the process end
+and how, appends "NODE HOW" to the file named by RTHS_NODE_EXITS and sends the clock SIGUSR1;
+the clock then ends the run with a fault "NODE's process ended (HOW)" instead of waiting for
+the step timeout, which would also name every node that was waiting for the dead one.
 """
+import os
+import signal
 import time
 
 import numpy as np
@@ -21,6 +28,7 @@ from ..clock import LockstepBarrier
 from .common import READY, RthsNode, spin_node
 
 EXIT_COMPLETED, EXIT_FAULT, EXIT_SAFE_STOP = 0, 1, 3
+NODE_EXITS = 'RTHS_NODE_EXITS'      # file of "NODE HOW" lines the launcher writes
 
 
 class ClockNode(RthsNode):
@@ -47,6 +55,9 @@ class ClockNode(RthsNode):
         self.next_progress = 0.0                 # wall time of the next progress line [s]
         self.spin_timeout = 0.05                 # [s]; shortened to the next slot when waiting
         self.subscribe(t.STEP_DONE, self.on_step_done)
+        self.node_exit_reported = False
+        if os.environ.get(NODE_EXITS):
+            signal.signal(signal.SIGUSR1, self._on_node_exit)
 
     def expected_subscribers(self, topic):
         if topic == t.STEP:
@@ -103,9 +114,27 @@ class ClockNode(RthsNode):
         self.release(self.barrier.advance())
 
     # -- polling from the spin loop: start, pacing, timeouts --------------------------------
+    def _on_node_exit(self, signum, frame):
+        self.node_exit_reported = True          # handled in poll, outside the handler
+
+    def _fault_for_node_exit(self) -> None:
+        self.node_exit_reported = False
+        try:
+            lines = open(os.environ[NODE_EXITS]).read().splitlines()
+        except OSError:
+            return
+        for line in lines:
+            node, _, how = line.partition(' ')
+            if node in self.participants:
+                self.fault(self.barrier.current, f"{node}'s process ended ({how})")
+                return
+
     def poll(self):
         now = time.monotonic()
         if self.finished:
+            return
+        if self.node_exit_reported:
+            self._fault_for_node_exit()
             return
         if not self.started:
             missing = [p for p in self.participants if p not in self.ready_nodes]
