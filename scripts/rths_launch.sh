@@ -154,7 +154,8 @@ if [ $layout != host ]; then   # echo the clock's progress lines while it runs
               -e 's/.*\]: all participants ready; /rths_launch: every node ready; /p' >&2 &
 fi
 
-# Wait for the end of the run (or for an interrupt), noticing any node that ends before it.
+# Wait for the end of the run (or for an interrupt), noticing any node that fails before it
+# (a node that ends with exit status 0 has seen the run's end).
 declare -A died=()
 how_it_ended() {   # how_it_ended STATUS: "exit status N" or "killed by signal N (SIGNAME)"
   if [ "$1" -gt 128 ]; then echo "killed by signal $(( $1 - 128 )) (SIG$(kill -l "$1"))"
@@ -163,7 +164,9 @@ how_it_ended() {   # how_it_ended STATUS: "exit status N" or "killed by signal N
 while kill -0 "${pids[$main]}" 2>/dev/null && [ $interrupted = 0 ]; do
   for n in "${!pids[@]}"; do
     if [ "$n" != "$main" ] && [ -z "${died[$n]:-}" ] && ! kill -0 "${pids[$n]}" 2>/dev/null; then
-      wait "${pids[$n]}" 2>/dev/null; died[$n]=$(how_it_ended $?)
+      wait "${pids[$n]}" 2>/dev/null; status=$?
+      died[$n]=$(how_it_ended $status)
+      [ $status = 0 ] && continue
       echo "rths_launch: $n ended during the run (${died[$n]}); stopping the run" >&2
       echo "$n ${died[$n]}" >> "$RTHS_NODE_EXITS"     # the clock reads it on SIGUSR1
       [ -n "${pids[clock]:-}" ] && kill -USR1 "${pids[clock]}" 2>/dev/null
@@ -190,6 +193,7 @@ fi
 "$py" -m rths_nodes.summary_cli "$out"
 summary_status=$?
 for n in "${!died[@]}"; do
+  [ "${died[$n]}" = "exit status 0" ] && continue
   echo "rths_launch: the run ended because $n's process ended (${died[$n]})" >&2
 done
 [ $interrupted = 1 ] && exit 130

@@ -23,6 +23,7 @@ def two_graph_runs(tmp_path_factory):
     for name in ('a', 'b'):
         proc = launch(base / f'{name}.mcap', env, '--duration', 2, '--seed', 3)
         assert proc.returncode == 0, proc.stdout + proc.stderr
+        assert 'ended during the run' not in proc.stderr    # nodes ending after the end
         runs.append(base / f'{name}.mcap')
     return runs, base
 
