@@ -10,7 +10,8 @@
     gravity: 9.81                # [m/s^2]
     dt_con_ns: 2000000           # control step dt_con = 0.002 s [ns] (paper)
     exchange_every: 5            # N: host exchange every N control steps (paper)
-    host_latency_steps: 2        # lock-step host latency [control steps]; < N
+    host_latency_steps: 2        # lock-step host latency [control steps]; >= N: the next
+                                 # state goes out before the answer is used
     controller_substeps: 5       # actuator inner-loop substeps per control step (paper)
     seed: 1                      # waves and sensor noise [-]
     # lockstep: as fast as the machine allows, host answers used host_latency_steps after

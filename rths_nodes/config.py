@@ -375,9 +375,6 @@ def check_node_files(config: RunConfig, node: str, where: str) -> None:
 def check_consistency(config: RunConfig, where: str) -> None:
     """Relations between keys that no single key can check."""
     g = config.sections[GLOBAL]
-    if g['host_latency_steps'] >= g['exchange_every']:
-        raise ConfigError(f'{where}: /**.host_latency_steps = {g["host_latency_steps"]} must be '
-                          f'smaller than /**.exchange_every = {g["exchange_every"]}')
     body = config.sections['wec_body']
     cylinder = math.pi * body['radius'] ** 2 * body['draft']
     if abs(cylinder - body['displaced_volume']) > 0.01 * body['displaced_volume']:

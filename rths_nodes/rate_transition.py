@@ -77,7 +77,8 @@ class RateTransition:
         """The target_steps of the host answers step k needs before it can command."""
         needed = [0] if step == 0 else []
         if self.schedule.is_answer(step):
-            needed.append((self.schedule.exchange_index(step) + 1) * self.schedule.exchange_every)
+            needed.append((self.schedule.answered_exchange(step) + 1) *
+                          self.schedule.exchange_every)
         return needed
 
     def receive(self, answer: MooringAnswer) -> None:

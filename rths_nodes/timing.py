@@ -19,7 +19,9 @@ class Schedule:
 
     dt_con_ns: int = 2_000_000          # control step Δt_con [ns]
     exchange_every: int = 5             # N, control steps per host exchange [-]
-    host_latency_steps: int = 2         # control steps between sending a state and using its answer
+    # control steps between sending a state and using its answer; from N on, the next state
+    # goes out before the answer to the last one is used (the predictor extrapolates further)
+    host_latency_steps: int = 2
     scale: float = 12.0                 # λ_L, Froude length scale [-]
     controller_substeps: int = 5        # actuator inner-loop substeps per control step [-]
 
@@ -28,10 +30,8 @@ class Schedule:
             raise ValueError(f'dt_con_ns must be > 0, got {self.dt_con_ns}')
         if self.exchange_every < 1:
             raise ValueError(f'exchange_every must be >= 1, got {self.exchange_every}')
-        if not 0 <= self.host_latency_steps < self.exchange_every:
-            raise ValueError('host_latency_steps must be in [0, exchange_every - 1] so that an '
-                             f'answer arrives before the next exchange, got '
-                             f'{self.host_latency_steps}')
+        if self.host_latency_steps < 0:
+            raise ValueError(f'host_latency_steps must be >= 0, got {self.host_latency_steps}')
         if self.controller_substeps < 1:
             raise ValueError(f'controller_substeps must be >= 1, got {self.controller_substeps}')
 
@@ -73,7 +73,12 @@ class Schedule:
 
     def is_answer(self, step: int) -> bool:
         """True on the control steps at which a host answer enters."""
-        return step % self.exchange_every == self.host_latency_steps
+        late = step - self.host_latency_steps
+        return late >= 0 and late % self.exchange_every == 0
+
+    def answered_exchange(self, step: int) -> int:
+        """The exchange whose answer enters at control step k (k an answer step)."""
+        return (step - self.host_latency_steps) // self.exchange_every
 
     # Loop 3 -------------------------------------------------------------------------------
     @property

@@ -32,7 +32,7 @@ def params(data, node):
     (lambda d: params(d, 'actuator')['motor'].update(inertia=-0.04),
      'actuator.motor.inertia = -0.04 must be > 0'),
     (lambda d: params(d, 'wec_body').update(mass='heavy'), 'wec_body.mass'),
-    (lambda d: params(d, '/**').update(host_latency_steps=5), 'host_latency_steps'),
+    (lambda d: params(d, '/**').update(host_latency_steps=-1), 'host_latency_steps'),
     (lambda d: params(d, 'wec_body').update(mass=300.0), 'no net buoyancy'),
     (lambda d: params(d, '/**').update(mode='fast'), "/**.mode = 'fast'"),
     (lambda d: params(d, 'mooring').update(input_file='missing.txt'), 'mooring.input_file'),

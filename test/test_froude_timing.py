@@ -63,6 +63,14 @@ def test_time_is_integer_nanoseconds_and_never_accumulates():
     assert s.time_s(10_000) == 20.0 and acc != 20.0   # why steps are integers
 
 
-def test_latency_must_be_shorter_than_an_exchange():
+def test_latency_must_not_be_negative():
     with pytest.raises(ValueError, match='host_latency_steps'):
-        Schedule(host_latency_steps=5)
+        Schedule(host_latency_steps=-1)
+
+
+@pytest.mark.parametrize('latency', [0, 2, 4, 5, 7, 12])
+def test_each_answer_enters_latency_steps_after_its_exchange(latency):
+    s = Schedule(exchange_every=5, host_latency_steps=latency)
+    answers = [k for k in range(60) if s.is_answer(k)]
+    assert answers == [5 * j + latency for j in range(len(answers))]
+    assert [s.answered_exchange(k) for k in answers] == list(range(len(answers)))
