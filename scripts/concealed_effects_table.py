@@ -23,7 +23,8 @@ generator plus the independent-only rows).
 The tool sees only the CSV and config/actuator.yaml.  Columns per generator: detection rate
 (every hidden mechanism is a finding), confusable rate (a finding or named in
 confusable_with), wrong findings, held-out RMSE of f_out after modelling over the noise floor,
-and the verdicts (a = adequate, m = missing_physics, u = unexplained).  Goals (issue 9):
+and the verdicts (a = adequate, m = missing_physics, u = unexplained, e = the diagnosis
+stopped with an error, listed per recording).  Goals (issue 9):
 nulls 0 false alarms and `adequate`; strong effects named 100 %; final RMSE/floor ≤ 1.1 where
 the effect is in the library; `unexplained` where it is not.
 """
@@ -98,7 +99,13 @@ def run_job(args) -> dict:
     family = load_model(os.path.join(ROOT, 'config', 'actuator.yaml'))
     path = write_job(job, directory)
     t0 = time.perf_counter()
-    r = diagnose(family, [family.load(path)])['report']
+    try:
+        r = diagnose(family, [family.load(path)])['report']
+    except Exception as exc:  # noqa: BLE001  (a failing diagnosis is a row, not a crash)
+        return {'generator': job.generator, 'case': job.case.name, 'label': label(job),
+                'truth': job.truth, 'hidden': job.case.hidden, 'found': [], 'confusable': [],
+                'verdict': f'error ({type(exc).__name__}: {exc})', 'rmse_over_floor': math.nan,
+                'parameter_changes': [], 'seconds': time.perf_counter() - t0, 'parameters': {}}
     found = [f['mechanism'] for f in r['findings']]
     confusable = {c['mechanism'] for f in r['findings'] for c in f.get('confusable_with', [])}
     floor = r.get('noise_floor_primary', float('nan'))
