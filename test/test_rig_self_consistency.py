@@ -104,6 +104,7 @@ def fit_and_compare(run, out):
 def test_sysid_fit_recovers_the_engine_rigs_parameters(engine_run, tmp_path):
     report = fit_and_compare(engine_run, tmp_path / 'fit')
     assert report['fit_metrics'][0]['rmse'] == pytest.approx(NOISE, rel=0.1)
+    assert report['model_form']['verdict'] == 'adequate', report['model_form']['failed']
 
 
 @pytest.mark.graph
@@ -113,3 +114,4 @@ def test_sysid_fit_recovers_the_composed_graphs_parameters(tmp_path, ros_env):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     report = fit_and_compare(run, tmp_path / 'fit')
     assert report['fit_metrics'][0]['rmse'] == pytest.approx(NOISE, rel=0.1)
+    assert report['model_form']['verdict'] == 'adequate', report['model_form']['failed']

@@ -169,6 +169,7 @@ def _free_names(args) -> tuple[str, ...]:
 
 
 def run_fit(args) -> int:
+    from rths_nodes.sysid.adequacy import assess_form, summary_lines
     from rths_nodes.sysid.greybox import FitOptions, fit_greybox, metrics, predict
     from rths_nodes.sysid.ramp import fit_ramp
     from rths_nodes.sysid import report as rp
@@ -199,6 +200,7 @@ def run_fit(args) -> int:
     p = result.params
     fit_m = [metrics(p, r, options.substeps, options.warmup) for r in fit_recs]
     val_m = [metrics(p, r, options.substeps, options.warmup) for r in val_recs]
+    form = assess_form(result, val_recs or fit_recs, options, held_out=bool(val_recs))
     rows = rp.parameter_table(result)
     stiff = rp.stiffness_comparison(p.cable_stiffness, result.se_corrected.get('cable_stiffness'),
                                     ramp)
@@ -241,7 +243,7 @@ def run_fit(args) -> int:
         'nls_rounds': result.rounds, 'converged': result.converged,
         'noise': {'sigma_f_out': result.sigma_f, 'sigma_theta': result.sigma_theta,
                   'theta_fitted': result.use_theta},
-        'fit_metrics': fit_m, 'validation_metrics': val_m,
+        'fit_metrics': fit_m, 'validation_metrics': val_m, 'model_form': form,
         'stiffness_dynamic_vs_static': stiff,
         'ramp_fit': None if ramp is None else ramp.as_dict(),
         'outputs': {'config': yaml_path, 'plots': plots},
@@ -254,6 +256,8 @@ def run_fit(args) -> int:
         print(f'{"validation" if val_m else "fit"} {m["path"]}: RMSE {m["rmse"]:.4g} N, '
               f'normalized L2 {m["normalized_l2_percent"]:.4g} %, '
               f'fit {m["nrmse_fit_percent"]:.4g} %')
+    for line in summary_lines(form):
+        print(line)
     if result.identifiability['flagged']:
         print('not identifiable from these data: ' + ', '.join(result.identifiability['flagged'])
               + ' (experiments that would identify them: see the report)')

@@ -1,0 +1,226 @@
+"""Does Eq. 3 fit these recordings?  The model-form tests `rths sysid fit` runs after the fit.
+
+On the load-cell residual e = f_pred − f_out (after the warm-up, load-cell zero removed; on
+the held-out recordings when there are any):
+
+  - residual ÷ noise floor.  The floor is the load-cell noise estimated without the model, by
+    two methods: the spread between repeated periods of a periodic excitation (when the
+    command repeats exactly), the white level of the output's spectrum above the dynamics
+    (Welch, mean over 0.5–0.95 × Nyquist), and a high-order local polynomial fit
+    (Savitzky–Golay, its residual variance corrected for the fit's own share).  The floor is
+    the periods' estimate when there is one, else the smaller of the other two (signal that
+    leaks in only raises them); each is reported, with a warning when they differ by more than
+    DISAGREEMENT.  Test: RMS(e) ≤ RATIO_LIMIT × floor.
+  - whiteness: Ljung–Box portmanteau Q = n(n+2) Σ_{k=1..LAGS} ρ_k²/(n−k) ~ χ²(LAGS), at LEVEL.
+  - input cross-correlation: r_k = corr(e_t, u_{t−k}) for k = 1..LAGS (lag 0 left out: a
+    feedback controller's torque answers the same sample's load-cell noise); under a white e
+    independent of u, n·rᵀR_u⁻¹r ~ χ²(rank R_u), R_u the input's autocorrelation (Toeplitz).
+
+Failing any of them, the model form is inadequate: the estimates absorb what Eq. 3 leaves out
+and their standard errors, conditional on the form, understate the error.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import savgol_coeffs, savgol_filter, welch
+from scipy.stats import chi2
+
+from rths_nodes.sysid.greybox import SYMBOLS, simulate_recording
+
+LEVEL = 0.01            # significance level of the whiteness and cross-correlation tests [-]
+LAGS = 25               # lags of both tests [samples]
+RATIO_LIMIT = 1.1       # residual RMS / noise floor above which the form fails [-]
+DISAGREEMENT = 2.0      # floor estimates further apart than this factor are warned about [-]
+SMOOTH_WINDOW = 15      # Savitzky–Golay window [samples] ...
+SMOOTH_ORDER = 6        # ... and polynomial order
+TRUST_RSE = 0.025       # a parameter is trusted to 5 % when 2 SE are within 5 % [-]
+
+
+def period_samples(u: np.ndarray, min_samples: int) -> int | None:
+    """The period [samples] of an exactly repeated command u, or None."""
+    n = u.shape[0]
+    d = u - u.mean()
+    scale = float(np.linalg.norm(d))
+    if scale == 0.0 or n < 2 * min_samples:
+        return None
+    spec = np.fft.rfft(d, 2 * n)
+    acf = np.fft.irfft(spec * np.conj(spec))[:n // 2 + 1] / (n - np.arange(n // 2 + 1))
+    tail = acf[min_samples:]
+    for lag in min_samples + np.flatnonzero(tail >= tail.max() - 1e-3 * acf[0]):
+        if np.linalg.norm(u[lag:] - u[:-lag]) <= 1e-6 * scale:
+            return int(lag)
+    return None
+
+
+def floor_from_periods(y: np.ndarray, period: int, start: int) -> float | None:
+    """Noise std [output unit] from the spread of whole periods after `start`."""
+    m = (y.shape[0] - start) // period
+    if m < 2:
+        return None
+    y = y[start:start + m * period].reshape(m, period)
+    return float(np.sqrt(np.sum((y - y.mean(axis=0)) ** 2) / (period * (m - 1))))
+
+
+def floor_from_spectrum(y: np.ndarray, dt: float) -> float:
+    """Noise std from the white level of y's spectrum over 0.5–0.95 × Nyquist."""
+    f, psd = welch(y, fs=1.0 / dt, nperseg=min(y.shape[0], 1024), detrend='linear')
+    band = (f >= 0.25 / dt) & (f <= 0.475 / dt)
+    return float(np.sqrt(np.mean(psd[band]) * 0.5 / dt))
+
+
+def floor_from_smooth_fit(y: np.ndarray) -> float:
+    """Noise std from a local polynomial fit: E[r²] = σ²(1 − h₀) for its centre weight h₀."""
+    h0 = savgol_coeffs(SMOOTH_WINDOW, SMOOTH_ORDER)[SMOOTH_WINDOW // 2]
+    r = y - savgol_filter(y, SMOOTH_WINDOW, SMOOTH_ORDER)
+    core = r[SMOOTH_WINDOW:-SMOOTH_WINDOW]
+    return float(np.sqrt(np.mean(core ** 2) / (1.0 - h0)))
+
+
+def noise_floor(recordings, warmup: float) -> dict:
+    """Load-cell noise floor [N] of the recordings by every method that applies."""
+    per, spec, smooth = [], [], []
+    for rec in recordings:
+        start = int(np.ceil(warmup / rec.dt - 1e-9))
+        period = period_samples(rec.tau_in, max(int(round(0.5 / rec.dt)), 10))
+        value = None if period is None else floor_from_periods(rec.f_out, period, start)
+        if value is not None:
+            per.append(value)
+        spec.append(floor_from_spectrum(rec.f_out[start:], rec.dt))
+        smooth.append(floor_from_smooth_fit(rec.f_out[start:]))
+
+    def rms(values):
+        return float(np.sqrt(np.mean(np.square(values)))) if values else None
+    out = {'repeated_periods': rms(per), 'spectrum_above_dynamics': rms(spec),
+           'smooth_fit': rms(smooth)}
+    found = [v for v in out.values() if v is not None]
+    out['floor'] = out['repeated_periods'] if per else min(found)
+    out['method'] = 'repeated_periods' if per else min(
+        ('spectrum_above_dynamics', 'smooth_fit'), key=lambda k: out[k])
+    spread = max(found) / min(found) if min(found) > 0 else float('inf')
+    out['warning'] = (f'noise-floor estimates differ by {spread:.2g}× (more than '
+                      f'{DISAGREEMENT:g}×): ' + ', '.join(f'{k} {v:.3g} N' for k, v in
+                                                          out.items() if k in
+                                                          ('repeated_periods',
+                                                           'spectrum_above_dynamics',
+                                                           'smooth_fit') and v is not None)
+                      ) if spread > DISAGREEMENT else None
+    return out
+
+
+def ljung_box(e: np.ndarray, lags: int) -> float:
+    """Ljung–Box Q statistic of e over lags 1..lags."""
+    d = e - e.mean()
+    n = d.shape[0]
+    acf = np.array([np.dot(d[k:], d[:-k]) for k in range(1, lags + 1)]) / np.dot(d, d)
+    return float(n * (n + 2) * np.sum(acf ** 2 / (n - np.arange(1, lags + 1))))
+
+
+def cross_correlation(e: np.ndarray, u: np.ndarray, lags: int) -> tuple[float, int, float]:
+    """(statistic n·rᵀR_u⁺r, its degrees of freedom, largest |r_k|) for lags 1..lags."""
+    de, du = e - e.mean(), u - u.mean()
+    n = de.shape[0]
+    norm = np.linalg.norm(de) * np.linalg.norm(du)
+    if norm == 0.0:
+        return 0.0, 0, 0.0
+    r = np.array([np.dot(de[k:], du[:-k]) for k in range(1, lags + 1)]) / norm
+    rho = np.array([np.dot(du[k:], du[:n - k]) for k in range(lags)]) / np.dot(du, du)
+    toeplitz = rho[np.abs(np.subtract.outer(np.arange(lags), np.arange(lags)))]
+    w, v = np.linalg.eigh(toeplitz)
+    keep = w > 1e-10 * w.max()
+    proj = v[:, keep].T @ r
+    return float(n * np.sum(proj ** 2 / w[keep])), int(keep.sum()), float(np.max(np.abs(r)))
+
+
+def residuals(params, rec, substeps: int, warmup: float) -> np.ndarray:
+    """Load-cell residual f_pred − f_out [N] after the warm-up, its mean removed."""
+    _, _, f_pred = simulate_recording(params, rec, substeps)
+    keep = slice(int(np.ceil(warmup / rec.dt - 1e-9)), None)
+    e = f_pred[keep] - rec.f_out[keep]
+    return e - e.mean()
+
+
+def assess_form(result, recordings, options, held_out=False) -> dict:
+    """Model-form tests (module docstring) for a GreyBoxResult on `recordings`."""
+    floor = noise_floor(recordings, options.warmup)
+    errs = [residuals(result.params, rec, options.substeps, options.warmup)
+            for rec in recordings]
+    rms = float(np.sqrt(np.mean(np.concatenate(errs) ** 2)))
+    ratio = rms / floor['floor'] if floor['floor'] > 0 else float('inf')
+    q = sum(ljung_box(e, LAGS) for e in errs)
+    q_dof = LAGS * len(errs)
+    cross = [cross_correlation(e, rec.tau_in[-e.shape[0]:], LAGS)
+             for e, rec in zip(errs, recordings)]
+    s, s_dof = sum(c[0] for c in cross), sum(c[1] for c in cross)
+    tests = {
+        'residual_to_floor': {'rms_residual': rms, 'floor': floor['floor'], 'ratio': ratio,
+                              'limit': RATIO_LIMIT, 'passed': bool(ratio <= RATIO_LIMIT)},
+        'whiteness': {'test': f'Ljung-Box, lags 1..{LAGS}', 'Q': q, 'dof': q_dof,
+                      'p_value': float(chi2.sf(q, q_dof)), 'level': LEVEL},
+        'input_cross_correlation': {'test': f'n r^T R_u^-1 r, input leading by 1..{LAGS}',
+                                    'S': s, 'dof': s_dof, 'level': LEVEL,
+                                    'max_abs_r': max(c[2] for c in cross),
+                                    'p_value': float(chi2.sf(s, s_dof)) if s_dof else 1.0},
+    }
+    for key in ('whiteness', 'input_cross_correlation'):
+        tests[key]['passed'] = bool(tests[key]['p_value'] >= LEVEL)
+    adequate = all(t['passed'] for t in tests.values())
+    failed = [_failure(k, t) for k, t in tests.items() if not t['passed']]
+    return {'data': 'validation' if held_out else 'fit', 'noise_floor': floor, 'tests': tests,
+            'adequate': adequate, 'failed': failed,
+            'trust': trust(result, adequate, failed),
+            'verdict': 'adequate' if adequate else 'inadequate'}
+
+
+def _failure(key: str, t: dict) -> str:
+    if key == 'residual_to_floor':
+        return f'residual {t["ratio"]:.3g}× the noise floor (limit {t["limit"]:g}×)'
+    if key == 'whiteness':
+        return f'residual not white (Ljung-Box Q = {t["Q"]:.4g}, p = {t["p_value"]:.2g})'
+    return (f'residual correlated with the past input (S = {t["S"]:.4g} on {t["dof"]} dof, '
+            f'p = {t["p_value"]:.2g})')
+
+
+def trust(result, adequate: bool, failed: list[str]) -> dict:
+    """Per estimated parameter: trusted to 5 % or why not."""
+    out = {}
+    for n in result.free:
+        value = getattr(result.params, n)
+        rse = result.se_corrected[n] / abs(value) if value else float('inf')
+        sym = SYMBOLS[n]
+        if not adequate:
+            out[n] = (f'cannot trust {sym}: the model form fails ({"; ".join(failed)}), so '
+                      f'{sym} absorbs what Eq. 3 leaves out and its standard error '
+                      f'({100 * rse:.2g} %) is conditional on the form')
+        elif rse > TRUST_RSE:
+            out[n] = (f'cannot trust {sym} to 5 %: the data determine it only to '
+                      f'{100 * rse:.2g} % (1 SE)')
+        else:
+            out[n] = f'trusted: {sym} within {200 * rse:.2g} % (2 SE)'
+    for n in result.held:
+        out[n] = f'cannot trust {SYMBOLS[n]}: not identifiable here, held at the prior value'
+    return out
+
+
+def summary_lines(form: dict) -> list[str]:
+    """The printed lines of the model-form check."""
+    t = form['tests']
+    f = form['noise_floor']
+    methods = ', '.join(f'{k.replace("_", " ")} {v:.3g} N' for k, v in f.items()
+                        if k in ('repeated_periods', 'spectrum_above_dynamics', 'smooth_fit')
+                        and v is not None)
+    lines = [f'model form ({form["data"]} data): residual {t["residual_to_floor"]["rms_residual"]:.4g}'
+             f' N = {t["residual_to_floor"]["ratio"]:.3g}× the noise floor '
+             f'{f["floor"]:.3g} N ({methods}); whiteness p = {t["whiteness"]["p_value"]:.2g}; '
+             f'input cross-correlation p = {t["input_cross_correlation"]["p_value"]:.2g} '
+             f'(level {LEVEL:g})']
+    if f['warning']:
+        lines.append('warning: ' + f['warning'])
+    if form['adequate']:
+        lines.append('model form adequate: Eq. 3 explains the data to the noise floor')
+    else:
+        lines.append('MODEL FORM INADEQUATE: ' + '; '.join(form['failed']) + '. The standard '
+                     'errors above are conditional on Eq. 3 being the right form and '
+                     'understate the real error; run `rths diagnose` on these recordings to '
+                     'locate and name the missing physics.')
+    lines += [f'  {v}' for v in form['trust'].values() if not v.startswith('trusted')]
+    return lines
