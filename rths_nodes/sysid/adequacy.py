@@ -208,8 +208,9 @@ def summary_lines(form: dict) -> list[str]:
     methods = ', '.join(f'{k.replace("_", " ")} {v:.3g} N' for k, v in f.items()
                         if k in ('repeated_periods', 'spectrum_above_dynamics', 'smooth_fit')
                         and v is not None)
-    lines = [f'model form ({form["data"]} data): residual {t["residual_to_floor"]["rms_residual"]:.4g}'
-             f' N = {t["residual_to_floor"]["ratio"]:.3g}× the noise floor '
+    fit = t['residual_to_floor']
+    lines = [f'model form ({form["data"]} data): residual {fit["rms_residual"]:.4g}'
+             f' N = {fit["ratio"]:.3g}× the noise floor '
              f'{f["floor"]:.3g} N ({methods}); whiteness p = {t["whiteness"]["p_value"]:.2g}; '
              f'input cross-correlation p = {t["input_cross_correlation"]["p_value"]:.2g} '
              f'(level {LEVEL:g})']
