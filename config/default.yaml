@@ -87,11 +87,17 @@ wec_body:
 rate_transition:
   ros__parameters:
     predictor_order: 2           # Lagrange order of the predictor-corrector (1-3)
+    # Real time, when the host's answer has not arrived host_latency_steps after its exchange:
+    # predict: keep extrapolating (OpenFresco's default); hold: repeat the last command until
+    # it arrives; wait: do not command the step until it arrives (the loop slows down, the
+    # clock records the overruns).  Every late step is counted in the run's timing event.
+    late_host: predict
 
 mooring:
   ros__parameters:
     input_file: tether.moordyn.txt   # MoorDyn input, relative to this file's directory
     fail_on_tension: 4.0e6       # stop the run if the fairlead tension exceeds this [N, full]
+    added_delay: 0.0             # extra wall time per exchange, to rehearse a slow host [s]
 
 actuator:
   ros__parameters:

@@ -83,6 +83,9 @@ def _int(unit, check=None, requirement=''):
     return Spec('int', unit, check, requirement)
 
 
+# real time: what the force command does while the host's answer is late (rate_transition)
+LATE_HOST_POLICIES = ('predict', 'hold', 'wait')
+
 SCHEMA: dict[str, dict[str, Spec]] = {
     GLOBAL: {
         'scale': Spec('float', '-', lambda v: v >= 1.0, 'must be >= 1 (lab is the small model)'),
@@ -139,10 +142,13 @@ SCHEMA: dict[str, dict[str, Spec]] = {
     },
     'rate_transition': {
         'predictor_order': _int('-', lambda v: 1 <= v <= 3, 'must be 1, 2 or 3'),
+        'late_host': Spec('str', '-', lambda v: v in LATE_HOST_POLICIES,
+                          'must be ' + ', '.join(repr(p) for p in LATE_HOST_POLICIES)),
     },
     'mooring': {
         'input_file': Spec('str', '-', None, ''),
         'fail_on_tension': _pos('N'),
+        'added_delay': _nonneg('s'),
     },
     'actuator': {
         'motor.inertia': _pos('kg m^2'),

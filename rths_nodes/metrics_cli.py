@@ -29,6 +29,12 @@ def text(report: dict) -> str:
     for kind, f in report['force_tracking'].items():
         lines.append('  ' + _line(f'{kind} force', f) +
                      f'   TI {f["tracking_indicator_final"]:.4g} N²')
+    host = report['host']
+    lines.append(f'host: {host["commands_without_their_answer"]} of {host["commands"]} '
+                 'commands made before their host answer'
+                 + (f', {host["host_late_steps"]} late steps (late_host: {host["late_host"]})'
+                    if 'host_late_steps' in host else '')
+                 + (f', {host["overruns"]} real-time overruns' if 'overruns' in host else ''))
     for name, f in report.get('against_reference', {}).items():
         if name == 'heave':
             lines.append('against the reference:')

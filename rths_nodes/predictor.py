@@ -13,6 +13,8 @@ from collections import deque
 
 import numpy as np
 
+# PHASE_HOLD: the initial force held before the first answer, or (real time, late_host:
+# hold) the last command held while the host is late
 PHASE_HOLD, PHASE_PREDICT, PHASE_CORRECT = 0, 1, 2
 
 

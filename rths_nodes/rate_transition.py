@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .froude import FroudeScaling
-from .predictor import PredictorCorrector
+from .predictor import PHASE_HOLD, PredictorCorrector
 from .timing import Schedule
 
 
@@ -58,6 +58,7 @@ class RateTransition:
         self.froude = froude
         self.order = predictor_order
         self.predictor: PredictorCorrector | None = None
+        self.last_command: ForceCommandOut | None = None
 
     @classmethod
     def from_config(cls, config) -> 'RateTransition':
@@ -92,9 +93,34 @@ class RateTransition:
             raise ValueError('rate_transition: a host answer arrived before the initial force')
         self.predictor.add_target(m, target)
 
-    def command(self, step: int) -> ForceCommandOut:
+    def scheduled_target(self, step: int) -> int:
+        """target_step of the newest answer step k should have by the schedule: the answer
+        to exchange j enters host_latency_steps after it (0 before the first one)."""
+        if step < self.schedule.host_latency_steps:
+            return 0
+        return (self.schedule.answered_exchange(step) + 1) * self.schedule.exchange_every
+
+    @property
+    def latest_target_step(self) -> int:
+        return self.predictor.latest_time * self.schedule.exchange_every
+
+    def is_late(self, step: int) -> bool:
+        """True when the host's answer that step k should have has not arrived (real time)."""
+        return self.predictor is not None and \
+            self.latest_target_step < self.scheduled_target(step)
+
+    def command(self, step: int, hold: bool = False) -> ForceCommandOut:
+        """The force command of step k: predicted or corrected; with `hold`, the previous
+        step's command repeated (phase PHASE_HOLD), as when the host is late."""
         if self.predictor is None:
             raise ValueError(f'rate_transition: step {step} before the initial mooring force')
-        force, phase = self.predictor.command(step)
-        return ForceCommandOut(step, force, math.hypot(*force), phase,
-                               self.predictor.latest_time * self.schedule.exchange_every)
+        if hold and self.last_command is not None:
+            last = self.last_command
+            out = ForceCommandOut(step, last.force, last.f_tot, PHASE_HOLD,
+                                  self.latest_target_step)
+        else:
+            force, phase = self.predictor.command(step)
+            out = ForceCommandOut(step, force, math.hypot(*force), phase,
+                                  self.latest_target_step)
+        self.last_command = out
+        return out

@@ -106,11 +106,37 @@ def against_reference(run: dict, ref: dict) -> dict:
     return out
 
 
+def host_timing(path: str | Path) -> dict:
+    """How the host kept up: steps commanded before the answer the schedule says they use
+    had arrived (from every force command's latest_target_step), the late steps the rate
+    transition counted and its late_host policy, and the clock's real-time overruns."""
+    contents = read_recording(path, [t.FORCE_COMMAND, t.EVENT], warn=False)
+    meta = contents.metadata.get('rths_run', {})
+    every, latency = int(meta.get('exchange_every', 5)), int(meta.get('host_latency_steps', 2))
+    cmd = _columns(contents, t.FORCE_COMMAND)
+    k = cmd['step']
+    scheduled = np.where(k >= latency, ((k - latency) // every + 1) * every, 0)
+    out = {'mode': meta.get('mode', ''),
+           'commands_without_their_answer': int(np.sum(cmd['latest_target_step'] < scheduled)),
+           'commands': int(k.size)}
+    events = contents.topics[t.EVENT].decoded() if t.EVENT in contents.topics else []
+    for event in events:
+        if event.kind != 'timing':
+            continue
+        fields = dict(item.split('=', 1) for item in event.reason.split() if '=' in item)
+        if event.node == 'rate_transition' and 'host_late_steps' in fields:
+            out['host_late_steps'] = int(fields['host_late_steps'])
+            out['late_host'] = fields.get('late_host', '')
+        elif 'overruns' in fields:
+            out['overruns'] = int(fields['overruns'])
+    return out
+
+
 def accuracy(run_path: str | Path, reference_path: str | Path | None = None) -> dict:
     """Every figure of `rths metrics`, as one JSON-able dict."""
     run = recorded_series(run_path)
     report = {'recording': str(run_path), 'dt_s': run['dt'],
-              'force_tracking': force_tracking(run)}
+              'force_tracking': force_tracking(run), 'host': host_timing(run_path)}
     if reference_path is not None:
         report['reference'] = str(reference_path)
         report['against_reference'] = against_reference(run, recorded_series(reference_path))

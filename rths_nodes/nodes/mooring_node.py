@@ -1,5 +1,10 @@
-"""`mooring` node: MoorDyn, one integration step per fairlead state (exchange steps only)."""
+"""`mooring` node: MoorDyn, one integration step per fairlead state (exchange steps only).
+
+`added_delay` [s] holds every answer back by that much wall time, to rehearse a host PC
+slower than this one (real-time mode: what the rate transition's `late_host` policy does).
+"""
 import tempfile
+import time
 
 from .. import messages as msgs
 from .. import topics as t
@@ -30,6 +35,8 @@ class MooringNode(RthsNode):
             self.failed = True
             self.event(sample.step, 'fault', str(exc))
             return
+        if self.params['added_delay'] > 0:
+            time.sleep(self.params['added_delay'])
         for answer in answers:
             self.force_pub.publish(msgs.fairlead_force_msg(self.schedule, answer))
         self.step_done(sample.step)

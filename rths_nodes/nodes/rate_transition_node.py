@@ -1,8 +1,11 @@
 """`rate_transition` node: sends the fairlead state every N steps, commands every step.
 
 Lock-step mode: step k waits for the host answers the schedule says it uses (deterministic
-host latency).  Real-time mode: step k uses whatever answers have arrived and predicts past
-the late ones; the latency each answer really had (in control steps) is published as a
+host latency).  Real-time mode: step k uses whatever answers have arrived; a step whose
+answer has not arrived host_latency_steps after its exchange is late, and `late_host` says
+what it commands: `predict` past the late answer, `hold` the last command, or `wait` for the
+answer before commanding (the loop slows down; the clock records the overruns).  The latency
+each answer really had (in control steps) and the number of late steps are published as a
 'timing' event at the end of the run, and every force command carries latest_target_step.
 """
 import numpy as np
@@ -19,6 +22,9 @@ class RateTransitionNode(RthsNode):
         self.core = RateTransition(self.schedule, self.config.froude(),
                                    self.params['predictor_order'])
         self.realtime = self.params['mode'] == 'realtime'
+        self.late_host = self.params['late_host']
+        self.late_steps = 0                  # real time: steps whose host answer was late
+        self._last_late = -1
         self.state_pub = self.publisher(t.FAIRLEAD_STATE)
         self.command_pub = self.publisher(t.FORCE_COMMAND)
         self.bodies = {}
@@ -53,12 +59,19 @@ class RateTransitionNode(RthsNode):
     def advance(self):
         while self.next_step in self.bodies:
             k = self.next_step
+            late = False
             if self.realtime:
                 if k == 0 and 0 not in self.answers:
                     return                   # nothing to command with before the first force
                 while self.next_target in self.answers and self.next_target <= k + \
                         self.schedule.exchange_every:
                     self.take_answer(k)
+                late = self.core.is_late(k)
+                if late:
+                    self.late_steps += k != self._last_late     # once per step
+                    self._last_late = k
+                    if self.late_host == 'wait':
+                        return               # on_answer comes back here
             else:
                 needed = self.core.needed_answers(k)
                 if any(n not in self.answers for n in needed):
@@ -66,7 +79,9 @@ class RateTransitionNode(RthsNode):
                 for _ in needed:
                     self.take_answer(k)
             self.bodies.pop(k)
-            self.command_pub.publish(msgs.force_command_msg(self.schedule, self.core.command(k)))
+            hold = late and self.late_host == 'hold'
+            self.command_pub.publish(msgs.force_command_msg(self.schedule,
+                                                            self.core.command(k, hold)))
             self.step_done(k)
             self.next_step += 1
 
@@ -75,7 +90,8 @@ class RateTransitionNode(RthsNode):
             lat = np.array(self.latencies)
             self.event(msg.step, 'timing', f'host_latency_steps_min={lat.min()} '
                        f'host_latency_steps_p50={np.median(lat):g} '
-                       f'host_latency_steps_max={lat.max()} exchanges={lat.size}')
+                       f'host_latency_steps_max={lat.max()} exchanges={lat.size} '
+                       f'host_late_steps={self.late_steps} late_host={self.late_host}')
         self.finished = True
 
 
