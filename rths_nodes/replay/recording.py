@@ -56,6 +56,7 @@ class RecordedMessage(NamedTuple):
     step: int                       # control step k
     data: bytes                     # CDR payload exactly as recorded
     index: int                      # position in the file, from 1 [-]
+    row: int = -1                   # position among the messages of its topic, from 0 [-]
 
 
 def _ranges(steps: list[int]) -> str:
@@ -194,9 +195,9 @@ class Recording:
             return []
         order = np.concatenate([d.order for d in data])
         step = np.concatenate([d.step for d in data])
-        entries = [(d.topic, time_ns, k, payload) for d in data
-                   for time_ns, k, payload in zip(d.log_time.tolist(), d.step.tolist(),
-                                                   d.payloads())]
+        entries = [(d.topic, time_ns, k, payload, row) for d in data
+                   for row, (time_ns, k, payload) in enumerate(zip(
+                       d.log_time.tolist(), d.step.tolist(), d.payloads()))]
         return order, step, entries
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[RecordedMessage]:
@@ -206,8 +207,8 @@ class Recording:
             return
         order, _, entries = selected
         for i in np.argsort(order, kind='stable').tolist():
-            topic, time_ns, k, payload = entries[i]
-            yield RecordedMessage(topic, time_ns, k, payload, int(order[i]) + 1)
+            topic, time_ns, k, payload, row = entries[i]
+            yield RecordedMessage(topic, time_ns, k, payload, int(order[i]) + 1, row)
 
     def steps(self, topics: Iterable[str] | None = None
               ) -> Iterator[tuple[int, list[RecordedMessage]]]:
@@ -225,8 +226,9 @@ class Recording:
         for group in np.split(index, bounds):
             batch = []
             for i in group.tolist():
-                topic, time_ns, k, payload = entries[i]
-                batch.append(RecordedMessage(topic, time_ns, k, payload, int(order[i]) + 1))
+                topic, time_ns, k, payload, row = entries[i]
+                batch.append(RecordedMessage(topic, time_ns, k, payload, int(order[i]) + 1,
+                                             row))
             yield batch[0].step, batch
 
     def gap_report(self) -> dict[str, tuple[list[int], list[int]]]:

@@ -246,9 +246,11 @@ class _Check:
         self.result = NodeResult(node)
         self.done = False
 
-    def decode(self, topic: str, payload: bytes) -> cdr.Decoded:
-        """A recorded input, decoded as the node decodes what it receives."""
-        return cdr.decode(t.TOPICS[topic].type_name, payload)
+    @staticmethod
+    def inputs(got: dict[str, Any], topic: str) -> list:
+        """The recorded messages of `topic` at this step, decoded (fields as attributes, with
+        the values rths_nodes.cdr.decode gives the node that receives them)."""
+        return got['decoded'].get(topic, [])
 
     def message(self, topic: str, payload: bytes):
         """The installed message object (to name the field of a difference)."""
@@ -301,7 +303,7 @@ class _BodyCheck(_Check):
                         got.get(t.BODY_STATE, [])):
             self.result.steps += 1
         wrenches = got.get(t.BODY_WRENCH, [])
-        self.wrench = np.array(self.decode(t.BODY_WRENCH, wrenches[-1]).wrench) \
+        self.wrench = np.array(self.inputs(got, t.BODY_WRENCH)[-1].wrench) \
             if wrenches else None
 
 
@@ -312,10 +314,10 @@ class _RateTransitionCheck(_Check):
         self.answers = {}
 
     def step(self, k, got):
-        for payload in got.get(t.FAIRLEAD_FORCE, []):
-            answer = msgs.mooring_answer(self.decode(t.FAIRLEAD_FORCE, payload))
+        for received in self.inputs(got, t.FAIRLEAD_FORCE):
+            answer = msgs.mooring_answer(received)
             self.answers[answer.target_step] = answer
-        body = self.decode(t.BODY_STATE, got[t.BODY_STATE][-1])
+        body = self.inputs(got, t.BODY_STATE)[-1]
         sample = self.core.fairlead_sample(k, body.measured_fairlead_position,
                                            body.measured_fairlead_velocity)
         produced = [msgs.fairlead_state_msg(self.schedule, sample)] if sample else []
@@ -343,7 +345,7 @@ class _MooringCheck(_Check):
         faults = [e for e in got.get('events', []) if e.node == 'mooring' and e.kind == 'fault']
         if not states:
             return
-        sample = msgs.fairlead_sample(self.decode(t.FAIRLEAD_STATE, states[-1]))
+        sample = msgs.fairlead_sample(self.inputs(got, t.FAIRLEAD_STATE)[-1])
         try:
             new = [self.core.start(sample)] if sample.exchange == 0 else []
             new.append(self.core.step(sample))
@@ -373,8 +375,8 @@ class _ActuatorCheck(_Check):
         self.core = Actuator.from_config(self.config)
 
     def step(self, k, got):
-        cmd = self.decode(t.FORCE_COMMAND, got[t.FORCE_COMMAND][-1])
-        body = self.decode(t.BODY_STATE, got[t.BODY_STATE][-1])
+        cmd = self.inputs(got, t.FORCE_COMMAND)[-1]
+        body = self.inputs(got, t.BODY_STATE)[-1]
         out = self.core.step(k, cmd.f_tot, body.fairlead_position, body.fairlead_velocity,
                              body.measured_fairlead_velocity, body.position[3:])
         if not (self.compare(k, t.ACTUATOR_STATE, [msgs.actuator_state_msg(self.schedule, out)],
@@ -440,7 +442,31 @@ def verify(path: str | Path, nodes: Iterable[str] | None = None,
     return report
 
 
+class _Row:
+    """One message of a topic decoded in bulk, read like rths_nodes.cdr.decode's result:
+    fields as attributes, numbers as Python scalars, arrays as tuples."""
+
+    __slots__ = ('_fields', '_row')
+
+    def __init__(self, fields: dict[str, list], row: int):
+        self._fields, self._row = fields, row
+
+    def __getattr__(self, name: str):
+        try:
+            return self._fields[name][self._row]
+        except KeyError:
+            raise AttributeError(f'decoded message has no field {name!r}') from None
+
+
+def _as_python(columns: dict[str, np.ndarray]) -> dict[str, list]:
+    """Bulk-decoded columns as lists of Python scalars, and of tuples for array fields."""
+    return {name: [tuple(v) for v in values.tolist()] if values.ndim > 1 else values.tolist()
+            for name, values in columns.items()}
+
+
 def _run_checks(rec, checks, needed, types, report) -> None:
+    rec.load(needed)                         # one read, every input and output topic
+    columns = {n: _as_python(rec.columns(n)) for n in needed if n != t.EVENT}
     expect = 0
     last_complete = None
     for k, messages in rec.steps(needed):
@@ -451,9 +477,11 @@ def _run_checks(rec, checks, needed, types, report) -> None:
                 last_complete = rec.account.last_complete_step()
             if k > last_complete:
                 return
-        got: dict[str, Any] = {}
+        got: dict[str, Any] = {'decoded': {}}
         for m in messages:
             got.setdefault(m.topic, []).append(m.data)
+            if m.topic in columns:
+                got['decoded'].setdefault(m.topic, []).append(_Row(columns[m.topic], m.row))
         events = [cdr.decode(t.TOPICS[t.EVENT].type_name, b) for b in got.get(t.EVENT, [])]
         got['events'] = events
         got['event_bytes'] = list(zip(events, got.get(t.EVENT, [])))
