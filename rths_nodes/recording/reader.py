@@ -38,7 +38,7 @@ from .steps import StepAccount
 EXIT_CUT_SHORT = 1          # exit status of every command that read a cut file's prefix
 MAGIC = b'\x89MCAP0\r\n'
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
-OP_METADATA, OP_DATA_END = 12, 15
+OP_MESSAGE_INDEX, OP_METADATA, OP_DATA_END = 7, 12, 15
 _OPCODES = {1: 'header', 2: 'footer', 3: 'schema', 4: 'channel', 5: 'message', 6: 'chunk',
             7: 'message index', 8: 'chunk index', 9: 'attachment', 10: 'attachment index',
             11: 'statistics', 12: 'metadata', 13: 'metadata index', 14: 'summary offset',
@@ -314,7 +314,9 @@ class _Scan:
             pos = stop
         return found
 
-    def chunk(self, buf, start: int, end: int, at: int) -> None:
+    def chunk(self, buf, start: int, end: int, at: int, offsets: np.ndarray | None) -> None:
+        """Decompress and check one chunk, then count its messages: located from the message
+        indexes that follow it when they account for every record, else record by record."""
         try:
             _, _, size, crc = _CHUNK.unpack_from(buf, start)
             compression, p = _string(buf, start + _CHUNK.size)
@@ -337,19 +339,23 @@ class _Scan:
                           f'({type(exc).__name__}: {exc})') from None
         if len(raw) != size or (crc and zlib.crc32(raw) != crc):
             raise _Damage(f'the chunk at byte {at} fails its CRC check')
-        self.messages(raw, self.records(raw, 0, len(raw), f' of the chunk at byte {at}'))
-
-    def messages(self, raw: bytes, found: list) -> None:
-        if not found or self.head_only:
-            return
-        table = np.array(found, dtype=np.uint64)
-        channel = table[:, 0].astype(np.int64)
-        log_time = table[:, 1].astype(np.int64)
-        starts = table[:, 2].astype(np.int64)
-        lengths = table[:, 3].astype(np.int64) - starts
         data = np.frombuffer(raw, dtype=np.uint8)
-        order = self.out.message_count + np.arange(len(found), dtype=np.int64)
-        self.out.message_count += len(found)
+        found = _indexed_messages(data, offsets) if offsets is not None else None
+        if found is None:          # walk the records: definitions inside, or no index
+            found = self.records(raw, 0, len(raw), f' of the chunk at byte {at}')
+        self.messages(data, found)
+
+    def messages(self, data: np.ndarray, found) -> None:
+        """Count (and keep) messages given as [(channel, log time, payload start, payload
+        end)] or as those four arrays."""
+        if not len(found) or self.head_only:
+            return
+        if isinstance(found, list):
+            table = np.array(found, dtype=np.uint64).astype(np.int64)
+            found = table[:, 0], table[:, 1], table[:, 2], table[:, 3] - table[:, 2]
+        channel, log_time, starts, lengths = found
+        order = self.out.message_count + np.arange(len(channel), dtype=np.int64)
+        self.out.message_count += len(channel)
         steps = message_steps(data, starts, lengths, log_time, self.out.dt_con_ns)
         for cid in np.unique(channel).tolist():
             sel = np.flatnonzero(channel == cid)
@@ -378,7 +384,7 @@ class _Scan:
                 if op == OP_CHUNK and stop <= end:
                     if self.head_only:
                         return
-                    self.chunk(buf, pos + 9, stop, pos)
+                    self.chunk(buf, pos + 9, stop, pos, _index_offsets(buf, stop, end))
                 elif op == OP_FOOTER and stop <= end:
                     self.footer = True
                     return
@@ -387,7 +393,7 @@ class _Scan:
                 else:
                     found = self.records(buf, pos, min(stop, end), '')
                     if found:               # a message outside any chunk
-                        self.messages(bytes(buf[pos:stop]), [
+                        self.messages(np.frombuffer(bytes(buf[pos:stop]), dtype=np.uint8), [
                             (c, t, s - pos, e - pos) for c, t, s, e in found])
                 pos = stop
             raise _Damage('no MCAP footer')
@@ -435,6 +441,44 @@ def _merge(a: TopicData, b: TopicData) -> TopicData:
     both.log_time, both.step, both.order = both.log_time[index], both.step[index], \
         both.order[index]
     return both
+
+
+def _index_offsets(buf, pos: int, end: int) -> np.ndarray | None:
+    """Offsets [bytes] of the messages in a chunk's records, from the MessageIndex records
+    that follow the chunk at `pos` (None if there are none or they are malformed)."""
+    parts = []
+    while pos + 15 <= end:
+        op, length = _RECORD.unpack_from(buf, pos)
+        stop = pos + 9 + length
+        if op != OP_MESSAGE_INDEX or stop > end:
+            break
+        (n,) = _U32.unpack_from(buf, pos + 11)
+        if n % 16 or 6 + n != length:
+            return None
+        pairs = np.frombuffer(buf, dtype='<u8', count=n // 8, offset=pos + 15).copy()
+        parts.append(pairs[1::2])                       # (log time, offset) pairs
+        pos = stop
+    if not parts:
+        return None
+    return np.sort(np.concatenate(parts)).astype(np.int64)
+
+
+def _indexed_messages(data: np.ndarray, offsets: np.ndarray):
+    """(channel, log time, payload start, payload length) of every message of a chunk's
+    records `data` at `offsets`, or None unless those messages are all its records, back to
+    back (then nothing else, no schema or channel, is in the chunk)."""
+    if not offsets.size or offsets[0] != 0 or offsets[-1] + _MESSAGE_HEAD > len(data):
+        return None
+    if np.any(data[offsets] != OP_MESSAGE):
+        return None
+    ends = offsets + 9 + _gather(data, offsets + 1, 8, '<u8').astype(np.int64)
+    if ends[-1] != len(data) or np.any(ends[:-1] != offsets[1:]) or \
+            np.any(ends - offsets < _MESSAGE_HEAD):
+        return None
+    channel = _gather(data, offsets + 9, 2, '<u2').astype(np.int64)
+    log_time = _gather(data, offsets + 15, 8, '<u8').astype(np.int64)
+    starts = offsets + _MESSAGE_HEAD
+    return channel, log_time, starts, ends - starts
 
 
 def _ranges(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
