@@ -6,8 +6,8 @@
 
 Exit status: 0; 1 when steps are missing or repeated or the file is cut short (the summary is
 still printed, of the file's readable prefix); 2 when the file is not a usable ROS 2
-recording or an argument is wrong (checked before the file's messages are read).  The
-recording is only read, once.
+recording or an argument is wrong (checked before the file's messages are read; an existing
+output file is kept unless --force).  The recording is only read, once.
 """
 from __future__ import annotations
 
@@ -35,6 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         'in the column names')
     parser.add_argument('--topics', nargs='+', metavar='TOPIC',
                         help='--export: these topics (default: every data topic)')
+    parser.add_argument('--force', action='store_true',
+                        help='overwrite existing --export, --html and --plots files')
 
 
 @reports_cut_files
@@ -61,16 +63,18 @@ def _check_arguments(args, rec) -> list[str]:
     topics the one read of the file must keep."""
     from . import topics as t
     from .replay.export import check_export, check_output
-    from .replay.plots import PLOT_TOPICS
+    from .replay.plots import PLOT_TOPICS, PLOTS
     if args.topics and not args.export:
         raise ValueError('--topics selects what --export writes; give --export OUT too')
     needed = [t.EVENT]
     if args.export:
-        needed += check_export(rec, args.export, args.topics)[2]
+        needed += check_export(rec, args.export, args.topics, overwrite=args.force)[2]
     if args.plots:
         check_output(Path(args.plots), rec.path, directory=True)
+        for name in args.plot or PLOTS:
+            check_output(Path(args.plots) / f'{name}.png', rec.path, overwrite=args.force)
     if args.html:
-        check_output(Path(args.html), rec.path)
+        check_output(Path(args.html), rec.path, overwrite=args.force)
     if args.plots or args.html:
         needed += PLOT_TOPICS
     return [n for n in dict.fromkeys(needed) if n in rec.topic_types()]

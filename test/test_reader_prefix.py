@@ -140,6 +140,7 @@ def test_a_whole_file_gives_no_warning_and_exit_zero(run):
     (['--export', '{tmp}/x.csv', '--topics', 'no/such_topic'],
      "'no/such_topic' is not a per-step data topic"),
     (['--topics', t.BODY_STATE], '--topics selects what --export writes'),
+    (['--html', '{file}'], '{file}: exists; pass --force to overwrite it'),
 ])
 def test_bad_arguments_fail_before_any_reading(run, tmp_path, monkeypatch, capsys, args,
                                                names):
@@ -157,6 +158,14 @@ def test_bad_arguments_fail_before_any_reading(run, tmp_path, monkeypatch, capsy
     assert err.count('\n') == 1 and err.startswith('rths inspect: ')
     assert names.format(**fill) in err
     assert sorted(tmp_path.rglob('*')) == before                      # nothing written
+
+
+def test_force_overwrites_an_existing_output(run, tmp_path):
+    page = tmp_path / 'page.html'
+    page.write_text('an older page')
+    assert cli.main(['inspect', str(run), '--html', str(page), '--plot', 'wave_elevation',
+                     '--force']) == 0
+    assert page.read_text().startswith('<!DOCTYPE html>')
 
 
 def _copy(src, dst, end_metadata=None, keep_end_event=False):

@@ -81,11 +81,12 @@ def _block(columns: dict[str, np.ndarray], topic: str) -> np.ndarray:
     return np.hstack(parts)
 
 
-def check_output(out: Path, source: Path, directory: bool = False) -> Path:
+def check_output(out: Path, source: Path, directory: bool = False,
+                 overwrite: bool = True) -> Path:
     """Refuse an output path that cannot be written, before anything is read or written:
-    the recording itself, a directory where a file is meant (or the reverse), or a path
-    whose nearest existing ancestor is not a writable directory (missing directories are
-    made when writing)."""
+    the recording itself, a directory where a file is meant (or the reverse), an existing
+    file unless `overwrite`, or a path whose nearest existing ancestor is not a writable
+    directory (missing directories are made when writing)."""
     out = Path(out)
     kind = 'directory' if directory else 'file'
     if out.exists():
@@ -94,6 +95,8 @@ def check_output(out: Path, source: Path, directory: bool = False) -> Path:
         if out.is_dir() != directory:
             raise ValueError(f'{out}: is {"not " if directory else ""}a directory; need a '
                              f'{kind} to write to')
+        if not directory and not overwrite:
+            raise ValueError(f'{out}: exists; pass --force to overwrite it')
         if not os.access(out, os.W_OK):
             raise ValueError(f'{out}: not writable (permission denied)')
         return out
@@ -108,11 +111,12 @@ def check_output(out: Path, source: Path, directory: bool = False) -> Path:
 
 
 def check_export(rec: Recording, out: str | Path, topics: Iterable[str] | None = None,
-                 fmt: str | None = None) -> tuple[Path, str, list[str]]:
+                 fmt: str | None = None, overwrite: bool = True
+                 ) -> tuple[Path, str, list[str]]:
     """(output path, format, topics) after checking, before any message is read: the format
     (.csv or .parquet), that `out` can be written (check_output) and that every topic is
     recorded and exportable."""
-    out = check_output(Path(out), rec.path)
+    out = check_output(Path(out), rec.path, overwrite=overwrite)
     fmt = (fmt or out.suffix.lstrip('.')).lower()
     if fmt not in ('csv', 'parquet'):
         raise ValueError(f'{out}: unknown export format {fmt!r} (use .csv or .parquet)')
