@@ -1,0 +1,80 @@
+#!/usr/bin/env python3
+"""What each part of the hybrid loop does to its accuracy: one engine run per variant of the
+default case, each against the same reference solution (rths reference), in one table.
+
+    .venv/bin/python scripts/fidelity_study.py [--duration 20] [--out runs/fidelity]
+
+Variants switch one element of the loop off (or change it) at a time: the motion tracker's
+sensor noise and its filter (moving average + low-pass, a delay of about 10 ms), the host
+latency, the exchange period N, the load-cell noise, the force controller's gain, and all
+of them at once.  Columns: force tracking (true line force against the command, J1 [ms],
+J2 [%]) and the run against the reference (heave J2, tension J2 [%], and the difference of
+the tension's significant value 4σ [%]).  About 1 s of CPU per 10 s of lab time per row.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from rths_nodes.config import load_config  # noqa: E402
+from rths_nodes.engine import Engine  # noqa: E402
+from rths_nodes.reference import ReferenceSolution  # noqa: E402
+from rths_nodes.run_metrics import accuracy  # noqa: E402
+
+NO_SENSOR_NOISE = {f'sensor.{k}': 0.0 for k in ('position_noise', 'angle_noise',
+                                                'velocity_noise', 'angular_velocity_noise')}
+NO_FILTER = {'sensor.moving_average_window': 1, 'sensor.lowpass_cutoff': 1.0e4}
+IDEAL_HOST = {'host_latency_steps': 0, 'exchange_every': 1}
+VARIANTS = {
+    'default': {},
+    'no sensor noise': {'wec_body': NO_SENSOR_NOISE},
+    'no tracking filter': {'wec_body': NO_FILTER},
+    'no noise, no filter': {'wec_body': {**NO_SENSOR_NOISE, **NO_FILTER}},
+    'host latency 0': {'/**': {'host_latency_steps': 0}},
+    'host latency 7 (> N)': {'/**': {'host_latency_steps': 7}},
+    'N = 1, latency 0': {'/**': IDEAL_HOST},
+    'no load-cell noise': {'actuator': {'load_cell_noise': 0.0}},
+    'feedback gain 8': {'actuator': {'controller.feedback_gain': 8.0}},
+    'all of the above ideal': {'wec_body': {**NO_SENSOR_NOISE, **NO_FILTER}, '/**': IDEAL_HOST,
+                               'actuator': {'load_cell_noise': 0.0,
+                                            'controller.feedback_gain': 8.0}},
+}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--duration', type=float, default=20.0, help='lab time per run [s]')
+    parser.add_argument('--out', default='runs/fidelity', help='folder for the recordings')
+    args = parser.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    base = {'clock': {'duration': args.duration}}
+    reference = out / 'reference.mcap'
+    reference.unlink(missing_ok=True)
+    ReferenceSolution(load_config(overrides=base), reference, 1, out / 'md_ref').run()
+    print(f'{"variant":<24} {"force J1 ms":>11} {"force J2 %":>10} {"heave J2 %":>10} '
+          f'{"tension J2 %":>12} {"tension 4σ %":>12}')
+    start = time.perf_counter()
+    for i, (name, change) in enumerate(VARIANTS.items()):
+        overrides = {k: dict(v) for k, v in base.items()}
+        for node, keys in change.items():
+            overrides.setdefault(node, {}).update(keys)
+        path = out / f'variant{i}.mcap'
+        path.unlink(missing_ok=True)
+        Engine(load_config(overrides=overrides), path, out / f'md{i}').run()
+        r = accuracy(path, reference)
+        force, ref = r['force_tracking']['true'], r['against_reference']
+        print(f'{name:<24} {force["j1_delay_ms"]:>11.2f} {force["j2_nrms_percent"]:>10.2f} '
+              f'{ref["heave"]["j2_nrms_percent"]:>10.2f} '
+              f'{ref["tension_full"]["j2_nrms_percent"]:>12.2f} '
+              f'{ref["tension_full"]["significant_difference_percent"]:>+12.2f}', flush=True)
+    print(f'({len(VARIANTS)} runs of {args.duration:g} s in {time.perf_counter() - start:.0f} s)')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
