@@ -22,7 +22,11 @@ def test_emps_finds_coulomb_friction():
     result = diagnose(family, [family.load(os.path.join(EMPS, 'DATA_EMPS.mat'))],
                       [family.load(os.path.join(EMPS, 'DATA_EMPS_PULSES.mat'))])
     r = result['report']
-    assert r['verdict'] == 'missing_physics'
+    # Coulomb friction is found and improves the held-out fit, but the residual stays above
+    # the floor: the honest verdict is `unexplained`, with the black-box share reported
+    assert r['verdict'] == 'unexplained'
+    assert r['unexplained']['black_box']['outputs']['force']['held_out_share'] >= 0.0
+    print(f'\nEMPS final held-out residual / floor {r["final"]["residual_over_floor"]}')
     first = r['findings'][0]
     assert first['mechanism'] == 'coulomb_friction'
     fc = first['parameters']['coefficient']['value']
@@ -49,7 +53,8 @@ def test_hsm150_steady_speed_on_unseen_run(fit_on, check_on):
     assert catalog > 2.5 * measured                      # the catalog model is far off
     result = diagnose(family, [train], [unseen])
     r = result['report']
-    assert r['verdict'] == 'missing_physics'
+    assert r['verdict'] == 'unexplained'        # modelled, but not down to the floor
+    assert r['findings'] and r['unexplained']['black_box'] is not None
     found = {f['mechanism'] for f in r['findings']}
     assert found & {'coulomb_friction', 'offset', 'viscous_friction'}
     final = r['final_model']

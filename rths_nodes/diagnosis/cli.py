@@ -19,8 +19,8 @@ def add_arguments(parser) -> None:
                         help='held-out recordings (default: hold out part of DATA)')
     parser.add_argument('--out', required=True, metavar='DIR', help='output directory')
     parser.add_argument('--calibrate', nargs='*', default=None, metavar='PARAM',
-                        help='nominal parameters to re-estimate with every fit (overrides the '
-                             'model file)')
+                        help='nominal parameters always re-estimated (overrides the model '
+                             'file); the others are re-estimated when the data determine them')
     parser.add_argument('--candidates', nargs='+', default=None, choices=list(LIBRARY),
                         help='restrict the library')
     parser.add_argument('--max-terms', type=int, default=4)
@@ -50,12 +50,25 @@ def run(args) -> int:
                       candidates=args.candidates)
     paths = write_report(result, args.out, plots=not args.no_plots)
     r = result['report']
+    from rths_nodes.diagnosis.report import final_line
     print(f'verdict: {r["verdict"]}')
+    for w in r['warnings']:
+        print(f'  warning: {w}')
+    for c in r['parameter_changes']:
+        print(f'  parameter_change: {c["text"]} {c["unit"]}')
     for f in r['findings']:
         params = ', '.join(f'{k} = {v["value"]:.4g} {v["unit"]}'
                            for k, v in f['parameters'].items())
         print(f'  {f["mechanism"]}: {params}; held-out RMSE '
               f'{f["validation_rmse_before"][r["primary_output"]]:.4g} → '
               f'{f["validation_rmse_after"][r["primary_output"]]:.4g}')
+    u = r['unexplained']
+    if u and u['black_box']:
+        shares = ', '.join(f'{o} {100 * b["held_out_share"]:.3g} %'
+                           for o, b in u['black_box']['outputs'].items())
+        closest = u['closest_mechanism']['mechanism'] if u['closest_mechanism'] else 'none'
+        print(f'  unexplained: a black-box term explains {shares} of the held-out residual; '
+              f'closest library mechanism: {closest}')
     print(f'report: {paths["markdown"]}, {paths["json"]}; model: {paths["model"]}')
+    print(final_line(r))
     return 0

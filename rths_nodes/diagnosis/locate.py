@@ -6,12 +6,21 @@ effective sample count n_eff = n / τ_int (τ_int = 1 + 2 Σ ρ_k, the integrate
 autocorrelation time of the noise).  Each location gives a statistic, its p-value under "the
 residual is noise at the floor" and whether it passes a Bonferroni-corrected level.
 
-Noise floor σ:
-  periodic excitation  from the spread of the output between repeated periods (the model does
-                       not enter): σ² = Σ_p Σ_n (y_p[n] − ȳ[n])² / (N_period (P − 1))
-  otherwise            from the lag-one second difference d[n] = y[n] − (y[n−1] + y[n+1])/2 of
-                       the measured output, σ = 1.4826·MAD(d)/√1.5, exact for white Gaussian
-                       noise on a signal smooth at the sample rate, robust to isolated steps.
+Noise floor σ: always two estimates, the first is used, both are reported, and a warning is
+written when they differ by more than FLOOR_DISAGREEMENT (never the second difference alone,
+which counts signal as noise once the dynamics reach a tenth of the sampling rate):
+  periodic excitation  (1) the spread of the output between repeated periods (the model does
+                       not enter): σ² = Σ_p Σ_n (y_p[n] − ȳ[n])² / (N_period (P − 1)), the
+                       first period left out when there are three or more (it holds the
+                       transient into the excitation);
+                       (2) the non-excited lines of the period-averaged output ȳ above the
+                       harmonics of the excited ones, σ² = P·median|Ȳ_k|²/(ln 2·N_period)
+                       (white noise: |Ȳ_k|² is exponential with mean N_period·σ²/P).
+  otherwise            (1) the residual spectrum above the dynamics: the Welch spectrum of the
+                       output in its quietest bands (white noise: one-sided PSD 2σ²·dt);
+                       (2) a high-order smooth fit: the residual of a local polynomial
+                       (Savitzky–Golay, order SMOOTH_ORDER over SMOOTH_WINDOW samples) with
+                       its degrees of freedom restored, σ = 1.4826·MAD(r)/√(1 − s₀).
 """
 from __future__ import annotations
 
@@ -45,18 +54,13 @@ def detect_period(u: np.ndarray, min_periods: int = 2, tol: float = 1e-6) -> Per
     if n < 64:
         return None
     scale = max(float(np.ptp(u)), 1e-300)
-    x = u - u.mean()
-    spec = np.fft.rfft(x, 2 * n)
-    ac = np.fft.irfft(spec * np.conj(spec))[:n]
-    if ac[0] <= 0:
-        return None
-    ac = ac / ac[0] * n / (n - np.arange(n) + 1e-300)   # unbiased: per overlapping sample
     lo = 16
-    seg = ac[lo:n // min_periods + 1]
-    if seg.size < 3:
+    if n // min_periods + 1 - lo < 3:
         return None
-    peaks = np.flatnonzero((seg[1:-1] > seg[:-2]) & (seg[1:-1] >= seg[2:])) + 1
-    candidates = peaks[np.argsort(-seg[peaks])][:20] + lo
+    # candidate lags: autocorrelation peaks of the input and of its first difference (a ramp
+    # into the excitation dominates the former)
+    candidates = np.concatenate([_autocorrelation_peaks(x, lo, n // min_periods)
+                                 for x in (u - u.mean(), np.diff(u))])
     lags = sorted({int(c) + d for c in candidates
                    for d in range(-max(8, int(c) // 40), max(8, int(c) // 40) + 1)
                    if lo <= int(c) + d <= n // min_periods})
@@ -71,6 +75,21 @@ def detect_period(u: np.ndarray, min_periods: int = 2, tol: float = 1e-6) -> Per
         if periods >= min_periods:
             return Periodicity(start, int(lag), int(periods))
     return None
+
+
+def _autocorrelation_peaks(x: np.ndarray, lo: int, hi: int, count: int = 20) -> np.ndarray:
+    """The `count` highest local maxima of the unbiased autocorrelation of x at lags lo … hi."""
+    n = x.shape[0]
+    spec = np.fft.rfft(x, 2 * n)
+    ac = np.fft.irfft(spec * np.conj(spec))[:n]
+    if ac[0] <= 0:
+        return np.zeros(0, int)
+    ac = ac / ac[0] * n / (n - np.arange(n) + 1e-300)   # unbiased: per overlapping sample
+    seg = ac[lo:min(hi, n - 1) + 1]
+    if seg.size < 3:
+        return np.zeros(0, int)
+    peaks = np.flatnonzero((seg[1:-1] > seg[:-2]) & (seg[1:-1] >= seg[2:])) + 1
+    return peaks[np.argsort(-seg[peaks])][:count] + lo
 
 
 def integrated_autocorrelation(r: np.ndarray, max_lag: int = 200) -> float:
@@ -88,21 +107,139 @@ def integrated_autocorrelation(r: np.ndarray, max_lag: int = 200) -> float:
     return max(tau, 1.0)
 
 
-def noise_floor(y: np.ndarray, periodic: Periodicity | None) -> tuple[float, str, float]:
-    """Noise floor σ of a measured output [its unit], how it was found, and τ_int of it."""
+FLOOR_DISAGREEMENT = 2.0   # ratio of the two floor estimates above which the report warns
+SMOOTH_WINDOW = 11         # samples of the local polynomial of the smooth-fit floor
+SMOOTH_ORDER = 6           # its order: follows a sinusoid of 10 samples per period
+SPECTRUM_BANDS = 16        # bands of the upper half of the Welch spectrum (median level)
+ACF_LAGS = 20              # lags of the noise autocorrelation kept for the whiteness test
+
+
+@dataclass
+class NoiseFloor:
+    """Noise floor of one output: σ [its unit] from `method`, the integrated autocorrelation
+    time τ_int [samples], the degrees of freedom of σ² (its relative variance is 2/dof), every
+    estimate by name, the autocorrelation ρ_k of the noise at lags 0 … ACF_LAGS, and a warning
+    (empty unless the estimates disagree)."""
+
+    sigma: float
+    method: str
+    tau: float
+    dof: float
+    estimates: dict
+    acf: np.ndarray
+    warning: str = ''
+
+
+def autocorrelation(r: np.ndarray, lags: int = ACF_LAGS) -> np.ndarray:
+    """ρ_k = Σ r_n r_{n+k} / Σ r_n² of the mean-removed series, k = 0 … lags."""
+    r = r - r.mean()
+    var = float(r @ r)
+    out = np.zeros(lags + 1)
+    out[0] = 1.0
+    if var <= 0.0:
+        return out
+    for k in range(1, min(lags, r.shape[0] - 1) + 1):
+        out[k] = float(r[:-k] @ r[k:]) / var
+    return out
+
+
+def spectral_floor(y: np.ndarray) -> tuple[float, float]:
+    """σ [unit of y] from the residual spectrum above the dynamics: the median level of
+    SPECTRUM_BANDS contiguous bands of the Welch spectrum (Hann, ≥ 32 segments, Nyquist bin
+    left out, the median over segments: robust to a step or spike in a few) between a quarter
+    of the sampling rate and Nyquist, white noise assumed
+    (one-sided PSD 2σ²·dt); and the degrees of freedom of σ²."""
+    from scipy.signal import welch
+    n = y.shape[0]
+    nper = int(min(256, max(16, 2 ** int(np.log2(max(n // 16, 16))))))
+    _, p = welch(y, fs=1.0, nperseg=nper, average='median')   # one-sided; white: 2σ²
+    upper = p[p.size // 2:-1]
+    bands = np.array_split(upper, min(SPECTRUM_BANDS, upper.size))
+    sigma2 = float(np.median([np.mean(b) for b in bands])) / 2.0
+    segments = max(1, 2 * n // nper - 1)
+    return float(np.sqrt(max(sigma2, 0.0))), float(upper.size * segments)
+
+
+def smooth_fit_floor(y: np.ndarray) -> float:
+    """σ [unit of y] from the residual of a high-order local polynomial (Savitzky–Golay)."""
+    from scipy.signal import savgol_coeffs, savgol_filter
+    if y.shape[0] < 4 * SMOOTH_WINDOW:
+        d = y[1:-1] - 0.5 * (y[:-2] + y[2:])
+        return float(np.std(d) / np.sqrt(1.5))
+    s0 = float(savgol_coeffs(SMOOTH_WINDOW, SMOOTH_ORDER)[SMOOTH_WINDOW // 2])
+    r = y - savgol_filter(y, SMOOTH_WINDOW, SMOOTH_ORDER)
+    mad = float(np.median(np.abs(r - np.median(r))))
+    return 1.4826 * mad / np.sqrt(1.0 - s0)
+
+
+def non_excited_lines_floor(y: np.ndarray, u: np.ndarray, periodic: Periodicity
+                            ) -> float | None:
+    """σ [unit of y] from the non-excited lines of the period-averaged output above three
+    times the highest excited line (where no harmonic of a cubic nonlinearity falls); None
+    when fewer than 16 such lines exist."""
+    P, L = periodic.periods, periodic.length
+    span = slice(periodic.start, periodic.start + P * L)
+    ybar = y[span].reshape(P, L).mean(axis=0)
+    U = np.abs(np.fft.rfft(u[span][:L] - u[span][:L].mean()))
+    excited = np.flatnonzero(U > 1e-3 * max(U.max(), 1e-300))
+    excited = excited[excited > 0]
+    top = 3 * int(excited.max()) if excited.size else 0
+    lines = np.arange(top + 1, L // 2)              # Nyquist left out
+    lines = lines[U[lines] <= 1e-3 * max(U.max(), 1e-300)]
+    if lines.size < 16:
+        return None
+    power = np.abs(np.fft.rfft(ybar)[lines]) ** 2
+    return float(np.sqrt(P * np.median(power) / (np.log(2.0) * L)))
+
+
+def estimate_floor(y: np.ndarray, periodic: Periodicity | None,
+                   u: np.ndarray | None = None) -> NoiseFloor:
+    """Noise floor of a measured output by two methods (see the module text).  `u` is the
+    input (its excited lines, for the periodic second estimate)."""
     if periodic is not None and periodic.periods >= 2:
-        seg = y[periodic.start:periodic.start + periodic.periods * periodic.length]
-        per = seg.reshape(periodic.periods, periodic.length)
-        dev = per - per.mean(axis=0)
-        sigma2 = float(np.sum(dev ** 2)) / (periodic.length * (periodic.periods - 1))
-        tau = integrated_autocorrelation(dev[0] * np.sqrt(periodic.periods /
-                                                          (periodic.periods - 1)))
-        return float(np.sqrt(sigma2)), f'repeated periods ({periodic.periods} × ' \
-                                       f'{periodic.length} samples)', tau
-    d = y[1:-1] - 0.5 * (y[:-2] + y[2:])
-    mad = float(np.median(np.abs(d - np.median(d))))
-    sigma = 1.4826 * mad / np.sqrt(1.5)      # robust to isolated steps and spikes
-    return sigma, 'second difference of the measured output (white noise, MAD)', 1.0
+        if periodic.periods >= 3:    # the first period holds the transient into the excitation
+            periodic = Periodicity(periodic.start + periodic.length, periodic.length,
+                                   periodic.periods - 1)
+        P, L = periodic.periods, periodic.length
+        seg = y[periodic.start:periodic.start + P * L]
+        dev = seg.reshape(P, L) - seg.reshape(P, L).mean(axis=0)
+        sigma = float(np.sqrt(np.sum(dev ** 2) / (L * (P - 1))))
+        noise = dev[0] * np.sqrt(P / (P - 1))
+        tau = integrated_autocorrelation(noise)
+        method = f'repeated periods ({P} × {L} samples)'
+        estimates = {method: sigma}
+        second = non_excited_lines_floor(y, u, periodic) if u is not None else None
+        if second is not None:
+            estimates['non-excited lines of the period average'] = second
+        else:
+            estimates['high-order smooth fit (Savitzky–Golay residual)'] = smooth_fit_floor(y)
+        dof = L * (P - 1) / tau
+        acf = autocorrelation(noise)
+    else:
+        sigma, dof = spectral_floor(y)
+        method = 'residual spectrum above the dynamics (Welch, fs/4 … fs/2, white noise)'
+        estimates = {method: sigma,
+                     'high-order smooth fit (Savitzky–Golay residual)': smooth_fit_floor(y)}
+        tau, acf = 1.0, np.eye(1, ACF_LAGS + 1)[0]
+    return with_warning(NoiseFloor(max(sigma, 1e-300), method, tau, dof, estimates, acf))
+
+
+def with_warning(floor: NoiseFloor) -> NoiseFloor:
+    """Set the warning when the largest and smallest estimates differ by > FLOOR_DISAGREEMENT."""
+    values = [v for v in floor.estimates.values() if v > 0]
+    if values and max(values) > FLOOR_DISAGREEMENT * min(values):
+        floor.warning = ('noise floor estimates disagree by more than '
+                         f'{FLOOR_DISAGREEMENT:g}×: ' +
+                         ', '.join(f'{k} {v:.4g}' for k, v in floor.estimates.items()) +
+                         f'; using {floor.method}')
+    return floor
+
+
+def noise_floor(y: np.ndarray, periodic: Periodicity | None,
+                u: np.ndarray | None = None) -> tuple[float, str, float]:
+    """Noise floor σ of a measured output [its unit], how it was found, and τ_int of it."""
+    floor = estimate_floor(y, periodic, u)
+    return floor.sigma, floor.method, floor.tau
 
 
 def _p_chi2_mean(ms: float, n_eff: float) -> float:

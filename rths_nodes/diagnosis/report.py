@@ -69,14 +69,14 @@ def _markdown(r: dict, figures: dict) -> str:
              f'Estimation data: {", ".join(r["data"]["estimation"])}  ',
              f'Validation (held out): {", ".join(r["data"]["validation"])}', '',
              f'Noise floor of {r["primary_output"]}: {r["noise_floor_primary"]:.4g} {unit}.', '',
+             *_floor_lines(r),
              '## Baseline', '',
              f'RMSE estimation {_fmt(r["baseline"]["rmse"])}; held-out '
              f'{_fmt(r["baseline"]["validation_rmse"])} (nominal as given: '
              f'{_fmt(r["baseline"]["validation_rmse_nominal_as_given"])}); residual / floor '
              f'{r["baseline"]["normalised_rms_estimation"]:.3g} (estimation), '
              f'{r["baseline"]["normalised_rms_validation"]:.3g} (held out).', '']
-    if r['baseline']['calibrated']:
-        lines += [f'Calibrated nominal parameters: {_fmt(r["baseline"]["calibrated"])}.', '']
+    lines += _parameter_lines(r)
     loc = r['location']
     lines += ['## Where the baseline misses', '',
               f'Significant time segments: {len(loc["time"])}; significant regimes: '
@@ -129,9 +129,83 @@ def _markdown(r: dict, figures: dict) -> str:
     if r['not_revealable']:
         lines += ['Not revealable by these recordings: ' + '; '.join(
             f'{k} ({v})' for k, v in r['not_revealable'].items()), '']
+    lines += _verdict_lines(r)
     lines += ['## Final model', '', f'Held-out RMSE {_fmt(r["final"]["validation_rmse"])}; '
-              f'written to `{os.path.basename(r["model_yaml"])}`.', '']
+              f'written to `{os.path.basename(r["model_yaml"])}`.', '', final_line(r), '']
     return '\n'.join(lines)
+
+
+def final_line(r: dict) -> str:
+    """The line every report ends with: final held-out residual ÷ noise floor, per output."""
+    return 'Final held-out residual ÷ noise floor: ' + ', '.join(
+        f'{o} {v:.3g}' for o, v in r['final']['residual_over_floor'].items())
+
+
+def _floor_lines(r: dict) -> list[str]:
+    lines = []
+    for key, v in r['noise_floor'].items():
+        lines.append(f'- floor of {key}: ' + ', '.join(f'{m} {x:.4g}'
+                                                      for m, x in v['estimates'].items()) +
+                     f'; used: {v["method"]}')
+    lines += [f'- **warning**: {w}' for w in r.get('warnings', [])]
+    return lines + ['']
+
+
+def _parameter_lines(r: dict) -> list[str]:
+    lines = ['### Parameters before physics', '']
+    for name, v in r['baseline'].get('identifiability', {}).items():
+        lines.append(f'- {name}: {"re-estimated" if v["identifiable"] else "not re-estimated"}'
+                     f' ({v["why"]})')
+    for c in r.get('parameter_changes', []):
+        lines.append(f'- **parameter_change**: {c["text"]} {c["unit"]}')
+    for c in r.get('re_estimated_unchanged', []):
+        lines.append(f'- unchanged within {3:g} standard errors: {c["text"]} {c["unit"]}')
+    for m, why in r.get('represented_by_nominal', {}).items():
+        lines.append(f'- {m} not tried as missing physics: {why}')
+    return lines + ['']
+
+
+def _verdict_lines(r: dict) -> list[str]:
+    test = r['floor_test']
+    lines = ['## Verdict', '', f'**{r["verdict"]}**: the final held-out residual is '
+             f'{"" if test["at_floor"] else "not "}at the noise floor (level within the '
+             f'floor\'s band or {test["floor_tolerance"]:g}× it, residual white and '
+             f'uncorrelated with the input, each at {test["alpha_each"]:.2g}).', '']
+    for o, t in test['outputs'].items():
+        lines.append(f'- {o}: residual ÷ comparison floor {t["level"]["residual_over_floor"]:.3g}'
+                     f' (p = {t["level"]["p"]:.2g}); whiteness p = {t["whiteness"]["p"]:.2g}, '
+                     f'slow structure {t["whiteness"]["slow_structure_share"]:.2g}; input '
+                     f'correlation max {t["input_correlation"]["max_abs_correlation"]:.2g} '
+                     f'(p = {t["input_correlation"]["p"]:.2g}) → '
+                     f'{"at the floor" if t["at_floor"] else "above the floor"}')
+    for key, v in r.get('comparison_floor', {}).items():
+        if v['over_output_floor'] > 1.0:
+            lines.append(f'- comparison floor of {key}: {v["over_output_floor"]:.3g}× the '
+                         f'output noise floor ({v["method"]})')
+    lines.append('')
+    u = r.get('unexplained')
+    if u:
+        lines += ['### Unexplained mismatch', '',
+                  f'Located in {u["location"]["time_segments"]} time segments and '
+                  f'{u["location"]["regimes"]} regimes above the floor.']
+        for g in u['location']['top_regimes'][:3]:
+            lines.append(f'- {g["output"]}, {g["regime"]}: mean {g["mean_over_floor"]:+.3g} σ,'
+                         f' mean square {g["mean_square_over_floor"]:.3g} σ²')
+        box = u.get('black_box')
+        if box:
+            lines.append(f'- black box ({box["model"]}):')
+            for o, b in box['outputs'].items():
+                lines.append(f'  - {o}: explains {100 * b["held_out_share"]:.3g} % of the '
+                             f'held-out mean square ({100 * b["share_of_excess_over_floor"]:.3g}'
+                             f' % of the excess over the floor); residual ÷ floor '
+                             f'{b["residual_over_floor_before"]:.3g} → '
+                             f'{b["residual_over_floor_after"]:.3g}')
+        c = u.get('closest_mechanism')
+        if c:
+            lines.append(f'- closest library mechanism: {c["mechanism"]} (ΔBIC '
+                         f'{c["delta_bic"]:.1f}, held-out p = {c["held_out_p"]:.2g})')
+        lines += [f'- to tell them apart: {u["separating_experiment"]}', '']
+    return lines
 
 
 def _plots(result: dict, out_dir: str) -> dict:
@@ -168,7 +242,8 @@ def _plots(result: dict, out_dir: str) -> dict:
     ax.set_xscale('log')
     ax.axhline(1.0, color='r', lw=0.8)
     ax.set_xlabel('f [Hz]')
-    ax.legend(fontsize=7)
+    if ax.get_legend_handles_labels()[1]:     # no labelled lines: no legend (and no warning)
+        ax.legend(fontsize=7)
     figures['frequency'] = _save(fig, out_dir, 'residual_frequency.png')
     regs = d0['regimes']
     if regs:

@@ -33,7 +33,7 @@ import numpy as np
 from scipy import stats
 from scipy.optimize import least_squares
 
-from rths_nodes.diagnosis import locate
+from rths_nodes.diagnosis import calibration, locate, verdict as verdicts
 from rths_nodes.diagnosis.families import Dataset, ModelFamily
 from rths_nodes.diagnosis.mechanisms import LIBRARY, separating_experiment
 
@@ -45,6 +45,7 @@ MAX_TERMS = 4
 MIN_BLOCKS = 10         # per held-out series
 MAX_BLOCKS = 20         # per held-out series
 FLIPS = 20000           # random sign assignments of the held-out test
+JOINT_REFITS = 2        # screened candidates re-fitted with the nominal parameters free
 
 
 @dataclass
@@ -57,6 +58,9 @@ class Split:
     tau: dict = field(default_factory=dict)
     floor_method: dict = field(default_factory=dict)
     periodic: dict = field(default_factory=dict)
+    floors: dict = field(default_factory=dict)          # (dataset, output) → NoiseFloor
+    nominal_specs: list = field(default_factory=list)   # re-estimated nominal parameters
+    whole: dict = field(default_factory=dict)           # dataset name → uncut recording
 
 
 @dataclass
@@ -71,7 +75,9 @@ class Fit:
 def split_data(family: ModelFamily, data: list[Dataset], validate: list[Dataset] | None
                ) -> Split:
     """Hold out the validation data: --validate files, else the last file, else the last third
-    of the single file (cut at a whole period when the excitation is periodic)."""
+    of the single file (cut at a whole period when the excitation is periodic).  The noise
+    floor is estimated on each whole recording, before it is cut."""
+    parent = {}
     if validate:
         est, val = list(data), list(validate)
     elif len(data) >= 2:
@@ -84,31 +90,62 @@ def split_data(family: ModelFamily, data: list[Dataset], validate: list[Dataset]
         if per is not None and per.periods >= 3:
             cut = per.start + (per.periods - max(1, per.periods // 3)) * per.length
         est, val = [ds.slice(0, cut, '[estimation]')], [ds.slice(cut, n, '[validation]')]
+        parent = {est[0].name: ds, val[0].name: ds}
     split = Split(est, val)
+    floors = {}
     for ds in est + val:
-        per = locate.detect_period(ds.inputs[_input_key(ds)])
-        split.periodic[ds.name] = per
-        for out, y in ds.measured.items():
-            sigma, method, tau = locate.noise_floor(y, per)
-            if out == 'force' and 'force_raw' in ds.inputs:
-                # inverse dynamics: white force noise seen through the derivative filter
-                raw = ds.inputs['force_raw']
-                d = raw[1:-1] - 0.5 * (raw[:-2] + raw[2:])
-                white = float(np.sqrt(np.var(d) / 1.5))
-                imp = np.zeros(401)
-                imp[200] = 1.0
-                from scipy.signal import sosfiltfilt
-                gain = float(np.sqrt(np.sum(sosfiltfilt(ds.inputs['sos'], imp) ** 2)))
-                sigma, method = white * gain, ('second difference of the force input, through '
-                                               'the derivative filter')
-                # correlation time of filtered white noise: (Σh)² / Σh² of the autocorrelation
-                h = sosfiltfilt(ds.inputs['sos'], imp)
-                acf = np.correlate(h, h, 'full')
-                tau = float(max(1.0, acf.sum() / acf.max()))
-            split.sigma[(ds.name, out)] = max(sigma, 1e-300)
-            split.floor_method[(ds.name, out)] = method
-            split.tau[(ds.name, out)] = tau
+        whole = parent.get(ds.name, ds)
+        split.whole[ds.name] = whole
+        split.periodic[ds.name] = locate.detect_period(ds.inputs[_input_key(ds)])
+        if whole.name not in floors:
+            floors[whole.name] = _floors(whole)
+        for out in ds.measured:
+            floor = floors[whole.name][out]
+            split.floors[(ds.name, out)] = floor
+            split.sigma[(ds.name, out)] = floor.sigma
+            split.floor_method[(ds.name, out)] = floor.method
+            split.tau[(ds.name, out)] = floor.tau
     return split
+
+
+def _floors(ds: Dataset) -> dict:
+    """{output: NoiseFloor} of one whole recording."""
+    u = ds.inputs[_input_key(ds)]
+    per = locate.detect_period(u)
+    out = {}
+    for name, y in ds.measured.items():
+        if name == 'force' and 'force_raw' in ds.inputs and 'sos' in ds.inputs:
+            out[name] = _inverse_dynamics_floor(ds)
+        else:
+            out[name] = locate.estimate_floor(y, per, u)
+    return out
+
+
+def _inverse_dynamics_floor(ds: Dataset) -> locate.NoiseFloor:
+    """Inverse dynamics: the compared force is gain·u through the zero-phase derivative filter;
+    its floor is the white noise of gain·u (smooth fit, and the spectrum above the dynamics;
+    a recorded external force is input, not noise) through that filter."""
+    from scipy.signal import sosfiltfilt
+    raw = ds.inputs['force_raw']
+    if 'external_force' in ds.inputs:
+        raw = raw - ds.inputs['external_force']
+    imp = np.zeros(401)
+    imp[200] = 1.0
+    h = sosfiltfilt(ds.inputs['sos'], imp)
+    gain = float(np.sqrt(np.sum(h ** 2)))
+    acf = np.correlate(h, h, 'full')
+    acf = acf / acf.max()
+    centre = acf.size // 2
+    tau = float(max(1.0, acf.sum()))          # (Σh)²/Σh² of the filtered white noise
+    smooth = locate.smooth_fit_floor(raw) * gain
+    spectral, _ = locate.spectral_floor(raw)
+    method = 'smooth fit of the force input (Savitzky–Golay), through the derivative filter'
+    estimates = {method: smooth,
+                 'spectrum of the force input above the dynamics, through the derivative '
+                 'filter': spectral * gain}
+    floor = locate.NoiseFloor(max(smooth, 1e-300), method, tau, raw.size / tau, estimates,
+                              acf[centre:centre + locate.ACF_LAGS + 1])
+    return locate.with_warning(floor)
 
 
 def _input_key(ds: Dataset) -> str:
@@ -146,10 +183,12 @@ def _unpack(x, nominal, mechanisms, free):
 
 
 def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
-        new: str | None = None, max_nfev: int = 60) -> Fit:
-    """Bounded least squares of the calibrated nominal, the accepted mechanisms and `new`."""
+        new: str | None = None, max_nfev: int = 60, hold_nominal: bool = False) -> Fit:
+    """Bounded least squares of the re-estimated nominal (unless `hold_nominal`), the accepted
+    mechanisms and `new`."""
     datasets = split.estimation
-    free = [(None, s.name, s.scale, s.lower, s.upper) for s in family.calibration_specs()]
+    free = [] if hold_nominal else [(None, s.name, s.scale, s.lower, s.upper)
+                                    for s in split.nominal_specs]
     for mech in list(mechanisms) + ([new] if new else []):
         for s in family.parameter_specs(mech, datasets):
             free.append((mech, s.name, s.scale, s.lower, s.upper))
@@ -323,6 +362,12 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
     nominal0 = dict(family.nominal)
     mech0 = {k: dict(v) for k, v in family.mechanisms.items()}
     raw_val = rmse(family, split.validation, nominal0, mech0)
+    ident = identify(family, split, nominal0, mech0)
+    split.nominal_specs = calibration.specs(family, ident.chosen)
+    represented = calibration.equivalent_mechanisms(family, ident.chosen)
+    for m in represented:
+        if m in revealable:
+            revealable.remove(m)
     base = fit(family, split, nominal0, mech0)
     res_est = normalised_residuals(family, split.estimation, split, base.nominal,
                                    base.mechanisms)
@@ -334,7 +379,8 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
     baseline = {'rmse': rmse(family, split.estimation, base.nominal, base.mechanisms),
                 'validation_rmse': rmse(family, split.validation, base.nominal, base.mechanisms),
                 'validation_rmse_nominal_as_given': raw_val,
-                'calibrated': {k: base.nominal[k] for k in family.calibrate},
+                'calibrated': {k: base.nominal[k] for k in ident.chosen},
+                'identifiability': ident.table,
                 'normalised_rms_estimation': float(np.sqrt(_stack(res_est) @ _stack(res_est) /
                                                            _stack(res_est).size)),
                 'normalised_rms_validation': float(np.sqrt(_stack(res_val) @ _stack(res_val) /
@@ -350,21 +396,14 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
             break
         cand = {}
         present = set(current.mechanisms) | set(family.nominal_terms())
+        # screen every candidate with the nominal held, then re-fit the most promising with
+        # the re-estimated nominal free (a term must beat what the parameters already do)
         for m in remaining:
-            if not set(LIBRARY[m].requires) <= present:
-                continue
-            try:
-                f = fit(family, split, current.nominal, current.mechanisms, new=m)
-            except (ValueError, FloatingPointError) as exc:
-                logger.warning('fitting %s failed: %s', m, exc)
-                continue
-            k = len(family.parameter_specs(m, split.estimation))
-            res_f = normalised_residuals(family, split.estimation, split, f.nominal,
-                                         f.mechanisms)
-            dbic = sum(v.size / split.tau[key] *
-                       np.log(max(rss_current[key], 1e-300) / max(float(v @ v), 1e-300))
-                       for key, v in res_f.items()) - k * np.log(n_eff)
-            cand[m] = (float(dbic), f)
+            if set(LIBRARY[m].requires) <= present:
+                _try_candidate(family, split, current, m, rss_current, n_eff, cand, True)
+        if split.nominal_specs:
+            for m in sorted(cand, key=lambda m: -cand[m][0])[:JOINT_REFITS]:
+                _try_candidate(family, split, current, m, rss_current, n_eff, cand, False)
         if not cand:
             break
         # ties (mechanisms the data cannot separate at all) go to the library's order
@@ -436,9 +475,26 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
             family, split.estimation, split, current.nominal, current.mechanisms).items()}
         remaining.remove(best)
     current, pruned = _prune(family, split, current, findings, steps, n_eff)
+    se = standard_errors(family, split, current)
+    moved, unmoved = calibration.changes(nominal0, current.nominal, se, family.name,
+                                         split.nominal_specs)
     final_res = normalised_residuals(family, split.validation, split, current.nominal,
                                      current.mechanisms)
-    verdict = 'missing_physics' if findings else 'adequate'
+    outputs = list(dict.fromkeys(o for ds in split.validation for o in ds.measured))
+    comparison = comparison_floors(family, split, current)
+    test = verdicts.floor_test({k: z * split.sigma[k] / comparison[k].sigma
+                                for k, z in final_res.items()}, comparison,
+                               {ds.name: ds.inputs[_input_key(ds)] for ds in split.validation},
+                               outputs)
+    ratio = {o: float(np.sqrt(np.mean(np.concatenate([z for k, z in final_res.items()
+                                                       if k[1] == o]) ** 2)))
+             for o in outputs}
+    if test['at_floor']:
+        verdict = 'missing_physics' if findings else 'adequate'
+        unexplained = None
+    else:
+        verdict = 'unexplained'
+        unexplained = _unexplained(family, split, current, rejected, findings, outputs)
     report = {
         'family': family.name,
         'model_source': family.source,
@@ -447,28 +503,172 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
         'units': family.units,
         'data': {'estimation': [d.name for d in split.estimation],
                  'validation': [d.name for d in split.validation]},
-        'noise_floor': {f'{k[0]}:{k[1]}': {'sigma': v, 'method': split.floor_method[k],
-                                            'tau_int': split.tau[k]}
-                        for k, v in split.sigma.items()},
+        'noise_floor': {f'{k[0]}:{k[1]}': {'sigma': v.sigma, 'method': v.method,
+                                            'tau_int': v.tau, 'estimates': v.estimates,
+                                            'warning': v.warning}
+                        for k, v in split.floors.items()},
         'noise_floor_primary': float(np.sqrt(np.mean([
             split.sigma[(d.name, family.primary)] ** 2 for d in split.validation]))),
+        'warnings': sorted({v.warning for v in split.floors.values() if v.warning}),
         'baseline': baseline,
         'location': location['summary'],
+        'parameter_changes': moved,
+        're_estimated_unchanged': unmoved,
+        'represented_by_nominal': {m: f'the same term as the re-estimated nominal {p}'
+                                   for m, p in represented.items()},
         'findings': findings,
         'rejected': rejected,
         'pruned': pruned,
         'not_revealable': hidden,
+        'floor_test': test,
+        'comparison_floor': {f'{k[0]}:{k[1]}': {'sigma': v.sigma, 'method': v.method,
+                                                 'over_output_floor': v.sigma /
+                                                 split.sigma[k]}
+                             for k, v in comparison.items()},
+        'unexplained': unexplained,
         'final_model': {'nominal': current.nominal, 'mechanisms': current.mechanisms,
                         'document': family.to_document(current.nominal, current.mechanisms)},
         'final': {'rmse': rmse(family, split.estimation, current.nominal, current.mechanisms),
                   'validation_rmse': rmse(family, split.validation, current.nominal,
                                           current.mechanisms),
                   'normalised_rms_validation': float(np.sqrt(
-                      _stack(final_res) @ _stack(final_res) / _stack(final_res).size))},
+                      _stack(final_res) @ _stack(final_res) / _stack(final_res).size)),
+                  'residual_over_floor': ratio},
         'elapsed_s': time.perf_counter() - t0,
     }
     return {'report': report, 'split': split, 'steps': steps, 'location': location,
             'family': family}
+
+
+def comparison_floors(family, split: Split, fit_: Fit) -> dict:
+    """Floor of the comparison measured − model per validation series: the output's noise
+    floor, or, where the recording is periodic, the period-to-period spread of the residual of
+    `fit_` over the whole recording when larger.  A model error repeats with the excitation and
+    cancels in that spread; the output noise and the noise a measured input carries into the
+    prediction do not (locate.estimate_floor on the residual)."""
+    out = {}
+    spread = {}
+    for ds in split.validation:
+        whole = split.whole.get(ds.name, ds)
+        if whole.name not in spread:
+            per = locate.detect_period(whole.inputs[_input_key(whole)])
+            spread[whole.name] = {}
+            if per is not None and per.periods >= 2:
+                pred = family.predict(whole, fit_.nominal, fit_.mechanisms)
+                for o, y in whole.measured.items():
+                    spread[whole.name][o] = locate.estimate_floor(y - pred.outputs[o], per)
+        for o in ds.measured:
+            floor = split.floors[(ds.name, o)]
+            other = spread[whole.name].get(o)
+            if other is not None and other.sigma > floor.sigma:
+                floor = locate.NoiseFloor(
+                    other.sigma, 'period-to-period spread of the final residual (output noise '
+                    'and noise carried in by measured inputs)', other.tau, other.dof,
+                    dict(floor.estimates, **{'residual spread': other.sigma}), other.acf)
+            out[(ds.name, o)] = floor
+    return out
+
+
+def _residual_function(family, split: Split, nominal: dict, mechanisms: dict, free: list):
+    """x ↦ stacked normalised estimation residual, x the parameters in `free` over their scale."""
+    def residual(x):
+        nom, mech = _unpack(x, nominal, mechanisms, free)
+        return _stack(normalised_residuals(family, split.estimation, split, nom, mech))
+    return residual
+
+
+def _mean_tau(split: Split) -> float:
+    """τ̄ = n / n_eff over the estimation series."""
+    n = sum(len(ds) for ds in split.estimation for _ in ds.measured)
+    n_eff = sum(len(ds) / split.tau[(ds.name, o)] for ds in split.estimation
+                for o in ds.measured)
+    return n / n_eff
+
+
+def identify(family, split: Split, nominal: dict, mechanisms: dict
+             ) -> calibration.Identifiability:
+    """Which nominal parameters the estimation data determine (calibration.select), from the
+    Jacobian at the nominal with respect to relative changes."""
+    names = calibration.candidates(family)
+    names += [n for n in family.calibrate if n not in names]
+    if not names:
+        return calibration.Identifiability([], {})
+    free = [(None, n, max(abs(float(nominal[n])), 1e-12), -np.inf, np.inf) for n in names]
+    residual = _residual_function(family, split, nominal, mechanisms, free)
+    x0 = _pack(nominal, mechanisms, free)
+    J, r0 = calibration.jacobian(residual, x0, 1e-3 * np.maximum(np.abs(x0), 1.0))
+    return calibration.select(J, r0, names, _mean_tau(split), list(family.calibrate))
+
+
+def standard_errors(family, split: Split, fit_: Fit) -> dict:
+    """Standard errors [their units] of the re-estimated nominal parameters at `fit_` (the
+    mechanism parameters free too), from the Jacobian (calibration.covariance)."""
+    free = [(None, s.name, s.scale, s.lower, s.upper) for s in split.nominal_specs]
+    if not free:
+        return {}
+    for mech in fit_.mechanisms:
+        if mech in family.mechanisms:
+            continue
+        for s in family.parameter_specs(mech, split.estimation):
+            free.append((mech, s.name, s.scale, s.lower, s.upper))
+    residual = _residual_function(family, split, fit_.nominal, fit_.mechanisms, free)
+    x0 = _pack(fit_.nominal, fit_.mechanisms, free)
+    J, r0 = calibration.jacobian(residual, x0, 1e-3 * np.maximum(np.abs(x0), 1.0))
+    C = calibration.covariance(J, r0, _mean_tau(split))
+    return {f[1]: float(np.sqrt(max(C[i, i], 0.0)) * f[2])
+            for i, f in enumerate(free) if f[0] is None}
+
+
+def _unexplained(family, split: Split, current: Fit, rejected: list, findings: list,
+                 outputs: list) -> dict:
+    """The residual above the floor that the library does not account for: where it is, how
+    much a black-box term could explain, the closest mechanism, and the experiment."""
+    location = locate_all(family, split, current)['summary']
+
+    def rows(datasets):
+        out = []
+        for ds in datasets:
+            pred = family.predict(ds, current.nominal, current.mechanisms)
+            z = {o: (y - pred.outputs[o]) / split.sigma[(ds.name, o)]
+                 for o, y in ds.measured.items()}
+            out.append((ds.name, pred.regressors, z))
+        return out
+
+    box = verdicts.black_box(rows(split.estimation), rows(split.validation), outputs)
+    closest = rejected[0] if rejected else None
+    name = closest['mechanism'] if closest else None
+    return {
+        'location': {'time_segments': len(location['time']),
+                     'regimes': len(location['regime']),
+                     'top_regimes': [{'output': g['output'], 'regime': g['regime'],
+                                      'mean_over_floor': g['mean_over_floor'],
+                                      'mean_square_over_floor': g['mean_square_over_floor']}
+                                     for g in location['regime'][:5]],
+                     'frequency': location['frequency']},
+        'black_box': box,
+        'closest_mechanism': closest,
+        'mechanisms_found': [f['mechanism'] for f in findings],
+        'separating_experiment': verdicts.experiment(
+            name, LIBRARY[name].signature if name else '',
+            box['dominant_variable'] if box else None),
+    }
+
+
+def _try_candidate(family, split: Split, current: Fit, m: str, rss_current: dict,
+                   n_eff: float, cand: dict, hold_nominal: bool) -> None:
+    """Fit candidate `m` on top of `current`; store (ΔBIC, fit) in cand[m]."""
+    try:
+        f = fit(family, split, current.nominal, current.mechanisms, new=m,
+                hold_nominal=hold_nominal)
+    except (ValueError, FloatingPointError) as exc:
+        logger.warning('fitting %s failed: %s', m, exc)
+        return
+    k = len(family.parameter_specs(m, split.estimation))
+    res_f = normalised_residuals(family, split.estimation, split, f.nominal, f.mechanisms)
+    dbic = sum(v.size / split.tau[key] *
+               np.log(max(rss_current[key], 1e-300) / max(float(v @ v), 1e-300))
+               for key, v in res_f.items()) - k * np.log(n_eff)
+    cand[m] = (float(dbic), f)
 
 
 def _delta_bic(split, res_small: dict, res_big: dict, k: int, n_eff: float) -> float:

@@ -1,0 +1,97 @@
+"""Honest verdicts and parameters before physics (issue 9, points 1 and 2)."""
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+
+from rths_nodes.cli import main as rths_main
+from rths_nodes.diagnosis.concealed import Case, write_case
+from rths_nodes.diagnosis.families import load_model
+from rths_nodes.diagnosis.selection import diagnose
+
+ROOT = os.path.join(os.path.dirname(__file__), '..')
+ACTUATOR = os.path.join(ROOT, 'config', 'actuator.yaml')
+
+
+def test_null_with_moved_parameters_is_adequate_with_parameter_changes(tmp_path, capsys):
+    """Eq. 3 bench recording with b 20.033 → 23.033 N m s/rad (+15 %) and τ_c 0.401 → 0.341 N m
+    (−15 %), nothing else; config/actuator.yaml lists no `calibrate`.  The tool must find the
+    identifiable parameters itself, report both moves as parameter_change (not as a
+    mechanism) and end `adequate`, every report ending with residual ÷ floor."""
+    moved = {'viscous_friction': {'delta_b': 3.0}, 'coulomb_friction': {'delta_tau_c': -0.06}}
+    path = write_case(Case('moved-null', moved, False, 21), str(tmp_path))
+    out = tmp_path / 'out'
+    assert rths_main(['diagnose', path, '--model', ACTUATOR, '--out', str(out),
+                      '--no-plots']) == 0
+    printed = capsys.readouterr().out.strip().splitlines()
+    r = json.loads((out / 'report.json').read_text())
+    assert r['verdict'] == 'adequate', (r['floor_test'], r['findings'])
+    assert r['findings'] == []
+    changes = {c['parameter']: c for c in r['parameter_changes']}
+    assert set(changes) >= {'viscous_damping', 'coulomb_friction'}
+    assert abs(changes['viscous_damping']['estimate'] - 23.033) < 0.03 * 23.033
+    assert abs(changes['coulomb_friction']['estimate'] - 0.341) < 0.05 * 0.341
+    assert all(c['kind'] == 'parameter_change' for c in r['parameter_changes'])
+    # not identifiable from a fixed carriage at 0.2–1.2 Hz: the motor stiffness (k_motor ≪ r²k)
+    assert not r['baseline']['identifiability']['motor_stiffness']['identifiable']
+    assert set(r['represented_by_nominal']) == {'viscous_friction', 'coulomb_friction'}
+    for o in ('f_out', 'theta'):
+        assert 0.9 < r['final']['residual_over_floor'][o] < 1.1
+    assert printed[0] == 'verdict: adequate'
+    assert any('parameter_change: viscous_damping 20.03 →' in line for line in printed)
+    assert printed[-1].startswith('Final held-out residual ÷ noise floor: f_out')
+    md = (out / 'report.md').read_text().strip().splitlines()
+    assert md[-1].startswith('Final held-out residual ÷ noise floor: f_out')
+    assert any('**parameter_change**: coulomb_friction 0.401 →' in line for line in md)
+
+
+def _play_spring_plant(u: np.ndarray, dt: float, m: float, k: float, c: float, k_h: float,
+                       h: float, substeps: int = 20) -> np.ndarray:
+    """m q̈ = u − k q − c q̇ − k_h·p, p the play (backlash) operator of q with half-width h
+    [m]: a spring attached through play, which no library mechanism represents.  Semi-implicit
+    Euler with `substeps` per sample, from rest.  Returns q [m] at the samples."""
+    q, v, p = 0.0, 0.0, 0.0
+    out = np.empty(u.size)
+    step = dt / substeps
+    for i, ui in enumerate(u):
+        out[i] = q
+        for _ in range(substeps):
+            v += step * (ui - k * q - c * v - k_h * p) / m
+            q += step * v
+            p = min(max(p, q - h), q + h)
+    return out
+
+
+def test_effect_outside_the_library_is_unexplained_with_the_black_box_share(tmp_path):
+    """A 1-DOF recording from this test's own simulator with a spring behind a ±1 mm play, the
+    nominal model linear (mass, stiffness k + k_h, viscous): the verdict must be `unexplained`,
+    with the share of the held-out residual a black-box term explains, the closest library
+    mechanism and an experiment to tell them apart."""
+    dt = 1e-3
+    rng = np.random.default_rng(4)
+    from scipy.signal import butter, sosfilt
+    u = 40.0 * sosfilt(butter(2, 3.0, fs=1 / dt, output='sos'), rng.standard_normal(9000))
+    q = _play_spring_plant(u, dt, m=1.0, k=400.0, c=6.0, k_h=400.0, h=1e-3)
+    noise = 2e-5
+    y = q + noise * rng.standard_normal(q.size)
+    t = np.arange(q.size) * dt
+    rec = tmp_path / 'play.csv'
+    np.savetxt(rec, np.column_stack([t, u, y]), delimiter=',', header='t,u,q', comments='')
+    model = tmp_path / 'linear.yaml'
+    model.write_text('mechanical_1dof:\n  mass: 1.0\n  gain: 1.0\n  stiffness: 800.0\n'
+                     '  viscous: 6.0\n  output: position\n  evaluation: simulation\n'
+                     '  substeps: 8\n  signals: {time: t, input: u, output: q}\n')
+    family = load_model(model)
+    r = diagnose(family, [family.load(str(rec))])['report']
+    assert r['verdict'] == 'unexplained', (r['findings'], r['floor_test'])
+    assert r['final']['residual_over_floor']['position'] > 1.5
+    box = r['unexplained']['black_box']['outputs']['position']
+    assert 0.0 < box['held_out_share'] <= 1.0
+    assert box['residual_over_floor_after'] < box['residual_over_floor_before']
+    assert r['unexplained']['separating_experiment']
+    closest = r['unexplained']['closest_mechanism']
+    assert closest is None or closest['mechanism'] in r['rejected'][0]['mechanism']
+    # the floor is the sensor's, not inflated by the dynamics
+    assert abs(r['noise_floor_primary'] / noise - 1.0) < 0.2
