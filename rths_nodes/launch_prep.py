@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .cli import OneLineParser
 from .config import FILE_KEYS, ConfigError, load_config
-from .output_paths import OutputPathError, check_output_file, check_output_folder
+from .command_paths import OutputPathError, check_output_file, check_output_folder
 
 
 def overrides_from(args) -> dict:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-from .output_paths import OutputPathError, check_output_folder
+from .command_paths import OutputPathError, check_output_folder
 from .recording.reader import RecordingError
 
 

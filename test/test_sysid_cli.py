@@ -5,6 +5,7 @@ import pytest
 import yaml
 
 from rths_nodes.cli import main
+from rths_nodes.command_paths import PROJECT_ROOT as ROOT
 from rths_nodes.sysid.report import load_actuator_yaml
 
 
@@ -68,14 +69,35 @@ def test_fit_command_outputs(bench_dir, tmp_path, capsys):
 def test_fit_refuses_bad_file(tmp_path, capsys):
     bad = tmp_path / 'bad.csv'
     bad.write_text('t,tau_in\n0,1\n0.001,1\n0.002,1\n')
-    assert main(['sysid', 'fit', str(bad), '--out', str(tmp_path / 'o')]) == 1
+    assert main(['sysid', 'fit', str(bad), '--out', str(tmp_path / 'o')]) == 2
     err = capsys.readouterr().err
     assert 'bad.csv' in err and "column 'f_out'" in err and 'row 1' in err
+    assert not (tmp_path / 'o').exists()
 
 
 def test_fit_refuses_too_short(bench_dir, tmp_path, capsys):
     short = tmp_path / 'short.csv'
     lines = (bench_dir / 'multisine_r1.csv').read_text().splitlines()[:400]
     short.write_text('\n'.join(lines) + '\n')
-    assert main(['sysid', 'fit', str(short), '--out', str(tmp_path / 'o')]) == 1
+    assert main(['sysid', 'fit', str(short), '--out', str(tmp_path / 'o')]) == 2
     assert 'short.csv' in capsys.readouterr().err
+
+
+def test_the_readmes_model_path_works_from_another_directory(bench_dir, tmp_path, capsys,
+                                                             monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(['sysid', 'ramp', str(bench_dir / 'ramp.csv'),
+                 '--model', 'config/actuator.yaml']) == 0
+    assert main(['sysid', 'ramp', str(bench_dir / 'ramp.csv'), '--model', 'nowhere.yaml']) == 2
+    assert capsys.readouterr().err.strip().endswith('--model nowhere.yaml: no such file (nor '
+                                                    f'in {ROOT})')
+
+
+def test_an_output_folder_in_use_is_refused_unless_forced(bench_dir, tmp_path, capsys):
+    (tmp_path / 'keep.txt').write_text('mine')
+    args = ['sysid', 'ramp', str(bench_dir / 'ramp.csv'), '--out', str(tmp_path)]
+    assert main(args) == 2
+    assert 'exists and is not empty; pass --force' in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['keep.txt']
+    assert main(args + ['--force']) == 0
+    assert (tmp_path / 'keep.txt').read_text() == 'mine'

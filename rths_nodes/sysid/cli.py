@@ -16,6 +16,7 @@ import numpy as np
 
 from rths_nodes.bench_io import (RecordingError, read_bench_recording,
                                  write_bench_recording_csv, write_bench_recording_mcap)
+from rths_nodes.command_paths import check_output_folder, input_file
 from rths_nodes.config import CONFIG_DIR
 
 logger = logging.getLogger(__name__)
@@ -30,7 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest='action', metavar='ACTION', required=True)
 
     b = sub.add_parser('bench', help='make virtual-bench recordings (Eq. 3 plant)')
-    b.add_argument('--out', required=True, help='output directory')
+    b.add_argument('--out', required=True, help='output folder (new or empty)')
     b.add_argument('--protocol', choices=('ramp', 'multisine', 'all'), default='all')
     b.add_argument('--model', default=DEFAULT_MODEL, help='true plant (actuator YAML)')
     b.add_argument('--sample-rate', type=float, default=1000.0, help='[Hz]')
@@ -39,9 +40,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help='encoder counts per revolution (0: no quantization)')
     b.add_argument('--encoder-offset', type=float, default=0.0, help='encoder zero [rad]')
     b.add_argument('--no-theta', action='store_true', help='do not record the encoder')
-    b.add_argument('--seed', type=int, default=0)
+    b.add_argument('--seed', type=int, default=0, help='seed of the noise and the phases')
     b.add_argument('--substeps', type=int, default=10, help='plant substeps per sample')
-    b.add_argument('--format', choices=('csv', 'mcap', 'both'), default='csv')
+    b.add_argument('--format', choices=('csv', 'mcap', 'both'), default='csv',
+                   help='file format of the recordings')
     b.add_argument('--static-stiffness', type=float, default=2.501e4,
                    help='quasi-static line stiffness in the ramp test [N/m]')
     b.add_argument('--toe-length', type=float, default=4e-3, help='toe of the line [m]')
@@ -52,50 +54,69 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     b.add_argument('--f0', type=float, default=0.05, help='frequency resolution = 1/period [Hz]')
     b.add_argument('--tau-min', type=float, default=24.0, help='multisine torque range [N m]')
     b.add_argument('--tau-max', type=float, default=28.0, help='[N m]')
-    b.add_argument('--realizations', type=int, default=3)
-    b.add_argument('--periods', type=int, default=3)
-    b.add_argument('--phases', choices=('random', 'schroeder'), default='random')
+    b.add_argument('--realizations', type=int, default=3,
+                   help='multisine phase realizations (one file each)')
+    b.add_argument('--periods', type=int, default=3, help='periods per realization')
+    b.add_argument('--phases', choices=('random', 'schroeder'), default='random',
+                   help='multisine phases')
     b.add_argument('--z-amplitude', type=float, default=0.0,
                    help='drive the carriage: z = A sin(2π f t) [m] (0: fixed)')
-    b.add_argument('--z-frequency', type=float, default=0.5, help='[Hz]')
+    b.add_argument('--z-frequency', type=float, default=0.5, help='carriage frequency [Hz]')
+    b.add_argument('--force', action='store_true', help='write into a folder that is not empty')
 
     r = sub.add_parser('ramp', help='static stiffness from torque-ramp recordings')
-    r.add_argument('files', nargs='+', metavar='FILE')
+    r.add_argument('files', nargs='+', metavar='FILE', help='ramp recordings (CSV or MCAP)')
     r.add_argument('--model', default=DEFAULT_MODEL, help='actuator YAML (for r)')
     r.add_argument('--pulley-radius', type=float, help='r [m] (overrides --model)')
-    r.add_argument('--out', help='directory for the plot and JSON (default: print only)')
-    r.add_argument('--min-duration', type=float, default=5.0, help='[s]')
+    r.add_argument('--out', help='folder for the plot and JSON (default: print only)')
+    r.add_argument('--min-duration', type=float, default=5.0,
+                   help='shortest recording accepted [s]')
+    r.add_argument('--force', action='store_true', help='write into a folder that is not empty')
 
     f = sub.add_parser('fit', help='grey-box fit of Eq. 3 to multisine recordings')
-    f.add_argument('files', nargs='+', metavar='FILE')
+    f.add_argument('files', nargs='+', metavar='FILE',
+                   help='multisine recordings (CSV, or MCAP of a bench or a rig run)')
     f.add_argument('--model', default=DEFAULT_MODEL, help='prior model (actuator YAML)')
-    f.add_argument('--out', required=True, help='output directory')
+    f.add_argument('--out', required=True, help='output folder (new or empty)')
+    f.add_argument('--force', action='store_true', help='write into a folder that is not empty')
     f.add_argument('--validate', nargs='+', default=None, metavar='FILE',
                    help='held-out recordings (default: the last FILE if there are several)')
-    f.add_argument('--ramp', help='ramp recording for the static-vs-dynamic stiffness')
+    f.add_argument('--ramp', metavar='FILE',
+                   help='ramp recording for the static-vs-dynamic stiffness')
     f.add_argument('--free', nargs='+', default=None, metavar='P',
                    help='parameters to estimate (names or I b tau_c k_cable k_motor r); '
                         'default b tau_c k_cable k_motor')
     f.add_argument('--free-inertia', action='store_true', help='estimate I too')
-    f.add_argument('--substeps', type=int, default=2)
+    f.add_argument('--substeps', type=int, default=2,
+                   help='model substeps per sample of a bench recording')
     f.add_argument('--warmup', type=float, default=1.0, help='left out of the cost [s]')
-    f.add_argument('--grid-points', type=int, default=7)
-    f.add_argument('--grid-span', type=float, default=10.0)
+    f.add_argument('--grid-points', type=int, default=7,
+                   help='grid-search points per free parameter')
+    f.add_argument('--grid-span', type=float, default=10.0,
+                   help='grid from prior/span to prior*span (log spaced) [-]')
     f.add_argument('--bounds', type=float, default=0.2, help='NLS bounds ± fraction')
-    f.add_argument('--max-rounds', type=int, default=12)
+    f.add_argument('--max-rounds', type=int, default=12,
+                   help='least-squares rounds (weights re-estimated between them)')
     f.add_argument('--no-theta', action='store_true', help='fit f_out only')
-    f.add_argument('--keep-unidentifiable', action='store_true')
-    f.add_argument('--no-progress', action='store_true')
+    f.add_argument('--keep-unidentifiable', action='store_true',
+                   help='estimate parameters the data cannot identify instead of holding them')
+    f.add_argument('--no-progress', action='store_true',
+                   help='no progress bars (they are shown only on a terminal anyway)')
 
 
 def run(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format='%(levelname)s %(name)s: %(message)s')
     try:
+        args.model = str(input_file(args.model, '--model'))
+        if args.action != 'bench':
+            args.files = [str(input_file(p, 'FILE')) for p in args.files]
+        if args.out:
+            check_output_folder(args.out, args.force)
         return {'bench': run_bench, 'ramp': run_ramp, 'fit': run_fit}[args.action](args)
-    except (RecordingError, ValueError, OSError) as exc:
+    except (RecordingError, ValueError, OSError) as exc:   # bad input: named, nothing written
         print(f'rths sysid {args.action}: {exc}', file=sys.stderr)
-        return 1
+        return 2
 
 
 def run_bench(args) -> int:
@@ -179,7 +200,7 @@ def run_fit(args) -> int:
                          bound_fraction=args.bounds, max_rounds=args.max_rounds,
                          keep_unidentifiable=args.keep_unidentifiable,
                          use_theta=False if args.no_theta else None,
-                         progress=not args.no_progress)
+                         progress=not args.no_progress and sys.stderr.isatty())
     need = args.warmup + 1.0
     files = list(args.files)
     val_files = args.validate

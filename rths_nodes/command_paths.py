@@ -1,6 +1,8 @@
-"""Checks on the files and folders a command is about to write, made before it reads or runs
-anything: a path that cannot be written, or an output that exists, is refused with one line
-naming it (exit status 2), and nothing is created.  `--force` allows overwriting."""
+"""The files a command reads and the files and folders it writes, checked before it reads or
+runs anything: a path that cannot be written, or an output that exists, is refused with one
+line naming it (exit status 2), and nothing is created (`--force` allows overwriting); an
+input given relative to the repository root (as the README writes them) is found from any
+directory."""
 from __future__ import annotations
 
 import os
@@ -9,6 +11,22 @@ from pathlib import Path
 
 class OutputPathError(ValueError):
     """An output path that cannot be used; the message names the option and the path."""
+
+
+PROJECT_ROOT = Path(__file__).resolve().parent.parent   # the repository (or install) root
+
+
+def input_file(path: str | os.PathLike, option: str) -> Path:
+    """An existing file to read: as given (relative to the working directory), else relative
+    to the repository root (the README's examples: `--model config/actuator.yaml`), else a
+    FileNotFoundError naming the option and both places looked in."""
+    given = Path(path)
+    if given.is_file():
+        return given
+    if not given.is_absolute() and (PROJECT_ROOT / given).is_file():
+        return PROJECT_ROOT / given
+    where = '' if given.is_absolute() else f' (nor in {PROJECT_ROOT})'
+    raise FileNotFoundError(f'{option} {path}: no such file{where}')
 
 
 def _first_existing_parent(path: Path) -> Path:
