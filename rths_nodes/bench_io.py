@@ -31,7 +31,6 @@ import csv
 import logging
 import math
 import os
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -365,32 +364,29 @@ def _read_csv(path: str):
 
 
 def _read_mcap(path: str):
-    with warnings.catch_warnings():   # mcap_ros2.reader's import warns about its ROS 1 twin
-        warnings.simplefilter('ignore', DeprecationWarning)
-        from mcap_ros2.reader import read_ros2_messages
+    from rths_nodes.recording.reader import read_ros2_messages   # a cut file: its prefix
     fields = ('stamp', 'step', 'tau_in', 'f_out', 'theta', 'z')
     values = {f: [] for f in fields}
     substeps, tau_sub, z_rate = [], [], []
     try:
-        with open(path, 'rb') as fh:
-            for msg in read_ros2_messages(fh):
-                channel, schema = msg.channel, msg.schema
-                topic = channel.topic.lstrip('/')
-                if topic != ACTUATOR_STATE_TOPIC and not topic.endswith('/' + ACTUATOR_STATE_TOPIC):
-                    continue
-                if schema is None or schema.name != ACTUATOR_STATE_TYPE:
-                    got = None if schema is None else schema.name
-                    raise RecordingError(path, f'topic {channel.topic} has type {got}, expected '
-                                         f'{ACTUATOR_STATE_TYPE}')
-                m = msg.ros_msg
-                values['stamp'].append(m.header.stamp.sec * 1_000_000_000
-                                       + m.header.stamp.nanosec)
-                for f in fields[1:]:
-                    values[f].append(getattr(m, f))
-                count = int(getattr(m, 'substeps', 0))   # older recordings: no such field
-                substeps.append(count)
-                tau_sub.append(list(m.tau_substeps[:count]) if count else [])
-                z_rate.append(float(getattr(m, 'z_rate', 0.0)))
+        for msg in read_ros2_messages(path):
+            channel, schema = msg.channel, msg.schema
+            topic = channel.topic.lstrip('/')
+            if topic != ACTUATOR_STATE_TOPIC and not topic.endswith('/' + ACTUATOR_STATE_TOPIC):
+                continue
+            if schema is None or schema.name != ACTUATOR_STATE_TYPE:
+                got = None if schema is None else schema.name
+                raise RecordingError(path, f'topic {channel.topic} has type {got}, expected '
+                                     f'{ACTUATOR_STATE_TYPE}')
+            m = msg.ros_msg
+            values['stamp'].append(m.header.stamp.sec * 1_000_000_000
+                                   + m.header.stamp.nanosec)
+            for f in fields[1:]:
+                values[f].append(getattr(m, f))
+            count = int(getattr(m, 'substeps', 0))   # older recordings: no such field
+            substeps.append(count)
+            tau_sub.append(list(m.tau_substeps[:count]) if count else [])
+            z_rate.append(float(getattr(m, 'z_rate', 0.0)))
     except RecordingError:
         raise
     except Exception as exc:  # noqa: BLE001  (mcap raises many types for a corrupt file)

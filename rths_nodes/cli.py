@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
 DESCRIPTION = """\
 Virtual real-time hybrid simulation of a moored wave energy converter: run the rig in one
@@ -67,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f'rths: unknown command {argv[0]!r} (choose from {", ".join(SUBCOMMANDS)})',
               file=sys.stderr)
         return 2
+    warnings.formatwarning = warning_line     # one line per warning, for every command
     module_name, help_text = SUBCOMMANDS[argv[0]]
     try:
         module = importlib.import_module(module_name)

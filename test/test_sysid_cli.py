@@ -101,3 +101,16 @@ def test_an_output_folder_in_use_is_refused_unless_forced(bench_dir, tmp_path, c
     assert sorted(p.name for p in tmp_path.iterdir()) == ['keep.txt']
     assert main(args + ['--force']) == 0
     assert (tmp_path / 'keep.txt').read_text() == 'mine'
+
+
+def test_a_cut_rig_recording_is_read_to_its_prefix_with_the_shared_warning(tmp_path, capsys):
+    run = tmp_path / 'run.mcap'
+    assert main(['run', '--duration', '2', '--out', str(run)]) == 0
+    data = run.read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(data[:len(data) // 2])
+    capsys.readouterr()
+    with pytest.warns(UserWarning, match='recording ends early'):
+        from rths_nodes.bench_io import read_bench_recording
+        rec = read_bench_recording(str(cut))
+    assert 0.5 < rec.duration < 1.5        # the readable prefix of a 2 s run
