@@ -79,6 +79,7 @@ class Engine:
         start = time.perf_counter()
         step = 0
         completed = 0
+        interrupted = None
         try:
             step_times = []
             for step in range(self.total_steps):
@@ -128,10 +129,16 @@ class Engine:
                     break
                 if progress is not None and step % 5000 == 0:
                     progress(step, self.total_steps)
+        except KeyboardInterrupt:
+            interrupted = 'SIGINT'
+            raise
         finally:
             self.mooring.close()
             wall = time.perf_counter() - start
-            if self.writer is not None:
+            if self.writer is not None and interrupted:
+                self.writer.close({'rths_run_end': {'signal': interrupted,
+                                                    'steps': str(completed)}})
+            elif self.writer is not None:
                 self.writer.end_run(sch, completed, 'clock', end_reason)
         return EngineResult(completed, wall, end_reason,
                             self.writer.path if self.writer else None, self.mooring.solve_time,

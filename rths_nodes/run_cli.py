@@ -39,7 +39,12 @@ def run(args) -> int:
               flush=True)
 
     with tempfile.TemporaryDirectory(prefix='rths_moordyn_') as workdir:
-        result = Engine(config, out, workdir).run(progress if sys.stderr.isatty() else None)
+        try:
+            result = Engine(config, out, workdir).run(progress if sys.stderr.isatty() else None)
+        except KeyboardInterrupt:
+            print(f'\nrths run: interrupted; {out} holds the steps run so far', file=sys.stderr)
+            print(summarize(out, config.froude()).text())
+            return 130
     if sys.stderr.isatty():
         print(file=sys.stderr)
     print(summarize(out, config.froude(), result.wall_time).text())

@@ -110,13 +110,14 @@ wait_all() {   # wait up to $1 seconds for every node to exit
   return 0
 }
 interrupted=0
-on_signal() {
+on_signal() {   # on_signal INT|TERM: pass the signal on to every node, keep the recording
   interrupted=1
-  echo "rths_launch: stopping every node (recording is kept)" >&2
-  stop_all INT
+  echo "rths_launch: stopping every node on SIG$1 (recording is kept)" >&2
+  stop_all "$1"
   wait_all 10 || stop_all KILL
 }
-trap on_signal INT TERM
+trap 'on_signal INT' INT
+trap 'on_signal TERM' TERM
 
 echo "rths_launch: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, logs in $rundir" >&2
 echo "rths_launch: starting the nodes (the first run after a fresh clone compiles their" \

@@ -45,3 +45,23 @@ def test_rths_help_says_what_the_tool_does(capsys):
     assert main(['--help']) == 0
     text = capsys.readouterr().out
     assert 'wave energy converter' in text and 'scripts/rths_launch.sh' in text
+
+
+def test_rths_run_interrupted_keeps_the_recording_and_says_so(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+    from rths_nodes.summary import summarize
+    out = tmp_path / 'stopped.mcap'
+    proc = subprocess.Popen([sys.executable, '-m', 'rths_nodes.cli', 'run', '--duration', '600',
+                             '--out', str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while (not out.exists() or out.stat().st_size < 200_000) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert 'interrupted by SIGINT after' in stdout
+    assert summarize(out).end_reason.startswith('interrupted by SIGINT')

@@ -194,9 +194,12 @@ def prepare_process() -> None:
 
 def _stop_like_ctrl_c(signum, frame):
     """SIGINT (Ctrl-C) and SIGTERM (the launcher's, or the parent-death signal) end a node
-    as Ctrl-C does; which one it was is kept in STOPPED_BY (the recorder records it)."""
+    as Ctrl-C does; which one it was is kept in STOPPED_BY (the recorder records it).  Only
+    the first one interrupts: a second (Ctrl-C in a terminal reaches the node and the
+    launcher, which passes it on) must not break into the recorder closing its file."""
     STOPPED_BY.append(signal.Signals(signum).name)
-    raise KeyboardInterrupt
+    if len(STOPPED_BY) == 1:
+        raise KeyboardInterrupt
 
 
 def spin_node(node_class, args=None) -> int:

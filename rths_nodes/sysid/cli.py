@@ -18,6 +18,7 @@ from rths_nodes.bench_io import (RecordingError, read_bench_recording,
                                  write_bench_recording_csv, write_bench_recording_mcap)
 from rths_nodes.command_paths import check_output_folder, input_file
 from rths_nodes.config import CONFIG_DIR
+from rths_nodes.recording.reader import reports_cut_files
 
 logger = logging.getLogger(__name__)
 
@@ -104,6 +105,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help='no progress bars (they are shown only on a terminal anyway)')
 
 
+@reports_cut_files
 def run(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format='%(levelname)s %(name)s: %(message)s')
