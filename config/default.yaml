@@ -113,6 +113,8 @@ actuator:
       integral_gain: 20.0        # integral force feedback [1/s]
       friction_compensation: true    # feed-forward of b*theta_dot_ref + tau_c*sgn(...)
       velocity_feedforward: true     # reel the line at the rate the fairlead moves
+      velocity_lead: 0.0         # extrapolate the tracked fairlead velocity this far ahead,
+                                 # against the tracker's delay (~0.010 s) [s]
     limits:
       load_cell_rating: 4000.0   # Sensing Systems submersible load cell [N] (paper)
       torque_limit: 150.0        # winch motor peak torque (assumed; the paper gives none) [N m]

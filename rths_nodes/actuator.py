@@ -5,6 +5,12 @@ settings).  In each substep:
 
     e      = f_cmd − f_meas                                  (load-cell feedback)
     θ̇_ref  = (ḟ_cmd / k_cable − ż_meas) / r                  (reel at the fairlead's rate)
+
+ż_meas comes from the motion tracker's fairlead velocity, which lags the body by the
+tracker's filter (about 10 ms by default).  With `controller.velocity_lead` = τ > 0 it is
+extrapolated that far ahead, v + τ·a, with the acceleration a from the tracked velocity's
+change over the last VELOCITY_LEAD_BASE steps (compensation of the measurement delay; see
+docs/fidelity_study.md for what it does).
     τ_in   = r·f_cmd + r·k_motor·θ                           (static feed-forward, Eq. 3)
              + b·θ̇_ref + τ_c·tanh(θ̇_ref / ω_f)              (friction compensation)
              + r·(K_p·e + K_i·∫e dt)                          (force feedback)
@@ -39,6 +45,7 @@ from .timing import Schedule
 
 FRICTION_COMPENSATION_SPEED = 0.05   # ω_f, smoothing of the compensation's sign [rad/s]
 MAX_RECORDED_SUBSTEPS = 16           # substep torques ActuatorState holds (tau_substeps)
+VELOCITY_LEAD_BASE = 5               # steps over which the lead's acceleration is taken [-]
 
 
 @dataclass(frozen=True)
@@ -178,6 +185,8 @@ class Actuator:
         self._gains = np.array([self.kp, self.ki])
         self.friction_compensation = params['controller.friction_compensation']
         self.velocity_feedforward = params['controller.velocity_feedforward']
+        self.velocity_lead = params['controller.velocity_lead']
+        self._tracked = None       # the last VELOCITY_LEAD_BASE + 1 tracked velocities (3,)
         self.load_cell_rating = params['limits.load_cell_rating']
         self.torque_limit = params['limits.torque_limit']
         self.tracking_limit = params['limits.tracking_error']
@@ -217,6 +226,16 @@ class Actuator:
                     f'{self.tracking_steps} control steps')
         return ''
 
+    def _led(self, tracked: np.ndarray) -> np.ndarray:
+        """The tracked fairlead velocity extrapolated velocity_lead ahead [m/s]."""
+        v = np.asarray(tracked, dtype=float)
+        if self._tracked is None:
+            self._tracked = np.tile(v, (VELOCITY_LEAD_BASE + 1, 1))
+        self._tracked = np.roll(self._tracked, -1, axis=0)
+        self._tracked[-1] = v
+        acceleration = (v - self._tracked[0]) / (VELOCITY_LEAD_BASE * self.schedule.dt_con)
+        return v + self.velocity_lead * acceleration
+
     def step(self, step: int, f_command: float, fairlead_displacement: np.ndarray,
              fairlead_velocity: np.ndarray, measured_fairlead_velocity: np.ndarray,
              body_angles: np.ndarray) -> ActuatorOutput:
@@ -229,6 +248,8 @@ class Actuator:
         self.last_step = step
         m = self.motor
         disp = np.asarray(fairlead_displacement, dtype=float)
+        if self.velocity_lead > 0:
+            measured_fairlead_velocity = self._led(measured_fairlead_velocity)
         if self.previous_command is None:     # start at rest, carrying the first command
             z0, _ = self.line_geometry(disp)
             self._state[0] = m.equilibrium_angle(f_command, z0)

@@ -161,6 +161,7 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'controller.integral_gain': _nonneg('1/s'),
         'controller.friction_compensation': Spec('bool', '-'),
         'controller.velocity_feedforward': Spec('bool', '-'),
+        'controller.velocity_lead': _nonneg('s'),
         'limits.load_cell_rating': _pos('N'),
         'limits.torque_limit': _pos('N m'),
         'limits.tracking_error': _pos('N'),

@@ -7,7 +7,8 @@ default case, each against the same reference solution (rths reference), in one 
 Variants switch one element of the loop off (or change it) at a time: the motion tracker's
 sensor noise and its filter (moving average + low-pass, a delay of about 10 ms), the host
 latency, the exchange period N, the load-cell noise, the force controller's gain, and all
-of them at once.  Columns: force tracking (true line force against the command, J1 [ms],
+of them at once, and the compensation the actuator offers (a higher force-feedback gain,
+the tracked velocity extrapolated over the tracker's delay).  Columns: force tracking (true line force against the command, J1 [ms],
 J2 [%]) and the run against the reference (heave J2, tension J2 [%], and the difference of
 the tension's significant value 4σ [%]).  About 1 s of CPU per 10 s of lab time per row.
 """
@@ -39,6 +40,9 @@ VARIANTS = {
     'N = 1, latency 0': {'/**': IDEAL_HOST},
     'no load-cell noise': {'actuator': {'load_cell_noise': 0.0}},
     'feedback gain 8': {'actuator': {'controller.feedback_gain': 8.0}},
+    'velocity lead 10 ms': {'actuator': {'controller.velocity_lead': 0.010}},
+    'gain 8 + lead 10 ms': {'actuator': {'controller.feedback_gain': 8.0,
+                                         'controller.velocity_lead': 0.010}},
     'all of the above ideal': {'wec_body': {**NO_SENSOR_NOISE, **NO_FILTER}, '/**': IDEAL_HOST,
                                'actuator': {'load_cell_noise': 0.0,
                                             'controller.feedback_gain': 8.0}},
