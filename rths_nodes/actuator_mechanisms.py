@@ -6,6 +6,9 @@ Each mechanism has named parameters, as written in a model YAML under
 
     coulomb_friction    delta_tau_c [N m]     added to the friction level (total >= 0)
     stribeck_friction   tau_s [N m], v_s [rad/s]: level += tau_s·exp(−(θ̇/v_s)²)
+    presliding_friction stiffness σ0 [N m/rad], damping σ1 [N m s/rad]: LuGre bristle in
+                        place of level·sgn θ̇ (Dahl with σ1 = 0), see `bristle_relax`
+    regularised_friction speed ω_r [rad/s]: level·tanh(θ̇/ω_r) in place of level·sgn θ̇
     quadratic_friction  coefficient [N m s²/rad²]: level += c_q·θ̇²
     viscous_friction    delta_b [N m s/rad]   added to b (exact in the ZOH)
     cable_damping       coefficient [N s/m]   f_line += c·ė, e = z + r·θ
@@ -17,7 +20,14 @@ Each mechanism has named parameters, as written in a model YAML under
     offset              f0 [N]                load-cell zero: f_out += f0
 
 The kernel vector m holds them in SLOT order; with every mechanism absent the augmented
-substep is exactly Eq. 3's substep (rths_nodes.motor_model).
+substep is exactly Eq. 3's substep (rths_nodes.motor_model).  Two slots are kernel state, not
+parameters: BRISTLE, the bristle deflection z [rad] of presliding friction carried from one
+substep to the next (the actuator node keeps its m for the whole run, so its bristle persists
+across control steps; `simulate` works on a copy), and SUBSTEP, the substep length h [s]
+that `plant_tables` records for the bristle's midpoint.
+
+The smooth laws (presliding, regularised) are held over a substep as a torque on top of the
+exact ZOH of the linear part, so the substep must resolve their poles: `substeps_from_rate`.
 """
 from __future__ import annotations
 
@@ -29,6 +39,8 @@ from .motor_model import substep, zoh_matrices
 PARAMS = {
     'coulomb_friction': ('delta_tau_c',),
     'stribeck_friction': ('tau_s', 'v_s'),
+    'presliding_friction': ('stiffness', 'damping'),
+    'regularised_friction': ('speed',),
     'viscous_friction': ('delta_b',),
     'quadratic_friction': ('coefficient',),
     'cable_damping': ('coefficient',),
@@ -45,10 +57,15 @@ SLOT = {('coulomb_friction', 'delta_tau_c'): 0, ('stribeck_friction', 'tau_s'): 
         ('cable_viscoelastic', 'k2'): 6, ('cable_viscoelastic', 'tau_v'): 7,
         ('slack', 'length'): 8, ('stiffness_hardening', 'k3'): 9,
         ('time_delay', 'delay'): 10, ('input_saturation', 'tau_max'): 11,
-        ('offset', 'f0'): 12}
-N_SLOTS = 14            # slot 13: slack switched on
+        ('offset', 'f0'): 12, ('presliding_friction', 'stiffness'): 14,
+        ('presliding_friction', 'damping'): 15, ('regularised_friction', 'speed'): 16}
+SLACK_ON, BRISTLE, SUBSTEP = 13, 17, 18     # slack switched on; kernel state (see above)
+N_SLOTS = 19
 POSITIVE = {('stribeck_friction', 'v_s'), ('cable_viscoelastic', 'tau_v'),
-            ('input_saturation', 'tau_max')}
+            ('input_saturation', 'tau_max'), ('presliding_friction', 'stiffness'),
+            ('regularised_friction', 'speed')}
+KAPPA = 0.2             # largest |pole|·h of a substep with an explicitly held force [rad]
+MAX_SUBSTEPS = 64
 SIGNED = {('offset', 'f0'), ('coulomb_friction', 'delta_tau_c'),
           ('viscous_friction', 'delta_b')}
 
@@ -72,14 +89,62 @@ def mechanism_vector(mechanisms: dict[str, dict]) -> np.ndarray:
                 raise ValueError(f'mechanism {mech}.{key} = {value} is not physical')
             m[SLOT[(mech, key)]] = value
         if mech == 'slack':
-            m[13] = 1.0
+            m[SLACK_ON] = 1.0
     return m
+
+
+def substeps_from_rate(rate: float, dt: float, floor: int) -> int:
+    """Substeps per sample interval dt [s] so that rate·h ≤ KAPPA for the fastest rate
+    [1/s] a held force must follow; at least `floor`, at most MAX_SUBSTEPS."""
+    n = int(np.ceil(dt * rate / KAPPA)) if np.isfinite(rate) else MAX_SUBSTEPS
+    return int(min(max(n, floor, 1), MAX_SUBSTEPS))
+
+
+def smooth_friction_rate(p: np.ndarray, m: np.ndarray, speed: float = 0.0) -> float:
+    """Fastest rate [1/s] of the smooth friction laws on Eq. 3's drum: the bristle poles
+    of I·s² + (b + σ1)·s + (K_θ + σ0) and its relaxation rate σ0·|θ̇|/τ_c at the largest
+    speed [rad/s] expected, or the tanh slope τ_c/(ω_r·I); 0 without them."""
+    inertia, b, r = p[0], p[1] + m[3], p[5]
+    k = r * r * p[3] + r * p[4]
+    level = max(p[2] + m[0] + m[1], 0.0)
+    if m[14] > 0.0 and level > 0.0:
+        poles = float(np.max(np.abs(np.roots([inertia, b + m[15], k + m[14]]))))
+        return max(poles, m[14] * abs(speed) / level)
+    if m[16] > 0.0 and level > 0.0:
+        return level / (m[16] * inertia)
+    return 0.0
+
+
+@njit(cache=True)
+def bristle_relax(z, travel, level, sigma0):
+    """Bristle deflection of LuGre friction after a displacement `travel` at constant speed:
+    the exact solution of dz/dq = sgn q̇ − σ0·z/g, z·e^−a + travel·(1 − e^−a)/a with
+    a = σ0·|travel|/g (g the friction level, σ0 the bristle stiffness; any consistent
+    units, e.g. [rad], [N m], [N m/rad])."""
+    a = sigma0 * abs(travel) / level
+    if a < 1e-12:
+        return z + travel
+    return z * np.exp(-a) - travel * np.expm1(-a) / a
+
+
+@njit(cache=True)
+def held_friction(speed, level, z, h, sigma0, sigma1, speed_reg):
+    """Friction force held over a substep h [s] by a smooth law: the LuGre bristle force
+    σ0·z + σ1·ż at the substep's midpoint (predicted with the speed held; the midpoint
+    keeps the bristle spring from being energised by the splitting), else level·tanh."""
+    if level <= 0.0:
+        return 0.0
+    if sigma0 > 0.0:
+        zm = bristle_relax(z, speed * 0.5 * h, level, sigma0)
+        return sigma0 * zm + sigma1 * (speed - sigma0 * abs(speed) / level * zm)
+    return level * np.tanh(speed / speed_reg)
 
 
 @njit(cache=True)
 def plant_tables(p: np.ndarray, m: np.ndarray, h: float):
     """Parameter vectors and ZOH matrices of the taut and the slack line for substep h [s],
-    and the Maxwell arm's relaxation factor over h."""
+    and the Maxwell arm's relaxation factor over h.  Records h in m[SUBSTEP]."""
+    m[SUBSTEP] = h
     r = p[5]
     p_taut = p.copy()
     p_taut[1] = p[1] + m[3] + r * r * m[5]
@@ -95,7 +160,7 @@ def line_force(theta, theta_dot, e_v, z, z_dot, p, m):
     """True line force [N] (without the load cell's offset) for the augmented model."""
     r, k = p[5], p[3]
     e = z + r * theta - m[8]
-    if m[13] > 0.5 and e <= 0.0:
+    if m[SLACK_ON] > 0.5 and e <= 0.0:
         return 0.0
     return k * e + m[5] * (z_dot + r * theta_dot) + m[6] * (e - e_v) + m[9] * e * e * e
 
@@ -113,6 +178,9 @@ def augmented_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, p_taut, pg_tau
         level += m[1] * np.exp(-(theta_dot / m[2]) ** 2)
     if level < 0.0:
         level = 0.0
+    if m[14] > 0.0 or m[16] > 0.0:
+        return _smooth_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, p_taut, pg_taut,
+                               p_slack, pg_slack, relax, level)
     if m[13] < 0.5 or e > 0.0:
         ext = r * m[6] * (e - e_v) + r * m[9] * e * e * e + r * m[5] * z_dot
         q = p_taut.copy()
@@ -127,12 +195,55 @@ def augmented_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, p_taut, pg_tau
 
 
 @njit(cache=True)
+def _smooth_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, p_taut, pg_taut, p_slack,
+                    pg_slack, relax, level):
+    """`augmented_substep` with a smooth friction law: the friction torque is held over the
+    substep (`held_friction`, at the midpoint of a predictor substep) and the ZOH propagates
+    the linear part without the set-valued term; the bristle then follows the substep's
+    displacement exactly (`bristle_relax`)."""
+    r = p[5]
+    delta = m[8]
+    h = m[SUBSTEP]
+    e = z + r * theta - delta
+    taut = m[SLACK_ON] < 0.5 or e > 0.0
+    q = p_taut.copy() if taut else p_slack.copy()
+    q[2] = 0.0
+    pg = pg_taut if taut else pg_slack
+    drive = tau
+    if taut:
+        drive = tau - (r * m[6] * (e - e_v) + r * m[9] * e * e * e + r * m[5] * z_dot)
+    z_line = z - delta if taut else 0.0
+    fric = held_friction(theta_dot, level, m[BRISTLE], h, m[14], m[15], m[16])
+    predicted, _ = substep(theta, theta_dot, drive - fric, z_line, q, pg)
+    speed = (predicted - theta) / h
+    level = _friction_level(speed, p, m)
+    fric = held_friction(speed, level, m[BRISTLE], h, m[14], m[15], m[16])
+    start = theta
+    theta, theta_dot = substep(theta, theta_dot, drive - fric, z_line, q, pg)
+    if m[14] > 0.0:
+        m[BRISTLE] = bristle_relax(m[BRISTLE], theta - start, level, m[14]) if level > 0.0 \
+            else 0.0
+    e_new = z + r * theta - delta
+    return theta, theta_dot, e_new + (e_v - e_new) * relax
+
+
+@njit(cache=True)
+def _friction_level(theta_dot, p, m):
+    """Friction level [N m] ≥ 0 at speed θ̇: τ_c + Δτ_c + c_q·θ̇² + Stribeck."""
+    level = p[2] + m[0] + m[4] * theta_dot * theta_dot
+    if m[1] > 0.0:
+        level += m[1] * np.exp(-(theta_dot / m[2]) ** 2)
+    return max(level, 0.0)
+
+
+@njit(cache=True)
 def simulate(tau_in, z, z_dot, dt, substeps, p, m, theta0, theta_dot0=0.0):
     """Eq. 3 with the mechanisms m over a sampled record: τ_in [N m] (delayed and
     saturated here), z [m] and ż [m/s] held over each interval of dt [s], `substeps`
     substeps each.  Returns θ [rad], θ̇ [rad/s], f_out [N] (with the load-cell offset) and
     the line stretch z + r·θ [m] at the sample instants."""
     n = tau_in.shape[0]
+    m = m.copy()            # the bristle state lives in m
     p_taut, pg_taut, p_slack, pg_slack, relax = plant_tables(p, m, dt / substeps)
     r = p[5]
     theta, theta_dot = np.empty(n), np.empty(n)

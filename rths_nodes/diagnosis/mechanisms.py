@@ -8,6 +8,11 @@ Names (as they appear in report.json):
 
     coulomb_friction     constant friction opposing motion (added to any nominal Coulomb term)
     stribeck_friction    extra static friction decaying with speed: F_s·exp(−(v/v_s)²)·sgn v
+    presliding_friction  the friction law with a bristle (LuGre; Dahl without bristle damping):
+                         F = σ0·z + σ1·ż, ż = v − σ0·|v|/g(v)·z, in place of g(v)·sgn v —
+                         an elastic presliding displacement of about g/σ0 before sliding
+    regularised_friction the friction law smoothed: g(v)·tanh(v/v_r) in place of g(v)·sgn v
+                         (no sticking: creep at any force below breakaway)
     viscous_friction     friction proportional to speed (added to any nominal viscous term)
     quadratic_friction   friction c_q·v·|v| (drag growing with the square of speed)
     cable_damping        rate-dependent line force the load cell sees: c·ė (Kelvin–Voigt)
@@ -52,7 +57,8 @@ INF = float('inf')
 LIBRARY: dict[str, Mechanism] = {m.name: m for m in (
     Mechanism('coulomb_friction', 'constant friction opposing the motion',
               'a step in the residual at velocity reversals, sign of velocity',
-              ('offset', 'stribeck_friction', 'viscous_friction'),
+              ('offset', 'stribeck_friction', 'viscous_friction', 'presliding_friction',
+               'regularised_friction'),
               {'offset': 'a run that moves in both directions (velocity reversals): Coulomb '
                          'friction changes sign with the velocity, an offset does not',
                'stribeck_friction': 'constant-velocity steps at several low speeds: Stribeck '
@@ -62,6 +68,33 @@ LIBRARY: dict[str, Mechanism] = {m.name: m for m in (
               'neighbourhoods of velocity reversals, low-speed bins',
               ('coulomb_friction',),
               {'coulomb_friction': 'constant-velocity steps at several low speeds'},
+              requires=('coulomb_friction',)),
+    Mechanism('presliding_friction', 'elastic presliding contact before sliding (LuGre '
+              'bristle; Dahl when the bristle damping is zero)',
+              'velocity reversals and small-amplitude motion below breakaway: force rising '
+              'with displacement since the last reversal, hysteresis loops in force vs. q',
+              ('coulomb_friction', 'regularised_friction', 'viscous_friction'),
+              {'coulomb_friction': 'small-amplitude force oscillations below the breakaway '
+                                   'force, position measured: the set-valued law does not '
+                                   'move at all, a bristle moves elastically by about '
+                                   'force/σ0 with a hysteresis loop',
+               'regularised_friction': 'a constant force held below breakaway: the tanh law '
+                                       'creeps at constant speed v_r·atanh(F/F_c), a '
+                                       'bristle settles at a deflection and holds',
+               'viscous_friction': 'slow reversals at two speeds: the presliding transition '
+                                   'takes the same displacement (≈ F_c/σ0) at any speed, a '
+                                   'viscous (or tanh) law takes the same speed'},
+              requires=('coulomb_friction',)),
+    Mechanism('regularised_friction', 'the friction law smoothed through zero speed (tanh)',
+              'neighbourhoods of velocity reversals, low-speed bins: friction growing '
+              'proportionally to the speed below v_r',
+              ('presliding_friction', 'viscous_friction', 'coulomb_friction'),
+              {'presliding_friction': 'a constant force held below breakaway: the tanh law '
+                                      'creeps, a bristle holds',
+               'viscous_friction': 'constant-velocity steps well above v_r: a tanh law '
+                                   'saturates at F_c, viscous friction keeps growing',
+               'coulomb_friction': 'a constant force held below breakaway, position '
+                                   'measured: the set-valued law sticks, a tanh law creeps'},
               requires=('coulomb_friction',)),
     Mechanism('viscous_friction', 'friction proportional to the speed',
               'residual proportional to the velocity, growing with speed',

@@ -7,6 +7,9 @@ written here runs unchanged in the virtual rig:
 
     coulomb_friction    Δτ_c [N m] added to the friction level (total ≥ 0)
     stribeck_friction   τ_s [N m], v_s [rad/s]: level += τ_s·exp(−(θ̇/v_s)²)
+    presliding_friction σ0 [N m/rad], σ1 [N m s/rad]: LuGre bristle in place of level·sgn θ̇
+                        (Dahl when σ1 = 0): F = σ0·z + σ1·ż, ż = θ̇ − σ0·|θ̇|/level·z
+    regularised_friction ω_r [rad/s]: level·tanh(θ̇/ω_r) in place of level·sgn θ̇
     quadratic_friction  c_q [N m s²/rad²]: level += c_q·θ̇² (opposes motion, like Coulomb)
     viscous_friction    Δb [N m s/rad] added to b (total ≥ 0), exact in the ZOH
     cable_damping       c [N s/m]: f_line = k·e + c·ė, e = z + r·θ; r²c enters the ZOH
@@ -16,6 +19,11 @@ written here runs unchanged in the virtual rig:
     time_delay          d [s]: τ_in(t − d), linear interpolation
     input_saturation    τ_max [N m]: τ_in clipped at ±τ_max
     offset              f_0 [N]: load-cell zero, f_out += f_0
+
+Substeps per sample (`substeps: auto`, the default under `diagnosis`): the linear part is
+exact in the ZOH, so four substeps resolve the set-valued law's stick instants and the held
+carriage motion; a smooth friction law held over a substep adds its poles
+(`actuator_mechanisms.substeps_from_rate`).
 
 Backlash is not represented: with the line in pretension the drum is always pulled against one
 side of any play, so the bench cannot reveal it (`can_reveal`).
@@ -30,6 +38,8 @@ Model YAML (ROS 2 parameter-file form, as config/actuator.yaml)::
           cable_damping: {coefficient: 850.0}            # c [N s/m]
           coulomb_friction: {delta_tau_c: 0.1}           # Δτ_c [N m]
           stribeck_friction: {tau_s: 0.2, v_s: 0.01}     # [N m], [rad/s]
+          presliding_friction: {stiffness: 4000.0, damping: 0.0}   # [N m/rad], [N m s/rad]
+          regularised_friction: {speed: 0.01}            # ω_r [rad/s]
           viscous_friction: {delta_b: 2.0}               # Δb [N m s/rad]
           quadratic_friction: {coefficient: 5.0}         # c_q [N m s²/rad²]
           cable_viscoelastic: {k2: 1.0e5, tau_v: 0.1}    # [N/m], [s]
@@ -52,7 +62,8 @@ from scipy.signal import savgol_filter
 from rths_nodes.bench_io import read_bench_recording
 from rths_nodes.diagnosis.families import Dataset, ModelFamily, Prediction
 from rths_nodes.diagnosis.mechanisms import ParameterSpec
-from rths_nodes.actuator_mechanisms import PARAMS, mechanism_vector
+from rths_nodes.actuator_mechanisms import (KAPPA, MAX_SUBSTEPS, PARAMS, mechanism_vector,
+                                            smooth_friction_rate, substeps_from_rate)
 from rths_nodes.actuator_mechanisms import simulate as simulate_augmented
 from rths_nodes.motor_model import MotorCableParams
 
@@ -61,6 +72,7 @@ logger = logging.getLogger(__name__)
 MOTOR_KEYS = ('inertia', 'viscous_damping', 'coulomb_friction', 'cable_stiffness',
               'motor_stiffness', 'pulley_radius')
 Z_WINDOW = 41   # Savitzky–Golay window (cubic) smoothing/differentiating z [samples]
+EVENT_SUBSTEPS = 4  # substeps per sample with the set-valued law (stick instants, held z)
 
 
 class ActuatorFamily(ModelFamily):
@@ -74,7 +86,11 @@ class ActuatorFamily(ModelFamily):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         MotorCableParams(**self.nominal)   # validates the nominal
-        self.substeps = int(self.settings.get('substeps', 4))
+        substeps = self.settings.get('substeps', 'auto')
+        if substeps != 'auto' and not (isinstance(substeps, int) and substeps >= 1):
+            raise ValueError(f'{self.source}: diagnosis.substeps must be auto or an integer '
+                             f'>= 1, got {substeps!r}')
+        self.substeps = substeps
 
     @classmethod
     def from_document(cls, doc: dict, source: str) -> 'ActuatorFamily':
@@ -135,9 +151,15 @@ class ActuatorFamily(ModelFamily):
             theta0, theta_dot0 = float(icpt), float(slope)
         else:
             theta0 = params.equilibrium_angle(float(ds.measured['f_out'][0]), float(z[0]))
+        p, m = params.as_array(), mechanism_vector(mechanisms)
+        substeps = self.substeps
+        if substeps == 'auto':
+            # the drum follows the carriage: |θ̇| ≲ max|ż|/r (+ the fixed-carriage creep)
+            speed = float(np.max(np.abs(ds.inputs['z_dot']))) / params.pulley_radius + 0.01
+            substeps = substeps_from_rate(smooth_friction_rate(p, m, speed), ds.dt,
+                                          EVENT_SUBSTEPS)
         theta, theta_dot, f_out, stretch = simulate_augmented(
-            tau, z, ds.inputs['z_dot'], ds.dt, self.substeps, params.as_array(),
-            mechanism_vector(mechanisms), float(theta0), theta_dot0)
+            tau, z, ds.inputs['z_dot'], ds.dt, substeps, p, m, float(theta0), theta_dot0)
         outputs = {'f_out': f_out}
         if 'theta' in ds.measured:
             outputs['theta'] = theta
@@ -160,11 +182,21 @@ class ActuatorFamily(ModelFamily):
         nom = self.nominal
         tau_peak = max(float(np.max(np.abs(d.inputs['tau_in']))) for d in datasets)
         k = nom['cable_stiffness']
+        # the held bristle (or tanh) pole must be resolved with MAX_SUBSTEPS substeps
+        fast = KAPPA * MAX_SUBSTEPS / min(d.dt for d in datasets)
+        r = nom['pulley_radius']
+        s0_high = max(nom['inertia'] * fast ** 2 - r * r * k - r * nom['motor_stiffness'], 20.0)
+        s0_high = min(s0_high, 1e6)
+        level = nom['coulomb_friction'] + 10.0
+        vr_low = max(1e-4, level / (nom['inertia'] * fast))
         table = {
             'coulomb_friction': [ParameterSpec('delta_tau_c', 'N m', -nom['coulomb_friction'],
                                                10.0, 0.1)],
             'stribeck_friction': [ParameterSpec('tau_s', 'N m', 0.0, 10.0, 0.1),
                                   ParameterSpec('v_s', 'rad/s', 1e-4, 1.0, 0.01)],
+            'presliding_friction': [ParameterSpec('stiffness', 'N m/rad', 10.0, s0_high, 1e3),
+                                    ParameterSpec('damping', 'N m s/rad', 0.0, 200.0, 1.0)],
+            'regularised_friction': [ParameterSpec('speed', 'rad/s', vr_low, 1.0, 0.01)],
             'viscous_friction': [ParameterSpec('delta_b', 'N m s/rad', -nom['viscous_damping'],
                                                1e3, 1.0)],
             'quadratic_friction': [ParameterSpec('coefficient', 'N m s^2/rad^2', 0.0, 1e4, 1.0)],
@@ -183,6 +215,7 @@ class ActuatorFamily(ModelFamily):
     def initial_guesses(self, mechanism, datasets):
         tau_peak = max(float(np.max(np.abs(d.inputs['tau_in']))) for d in datasets)
         k = self.nominal['cable_stiffness']
+        level = self.nominal['coulomb_friction'] or 0.1
         guesses = {
             'coulomb_friction': [{'delta_tau_c': 0.05}, {'delta_tau_c': -0.05}],
             # a grid: the cost has local minima along v_s (few samples carry it), and one
@@ -190,6 +223,10 @@ class ActuatorFamily(ModelFamily):
             'stribeck_friction': [{'tau_s': ts, 'v_s': float(v)}
                                   for ts in (0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
                                   for v in np.logspace(-3.3, -0.7, 14)],
+            # presliding angle τ_c/σ0 of 10 µrad to 1 mrad (the fixed carriage moves ~0.4 mrad)
+            'presliding_friction': [{'stiffness': level / a, 'damping': 0.0}
+                                    for a in (1e-5, 1e-4, 1e-3)],
+            'regularised_friction': [{'speed': w} for w in (1e-3, 1e-2, 1e-1)],
             'viscous_friction': [{'delta_b': 1.0}, {'delta_b': -1.0}],
             'quadratic_friction': [{'coefficient': 1.0}],
             'cable_damping': [{'coefficient': c} for c in (1e3, 3e4)],

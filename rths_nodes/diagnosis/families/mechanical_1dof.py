@@ -5,18 +5,35 @@ Any nominal term may be absent (null or omitted).  The output is q·output_gain
 (`output: position`) or q̇ (`output: velocity`).
 
 Evaluation:
-  simulation        open-loop simulation from rest, semi-implicit Euler with set-valued
-                    Coulomb friction (stick while the other forces are within ±F_c).
+  simulation        open-loop simulation from rest.  The linear part m·q̈ + c·q̇ + k·q = F is
+                    discretised exactly (matrix exponential, `discretise`) with the input
+                    held as the recording implies (`input_hold`): zero-order hold (default:
+                    a command written by a digital controller through a DAC stays constant
+                    until the next sample) or first-order hold (`foh`: an input sampled from
+                    a continuous signal, e.g. a measured force, is linear between samples).
+                    Friction, the cubic spring and the offset are forces held over each
+                    substep, added to the exact linear propagation; the number of substeps
+                    follows the model's poles (`auto_substeps`): one when nothing is held,
+                    more where the bristle or tanh pole demands, at least four while
+                    set-valued friction can stick.
   inverse_dynamics  for closed-loop recordings that cannot be simulated open loop: the measured
                     q is low-pass filtered (zero-phase Butterworth at `derivative_cutoff` [Hz])
                     and differentiated; the model force m·q̈ + … is compared with g·u (+ a
                     recorded external force), both through the same filter.  The residual is
                     in force units.
 
+Friction laws.  The nominal F_c·sgn(q̇) is set-valued (the paper's law: stick while the other
+forces are within ±F_c).  `regularised_friction` replaces sgn by tanh(q̇/v_r);
+`presliding_friction` replaces it by the LuGre bristle (Dahl's model when the damping is 0):
+F = σ0·z + σ1·ż, ż = q̇ − σ0·|q̇|/g(q̇)·z, with g(q̇) the friction level (Coulomb + Stribeck +
+quadratic), so that below breakaway the contact is a spring of stiffness σ0.
+
 Mechanisms: coulomb_friction {coefficient [N]}, stribeck_friction {f_s [N], v_s [unit/s]},
-viscous_friction {coefficient [N s/unit]}, quadratic_friction {coefficient [N s²/unit²]},
-stiffness_hardening {k3 [N/unit³]}, time_delay {delay [s]}, input_saturation {u_max [unit of
-u]}, offset {value [N]}.  Coefficients add to the nominal term of the same kind.
+presliding_friction {stiffness σ0 [N/unit], damping σ1 [N s/unit]}, regularised_friction
+{speed v_r [unit/s]}, viscous_friction {coefficient [N s/unit]}, quadratic_friction
+{coefficient [N s²/unit²]}, stiffness_hardening {k3 [N/unit³]}, time_delay {delay [s]},
+input_saturation {u_max [unit of u]}, offset {value [N]}.  Coefficients add to the nominal
+term of the same kind.
 
 Model YAML::
 
@@ -31,6 +48,8 @@ Model YAML::
       output_gain: 1.0      # y = output_gain·q (position output)
       evaluation: inverse_dynamics    # or simulation
       derivative_cutoff: 15.0         # [Hz], inverse dynamics only
+      input_hold: zoh                 # zoh | foh, simulation only
+      substeps: auto                  # or a fixed number per sample, simulation only
       calibrate: [mass, viscous, offset]   # nominal terms re-estimated with every fit
       signals:              # where the recording keeps t, u, q (MAT variable or MAT:column)
         time: t
@@ -50,8 +69,11 @@ import os
 import numpy as np
 import scipy.io
 from numba import njit
+from scipy.linalg import expm
 from scipy.signal import butter, sosfiltfilt
 
+from rths_nodes.actuator_mechanisms import (KAPPA, MAX_SUBSTEPS, bristle_relax, held_friction,
+                                            substeps_from_rate)
 from rths_nodes.diagnosis.families import Dataset, ModelFamily, Prediction
 from rths_nodes.diagnosis.mechanisms import ParameterSpec
 
@@ -59,10 +81,12 @@ logger = logging.getLogger(__name__)
 
 TERMS = ('mass', 'gain', 'stiffness', 'viscous', 'coulomb', 'offset')
 SETTINGS = ('output', 'output_gain', 'evaluation', 'derivative_cutoff', 'calibrate', 'signals',
-            'mechanisms', 'substeps')
+            'mechanisms', 'substeps', 'input_hold')
 PARAMS = {
     'coulomb_friction': ('coefficient',),
     'stribeck_friction': ('f_s', 'v_s'),
+    'presliding_friction': ('stiffness', 'damping'),
+    'regularised_friction': ('speed',),
     'viscous_friction': ('coefficient',),
     'quadratic_friction': ('coefficient',),
     'stiffness_hardening': ('k3',),
@@ -70,20 +94,32 @@ PARAMS = {
     'input_saturation': ('u_max',),
     'offset': ('value',),
 }
+# layout of the kernel vector (`_terms`), one name per slot
+MASS, GAIN, STIFFNESS, VISCOUS, COULOMB, OFFSET, F_S, V_S, C_Q, K3, U_MAX, SIGMA0, SIGMA1, \
+    V_REG = range(14)
+EVENT_SUBSTEPS = 4    # substeps per sample while set-valued friction acts (stick instants)
 
 
 def _terms(nominal: dict, mechanisms: dict) -> np.ndarray:
-    """Kernel vector (m, g, k, c, F_c, offset, F_s, v_s, c_q, k3, u_max)."""
+    """Kernel vector in slot order MASS … V_REG (see the constants)."""
     mech = {(n, k): float(v) for n, d in mechanisms.items() for k, v in d.items()}
-    return np.array([
-        nominal['mass'], nominal['gain'], nominal.get('stiffness') or 0.0,
-        (nominal.get('viscous') or 0.0) + mech.get(('viscous_friction', 'coefficient'), 0.0),
-        (nominal.get('coulomb') or 0.0) + mech.get(('coulomb_friction', 'coefficient'), 0.0),
-        (nominal.get('offset') or 0.0) + mech.get(('offset', 'value'), 0.0),
-        mech.get(('stribeck_friction', 'f_s'), 0.0), mech.get(('stribeck_friction', 'v_s'), 1.0),
-        mech.get(('quadratic_friction', 'coefficient'), 0.0),
-        mech.get(('stiffness_hardening', 'k3'), 0.0),
-        mech.get(('input_saturation', 'u_max'), np.inf)])
+    v = np.zeros(14)
+    v[MASS], v[GAIN] = nominal['mass'], nominal['gain']
+    v[STIFFNESS] = nominal.get('stiffness') or 0.0
+    v[VISCOUS] = (nominal.get('viscous') or 0.0) + mech.get(('viscous_friction', 'coefficient'),
+                                                            0.0)
+    v[COULOMB] = (nominal.get('coulomb') or 0.0) + mech.get(('coulomb_friction', 'coefficient'),
+                                                            0.0)
+    v[OFFSET] = (nominal.get('offset') or 0.0) + mech.get(('offset', 'value'), 0.0)
+    v[F_S] = mech.get(('stribeck_friction', 'f_s'), 0.0)
+    v[V_S] = mech.get(('stribeck_friction', 'v_s'), 1.0)
+    v[C_Q] = mech.get(('quadratic_friction', 'coefficient'), 0.0)
+    v[K3] = mech.get(('stiffness_hardening', 'k3'), 0.0)
+    v[U_MAX] = mech.get(('input_saturation', 'u_max'), np.inf)
+    v[SIGMA0] = mech.get(('presliding_friction', 'stiffness'), 0.0)
+    v[SIGMA1] = mech.get(('presliding_friction', 'damping'), 0.0)
+    v[V_REG] = mech.get(('regularised_friction', 'speed'), 0.0)
+    return v
 
 
 def _delayed(u: np.ndarray, delay: float, dt: float) -> np.ndarray:
@@ -94,44 +130,154 @@ def _delayed(u: np.ndarray, delay: float, dt: float) -> np.ndarray:
     return np.interp(idx, np.arange(u.shape[0]), u, left=u[0])
 
 
+def fastest_rate(v: np.ndarray) -> float:
+    """Largest rate [1/s] the substep must resolve: the poles of m·s² + c·s + k, and where
+    friction is presliding or regularised, the bristle's (k + σ0, c + σ1) poles and the slope
+    of the tanh law (F_c + F_s)/(v_r·m), which are held explicitly over a substep."""
+    m, k, c = v[MASS], v[STIFFNESS], v[VISCOUS]
+    rate = float(np.max(np.abs(np.roots([m, c, k])))) if (k or c) else 0.0
+    level = max(v[COULOMB] + v[F_S], 0.0)
+    if v[SIGMA0] > 0.0 and level > 0.0:
+        rate = max(rate, float(np.max(np.abs(np.roots([m, c + v[SIGMA1], k + v[SIGMA0]])))))
+    elif v[V_REG] > 0.0 and level > 0.0:
+        rate = max(rate, level / (v[V_REG] * m))
+    return rate
+
+
+def auto_substeps(v: np.ndarray, dt: float) -> int:
+    """Substeps per sample from the model's poles: the linear part is propagated exactly, so
+    its poles only matter where a force is held explicitly over a substep (friction, k3, an
+    offset): |pole|·h ≤ KAPPA; at least EVENT_SUBSTEPS while set-valued friction can stick
+    (its stick instant is resolved to a substep), at most MAX_SUBSTEPS."""
+    explicit = (v[COULOMB] + v[F_S] > 0.0 or v[C_Q] > 0.0 or v[K3] > 0.0)
+    if not explicit:
+        return 1
+    set_valued = v[SIGMA0] <= 0.0 and v[V_REG] <= 0.0
+    return substeps_from_rate(fastest_rate(v), dt, EVENT_SUBSTEPS if set_valued else 1)
+
+
+def discretise(v: np.ndarray, h: float) -> np.ndarray:
+    """Exact discretisation of m·q̈ + c·q̇ + k·q = F over a substep h [s] for a force that is
+    linear in time, F(t) = F0 + Ḟ·t (first-order hold; Ḟ = 0 is the zero-order hold).
+    Returns the (2, 4) array [Φ | Γ0 | Γ1]: x(h) = Φ·x(0) + Γ0·F0 + Γ1·Ḟ, x = (q, q̇).
+    From the matrix exponential of the augmented generator [[A, B, 0], [0, 0, 1], [0, 0, 0]]."""
+    m, k, c = v[MASS], v[STIFFNESS], v[VISCOUS]
+    gen = np.zeros((4, 4))
+    gen[0, 1] = 1.0
+    gen[1, 0], gen[1, 1], gen[1, 2] = -k / m, -c / m, 1.0 / m
+    gen[2, 3] = 1.0
+    return np.ascontiguousarray(expm(gen * h)[0:2, :])
+
+
+def substep_tables(v: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+    """`discretise` for substeps·2^j substeps per sample interval dt [s], j = 0 … while
+    ≤ MAX_SUBSTEPS when presliding friction may refine them, else j = 0 only."""
+    counts = [substeps]
+    while v[SIGMA0] > 0.0 and counts[-1] * 2 <= MAX_SUBSTEPS:
+        counts.append(counts[-1] * 2)
+    return np.stack([discretise(v, dt / c) for c in counts])
+
+
 @njit(cache=True)
-def simulate_1dof(u, dt, substeps, v):
-    """Open-loop simulation from rest.  Returns (q, q̇) at the sample instants."""
+def _level(v, w):
+    """Friction level g(q̇) ≥ 0 [N]: Coulomb + Stribeck + quadratic."""
+    level = v[COULOMB] + v[C_Q] * w * w
+    if v[F_S] > 0.0:
+        level += v[F_S] * np.exp(-(w / v[V_S]) ** 2)
+    return max(level, 0.0)
+
+
+@njit(cache=True)
+def simulate_1dof(u, dt, substeps, v, pg, first_order):
+    """Open-loop simulation from rest.  Returns (q, q̇) at the sample instants.
+
+    The linear part (m, c, k) is propagated exactly with the discretisation pg[j] of one of
+    substeps·2^j substeps per sample (`discretise`; pg has one table per level j), the
+    input force g·u held (zero-order) or interpolated linearly between
+    samples (first_order); friction, the cubic spring and the offset are held over each
+    substep.  Friction is set-valued (stick while the other forces are within ±g(q̇), a
+    substep that would reverse the speed ends at rest), regularised (g·tanh(q̇/v_r)) or
+    presliding (LuGre: F = σ0·z + σ1·ż, ż = q̇ − σ0·|q̇|/g·z, the bristle force taken at the
+    substep's midpoint — speed and bristle from a predictor substep — so that the splitting
+    is second order and does not energise the bristle spring).
+
+    Presliding friction refines the substeps per sample interval where the bristle demands:
+    its relaxation rate σ0·|q̇|/g grows with speed, and the interval is cut into the fewest
+    substeps·2^j (j < len(pg)) that keep rate·h ≤ KAPPA."""
     n = u.shape[0]
-    m, g, k, c, fc, off, fs, vs, cq, k3, umax = (v[0], v[1], v[2], v[3], v[4], v[5], v[6],
-                                                  v[7], v[8], v[9], v[10])
-    h = dt / substeps
+    levels = pg.shape[0]
+    g, k, off, k3, umax = v[GAIN], v[STIFFNESS], v[OFFSET], v[K3], v[U_MAX]
+    sigma0, sigma1, vreg = v[SIGMA0], v[SIGMA1], v[V_REG]
     q = np.empty(n)
     qd = np.empty(n)
-    x, w = 0.0, 0.0
+    x, w, zb = 0.0, 0.0, 0.0
     for i in range(n):
         q[i] = x
         qd[i] = w
-        ui = u[i]
-        if ui > umax:
-            ui = umax
-        elif ui < -umax:
-            ui = -umax
-        for _ in range(substeps):
-            other = g * ui - k * x - k3 * x * x * x - off
-            level = fc + cq * w * w
-            if fs > 0.0:
-                level += fs * np.exp(-(w / vs) ** 2)
-            if level < 0.0:
-                level = 0.0
-            if w == 0.0:
-                if abs(other) <= level:
-                    continue           # stick
-                fric = level if other > 0.0 else -level
+        u0 = min(max(u[i], -umax), umax)
+        u1 = u0
+        if first_order and i + 1 < n:
+            u1 = min(max(u[i + 1], -umax), umax)
+        rate = g * (u1 - u0) / dt               # Ḟ of the input force [N/s]
+        j, count = 0, substeps
+        if sigma0 > 0.0 and levels > 1:
+            need = dt * sigma0 * abs(w) / (max(_level(v, w), 1e-300) * KAPPA)
+            while count < need and j + 1 < levels:
+                j += 1
+                count *= 2
+        h = dt / count
+        for s in range(count):
+            other = g * (u0 + (u1 - u0) * s / count) - k3 * x * x * x - off
+            level = _level(v, w)
+            set_valued = False
+            if level == 0.0:
+                fric = 0.0
+            elif sigma0 > 0.0 or vreg > 0.0:
+                # predictor: the substep with the friction of its start, then the friction at
+                # the predicted midpoint (mean speed of the predicted substep)
+                fric = held_friction(w, level, zb, h, sigma0, sigma1, vreg)
+                force = other - fric
+                x_p = pg[j, 0, 0] * x + pg[j, 0, 1] * w + pg[j, 0, 2] * force + pg[j, 0, 3] * rate
+                speed = (x_p - x) / h
+                level = _level(v, speed)
+                fric = held_friction(speed, level, zb, h, sigma0, sigma1, vreg)
             else:
-                fric = level if w > 0.0 else -level
-            w_new = (w + h / m * (other - fric)) / (1.0 + h * c / m)
-            moving = w if w != 0.0 else fric
-            if w_new * moving < 0.0:
-                w_new = 0.0
-            x += h * w_new
-            w = w_new
+                set_valued = True
+                if w == 0.0:
+                    if abs(other - k * x) <= level:
+                        continue           # stick
+                    fric = level if other - k * x > 0.0 else -level
+                else:
+                    fric = level if w > 0.0 else -level
+            force = other - fric
+            x_new = pg[j, 0, 0] * x + pg[j, 0, 1] * w + pg[j, 0, 2] * force + pg[j, 0, 3] * rate
+            w_new = pg[j, 1, 0] * x + pg[j, 1, 1] * w + pg[j, 1, 2] * force + pg[j, 1, 3] * rate
+            if set_valued:
+                moving = w if w != 0.0 else fric
+                if w_new * moving < 0.0:
+                    w_new = 0.0        # friction stops the mass inside this substep
+            elif sigma0 > 0.0 and level > 0.0:
+                zb = bristle_relax(zb, x_new - x, level, sigma0)
+            x, w = x_new, w_new
     return q, qd
+
+
+@njit(cache=True)
+def presliding_force(qd, dt, level, sigma0, sigma1):
+    """LuGre friction force [N] along a measured speed record q̇ [unit/s] (inverse dynamics):
+    the bristle starts relaxed and follows each interval's displacement exactly."""
+    n = qd.shape[0]
+    out = np.empty(n)
+    z = 0.0
+    for i in range(n):
+        travel = qd[i] * dt
+        if level[i] > 0.0:
+            z_new = bristle_relax(z, travel, level[i], sigma0)
+        else:
+            z_new = 0.0
+        out[i] = sigma0 * z + sigma1 * (z_new - z) / dt
+        z = z_new
+    return out
 
 
 class Mechanical1DofFamily(ModelFamily):
@@ -153,7 +299,15 @@ class Mechanical1DofFamily(ModelFamily):
                              f'inverse_dynamics, got {self.evaluation!r}')
         self.output_gain = float(s.get('output_gain', 1.0))
         self.cutoff = float(s.get('derivative_cutoff', 15.0))
-        self.substeps = int(s.get('substeps', 4))
+        substeps = s.get('substeps', 'auto')
+        if substeps != 'auto' and not (isinstance(substeps, int) and substeps >= 1):
+            raise ValueError(f'{self.source}: substeps must be auto or an integer >= 1, '
+                             f'got {substeps!r}')
+        self.substeps = substeps
+        self.input_hold = s.get('input_hold', 'zoh')
+        if self.input_hold not in ('zoh', 'foh'):
+            raise ValueError(f'{self.source}: input_hold must be zoh or foh, '
+                             f'got {self.input_hold!r}')
         self.signals = dict(s.get('signals') or {'time': 't', 'input': 'u', 'output': 'q'})
         for key in ('time', 'input', 'output'):
             if key not in self.signals:
@@ -208,7 +362,7 @@ class Mechanical1DofFamily(ModelFamily):
     def to_document(self, nominal, mechanisms):
         body = {k: (None if nominal.get(k) is None else float(nominal[k])) for k in TERMS}
         for key in ('output', 'output_gain', 'evaluation', 'derivative_cutoff', 'signals',
-                    'calibrate'):
+                    'calibrate', 'input_hold', 'substeps'):
             if key in self.settings:
                 body[key] = self.settings[key]
         if mechanisms:
@@ -291,11 +445,19 @@ class Mechanical1DofFamily(ModelFamily):
         u = _delayed(ds.inputs['u'], delay, ds.dt)
         if self.evaluation == 'inverse_dynamics':
             q, qd, qdd = ds.inputs['q'], ds.inputs['q_dot'], ds.inputs['q_ddot']
-            m, g, k, c, fc, off, fs, vs, cq, k3, umax = v
-            u_eff = np.clip(u, -umax, umax)
-            sgn = np.sign(qd)
-            friction = (fc + fs * np.exp(-(qd / vs) ** 2)) * sgn + c * qd + cq * qd * np.abs(qd)
-            model = m * qdd + k * q + k3 * q ** 3 + friction + off
+            u_eff = np.clip(u, -v[U_MAX], v[U_MAX])
+            level = np.maximum(v[COULOMB] + v[F_S] * np.exp(-(qd / v[V_S]) ** 2) +
+                               v[C_Q] * qd * qd, 0.0)
+            if v[SIGMA0] > 0.0:
+                friction = presliding_force(np.ascontiguousarray(qd), ds.dt, level, v[SIGMA0],
+                                            v[SIGMA1])
+            elif v[V_REG] > 0.0:
+                friction = level * np.tanh(qd / v[V_REG])
+            else:
+                friction = level * np.sign(qd)
+            model = (v[MASS] * qdd + v[STIFFNESS] * q + v[K3] * q ** 3 + friction +
+                     v[VISCOUS] * qd + v[OFFSET])
+            g = v[GAIN]
             # u enters the measured side; a delay or clipping changes it there
             correction = g * (u_eff - ds.inputs['u'])
             if np.any(correction):
@@ -308,12 +470,31 @@ class Mechanical1DofFamily(ModelFamily):
             regress = {'velocity': qd, 'position': q, 'acceleration': qdd,
                        'force [N]': ds.measured['force'], 'input': ds.inputs['u']}
         else:
-            q, qd = simulate_1dof(np.ascontiguousarray(u), ds.dt, self.substeps, v)
+            substeps = self.substeps_for(v, ds.dt)
+            pg = substep_tables(v, ds.dt, substeps)
+            q, qd = simulate_1dof(np.ascontiguousarray(u), ds.dt, substeps, v, pg,
+                                  self.input_hold == 'foh')
             y = qd if self.output == 'velocity' else self.output_gain * q
             outputs = {self.primary: y}
             regress = {'velocity': qd, 'position': q, 'acceleration': np.gradient(qd, ds.dt),
                        'input': ds.inputs['u']}
         return Prediction(outputs, regress)
+
+    def substeps_for(self, v: np.ndarray, dt: float) -> int:
+        """The YAML's `substeps`, or `auto_substeps` from the poles of v."""
+        return auto_substeps(v, dt) if self.substeps == 'auto' else int(self.substeps)
+
+    def _travel(self, datasets) -> float:
+        """Span of q [unit] over the recordings (measured where q is the output)."""
+        span = 0.0
+        for d in datasets:
+            if self.evaluation == 'inverse_dynamics':
+                span = max(span, float(np.ptp(d.inputs['q'])))
+            elif self.output == 'position':
+                span = max(span, float(np.ptp(d.measured[self.primary])) / abs(self.output_gain))
+            else:
+                span = max(span, float(np.ptp(np.cumsum(d.measured[self.primary]) * d.dt)))
+        return max(span, 1e-12)
 
     def _scales(self, datasets):
         qd = max(float(np.max(np.abs(self.predict(d, self.nominal, {}).regressors['velocity'])))
@@ -332,11 +513,24 @@ class Mechanical1DofFamily(ModelFamily):
         vmax, fmax, umax = self._scales(datasets)
         nom = self.nominal
         inf = float('inf')
+        span = self._travel(datasets)
+        dt = min(d.dt for d in datasets)
+        # the explicit substep must resolve the bristle (or tanh) pole with MAX_SUBSTEPS
+        fast = KAPPA * MAX_SUBSTEPS / dt
+        s0_low, s0_high = 1e-3 * fmax / span, min(nom['mass'] * fast ** 2, 1e6 * fmax / span)
+        vr_low = max(1e-4 * vmax, fmax / (nom['mass'] * fast))
         table = {
             'coulomb_friction': [ParameterSpec('coefficient', 'N', -(nom.get('coulomb') or 0.0),
                                                2.0 * fmax, 0.01 * fmax)],
             'stribeck_friction': [ParameterSpec('f_s', 'N', 0.0, 2.0 * fmax, 0.01 * fmax),
                                   ParameterSpec('v_s', 'unit/s', 1e-4 * vmax, vmax, 0.05 * vmax)],
+            'presliding_friction': [ParameterSpec('stiffness', 'N/unit', s0_low, s0_high,
+                                                  0.05 * fmax / span),
+                                    ParameterSpec('damping', 'N s/unit', 0.0,
+                                                  10.0 * np.sqrt(s0_high * nom['mass']),
+                                                  0.01 * fmax / vmax)],
+            'regularised_friction': [ParameterSpec('speed', 'unit/s', vr_low, vmax,
+                                                   0.05 * vmax)],
             'viscous_friction': [ParameterSpec('coefficient', 'N s/unit',
                                                -(nom.get('viscous') or 0.0), inf,
                                                0.01 * fmax / vmax)],
@@ -352,9 +546,15 @@ class Mechanical1DofFamily(ModelFamily):
 
     def initial_guesses(self, mechanism, datasets):
         vmax, fmax, umax = self._scales(datasets)
+        span = self._travel(datasets)
+        level = (self.nominal.get('coulomb') or 0.0) or 0.05 * fmax
         return {
             'coulomb_friction': [{'coefficient': 0.05 * fmax}, {'coefficient': 0.3 * fmax}],
             'stribeck_friction': [{'f_s': 0.05 * fmax, 'v_s': f * vmax} for f in (0.01, 0.1)],
+            # presliding displacement F_c/σ0 from a thousandth to a tenth of the travel
+            'presliding_friction': [{'stiffness': level / (f * span), 'damping': 0.0}
+                                    for f in (1e-3, 1e-2, 1e-1)],
+            'regularised_friction': [{'speed': f * vmax} for f in (1e-3, 1e-2, 1e-1)],
             'viscous_friction': [{'coefficient': 0.1 * fmax / vmax},
                                  {'coefficient': 0.5 * fmax / vmax}],
             'quadratic_friction': [{'coefficient': 0.1 * fmax / vmax ** 2}],

@@ -8,5 +8,6 @@ mechanical_1dof:
   offset: null
   output: velocity        # measured speed [rad/s]
   evaluation: simulation  # open loop from rest
+  input_hold: zoh         # torque steps commanded by the drive, held between samples
   calibrate: []
   signals: {time: 'data:0', input: 'data:4', output: 'data:3'}
