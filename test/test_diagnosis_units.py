@@ -147,11 +147,77 @@ def test_cli_refuses_bad_recording_naming_row_and_column(tmp_path, capsys):
     assert 'bad.csv' in err and 'row 3' in err and 'tau_in' in err
 
 
-def test_cli_end_to_end_and_improved_model_is_adequate(tmp_path, capsys):
+def test_cli_help_lists_the_candidates_once_and_every_option_has_help(capsys):
+    from rths_nodes.diagnosis.mechanisms import LIBRARY
+    with pytest.raises(SystemExit) as done:
+        rths_main(['diagnose', '--help'])
+    assert done.value.code == 0
+    text = ' '.join(capsys.readouterr().out.split())     # argparse wraps lines
+    for name in LIBRARY:
+        assert text.count(name) == 1, name
+    for option, words in (('--max-terms N', 'default 4'), ('--no-plots', 'no figures'),
+                          ('-v, --verbose', 'default: warnings only'),
+                          ('--force', 'not empty')):
+        assert words in text.rsplit(f'{option} ', 1)[1][:200], option   # options section
+
+
+@pytest.mark.parametrize('where', ['data', 'model', 'validate', 'out-file', 'out-not-empty'])
+def test_cli_bad_path_is_one_line_naming_it_exit_2_nothing_written(tmp_path, capsys, where):
+    good = tmp_path / 'rec.csv'
+    good.write_text('t,tau_in,f_out\n0,1,8\n')
+    out = tmp_path / 'out'
+    args = {'data': [str(good)], 'model': ACTUATOR, 'validate': None, 'out': str(out)}
+    bad = str(tmp_path / 'missing' / 'nothing.csv')
+    if where == 'out-file':
+        bad = str(good)
+    elif where == 'out-not-empty':
+        bad = str(tmp_path)
+    args[{'out-file': 'out', 'out-not-empty': 'out'}.get(where, where)] = \
+        [bad] if where in ('data', 'validate') else bad
+    argv = ['diagnose', *args['data'], '--model', args['model'], '--out', args['out']]
+    if args['validate']:
+        argv += ['--validate', *args['validate']]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    assert rths_main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and bad in err, err
+    assert err.startswith('rths diagnose: ') and 'Traceback' not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before      # nothing written
+
+
+def test_cli_cut_mcap_is_diagnosed_to_its_prefix_and_exits_1(tmp_path, capsys):
+    from rths_nodes.bench_io import read_bench_recording, write_bench_recording_mcap
+    from rths_nodes.diagnosis.concealed import generate
+    from rths_nodes.recording.reader import EXIT_CUT_SHORT, TruncatedRecordingWarning
+    rec = generate(Case('offset-cut', {'offset': MAGNITUDES['offset'][1]}, False, 5,
+                        periods=3, period=2.5))
+    whole = tmp_path / 'whole.mcap'
+    write_bench_recording_mcap(rec, whole)
+    data = whole.read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(data[:int(0.8 * len(data))])
+    with pytest.warns(UserWarning):
+        prefix = read_bench_recording(cut)
+    assert 0.5 * len(rec) < len(prefix) < len(rec)
+    out = tmp_path / 'out'
+    with pytest.warns(TruncatedRecordingWarning) as caught:   # printed as one line outside
+        code = rths_main(['diagnose', str(cut), '--model', ACTUATOR, '--out', str(out),
+                          '--no-plots', '--candidates', 'offset'])
+    captured = capsys.readouterr()
+    assert code == EXIT_CUT_SHORT == 1, captured
+    assert len(caught) == 1 and 'cut.mcap' in str(caught[0].message)
+    report = json.loads((out / 'report.json').read_text())
+    assert report['verdict'] in ('adequate', 'missing_physics', 'unexplained')
+    assert 'Final held-out residual' in captured.out
+
+
+def test_cli_end_to_end_and_improved_model_is_adequate(tmp_path, capsys, monkeypatch):
     hidden = {'offset': MAGNITUDES['offset'][1]}
     path = write_case(Case('offset-cli', hidden, False, 4, periods=3), str(tmp_path))
     out = tmp_path / 'out'
-    assert rths_main(['diagnose', path, '--model', ACTUATOR, '--out', str(out)]) == 0
+    monkeypatch.chdir(tmp_path)      # the model as the README writes it, from any directory
+    assert rths_main(['diagnose', path, '--model', 'config/actuator.yaml', '--out',
+                      str(out)]) == 0
     report = json.loads((out / 'report.json').read_text())
     for key in ('verdict', 'noise_floor', 'baseline', 'findings', 'final_model'):
         assert key in report
@@ -168,8 +234,14 @@ def test_cli_end_to_end_and_improved_model_is_adequate(tmp_path, capsys):
     improved = load_model(out / 'model.yaml')
     assert improved.mechanisms['offset']['f0'] == pytest.approx(1.0, rel=0.1)
     out2 = tmp_path / 'out2'
-    assert rths_main(['diagnose', path, '--model', str(out / 'model.yaml'), '--out', str(out2),
-                      '--no-plots']) == 0
+    out2.mkdir()
+    (out2 / 'earlier.txt').write_text('kept')
+    args = ['diagnose', path, '--model', str(out / 'model.yaml'), '--out', str(out2),
+            '--no-plots']
+    assert rths_main(args) == 2                          # not empty: refused ...
+    assert sorted(p.name for p in out2.iterdir()) == ['earlier.txt']
+    assert rths_main(args + ['--force']) == 0            # ... unless forced
+    assert (out2 / 'earlier.txt').read_text() == 'kept'
     assert json.loads((out2 / 'report.json').read_text())['verdict'] == 'adequate'
     # ... and by the actuator node: it layers over the run configuration and simulates it
     from rths_nodes.actuator import Actuator

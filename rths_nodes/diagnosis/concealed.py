@@ -88,16 +88,23 @@ class Case:
     moving: bool = False
     seed: int = 0
     periods: int = 3
+    moved: dict = field(default_factory=dict)      # Table-1 parameter → factor on its value
+    # outside the library: an even distortion of the delivered torque about the operating
+    # point, τ + curvature·min((τ − TAU_MEAN)², TAU_SPAN²) for the command τ [1/(N m)]
+    torque_curvature: float = 0.0
+    period: float = PERIOD                         # multisine period [s] (lines at k/period)
 
 
-def excitation(periods: int, rng: np.random.Generator, moving: bool):
-    """Torque command [N m] and true carriage position [m] at DT."""
+def excitation(periods: int, rng: np.random.Generator, moving: bool, period: float = PERIOD):
+    """Torque command [N m] and true carriage position [m] at DT; the multisine lines are the
+    first six harmonics of `period` [s] (0.2–1.2 Hz at the default), the carriage's the first
+    three."""
     n_ramp = int(round(RAMP / DT))
-    n_per = int(round(PERIOD / DT))
+    n_per = int(round(period / DT))
     t = np.arange(n_per) * DT
-    lines = np.arange(1, 7)          # 0.2 … 1.2 Hz
+    lines = np.arange(1, 7)          # harmonics 1…6 (0.2 … 1.2 Hz at 5 s)
     phases = rng.uniform(0, 2 * np.pi, lines.size)
-    ms = np.sum(np.sin(2 * np.pi * lines[:, None] * t / PERIOD + phases[:, None]), axis=0)
+    ms = np.sum(np.sin(2 * np.pi * lines[:, None] * t / period + phases[:, None]), axis=0)
     ms = ms / np.max(np.abs(ms)) * TAU_SPAN
     first = ms[0]
     ramp = np.linspace(0.0, TAU_MEAN + first, n_ramp, endpoint=False)
@@ -106,7 +113,7 @@ def excitation(periods: int, rng: np.random.Generator, moving: bool):
         zl = np.arange(1, 4)
         zp = rng.uniform(0, 2 * np.pi, zl.size)
         tt = (np.arange(n_ramp + periods * n_per) - n_ramp) * DT
-        zs = np.sum(np.sin(2 * np.pi * zl[:, None] * tt / PERIOD + zp[:, None]), axis=0)
+        zs = np.sum(np.sin(2 * np.pi * zl[:, None] * tt / period + zp[:, None]), axis=0)
         zs = zs / np.max(np.abs(zs[n_ramp:])) * Z_AMPLITUDE
         # carriage eased from rest onto the periodic motion during the ramp (smoothstep)
         s = np.clip(np.arange(tt.size) / n_ramp, 0.0, 1.0)
@@ -131,13 +138,18 @@ def clip_reference(seed: int, moving: bool = False, periods: int = 3) -> float:
 
 
 def generate(case: Case, params: MotorCableParams | None = None) -> BenchRecording:
-    """Simulate the truth plant for `case` and return the noisy bench recording."""
-    params = params or MotorCableParams()
+    """Simulate the truth plant for `case` and return the noisy bench recording.  `params`
+    default to Table 1 with `case.moved` applied; the recording holds the commanded torque."""
+    if params is None:
+        table1 = MotorCableParams()
+        params = MotorCableParams(**{f: getattr(table1, f) * case.moved.get(f, 1.0)
+                                     for f in table1.__dataclass_fields__})
     rng = np.random.default_rng(case.seed)
-    tau, z = excitation(case.periods, rng, case.moving)
+    tau, z = excitation(case.periods, rng, case.moving, case.period)
     z_dot = np.gradient(z, DT)
     theta0 = -z[0] / params.pulley_radius      # line just taut at zero torque
-    theta, _, f_out, _ = simulate_augmented(tau, z, z_dot, DT, TRUTH_SUBSTEPS,
+    delivered = tau + case.torque_curvature * np.minimum((tau - TAU_MEAN) ** 2, TAU_SPAN ** 2)
+    theta, _, f_out, _ = simulate_augmented(delivered, z, z_dot, DT, TRUTH_SUBSTEPS,
                                             params.as_array(), mechanism_vector(case.hidden),
                                             float(theta0))
     t = np.arange(tau.size) * DT
