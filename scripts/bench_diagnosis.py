@@ -4,6 +4,9 @@
 Three phase realisations (each a 3 s ramp-in and three 5 s periods, 18 s at 1 kHz) of the
 concealed-effect bench with hidden cable damping; two are estimation data, the third is held
 out.  Prints the wall time of `diagnose` (numba compilation excluded: warmed up first).
+`--generator independent`: the same three realisations from the independent truth plant
+(rths_nodes/validation/truth_plant.py: parameters moved ±15 %, quantising encoder, settled
+pretension, so three 5 s periods without the ramp).
 
 Last run (commit b45f982, 2 cores shared with other jobs, load ≈ 3): 10.6 s, verdict
 missing_physics, findings ['cable_damping'] (target < 60 s).
@@ -27,13 +30,21 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--mechanism', default='cable_damping')
     parser.add_argument('--moving', action='store_true', help='moving carriage')
+    parser.add_argument('--generator', choices=('concealed', 'independent'),
+                        default='concealed')
     args = parser.parse_args(argv)
     root = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
     family = load_model(os.path.join(root, 'config', 'actuator.yaml'))
     hidden = {args.mechanism: MAGNITUDES[args.mechanism][1]} if args.mechanism != 'none' else {}
     with tempfile.TemporaryDirectory() as tmp:
-        paths = [write_case(Case(f'realisation{i}', hidden, args.moving, 10 + i), tmp)
-                 for i in range(3)]
+        if args.generator == 'concealed':
+            paths = [write_case(Case(f'realisation{i}', hidden, args.moving, 10 + i), tmp)
+                     for i in range(3)]
+        else:
+            from rths_nodes.validation import truth_plant as tp
+            plant = tp.case_plant(hidden, 10)          # one plant, three phase realisations
+            paths = [tp.write(f'realisation{i}', plant, tp.BenchRun(10 + i, args.moving), tmp)
+                     for i in range(3)]
         data = [family.load(p) for p in paths]
         family.predict(data[0], family.nominal, {})          # warm up numba
         t0 = time.perf_counter()

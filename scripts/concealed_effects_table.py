@@ -8,8 +8,9 @@ The same case list runs on both generators, side by side:
                kernels (own RK4 with located stick/slip events), Table-1 parameters moved by
                up to ±15 % (seeded), a 2^20-count encoder, the record starting after the
                pretension has settled.
-Then rows only the independent generator can make: nulls with nominal parameters and an exact
-encoder (the generator itself against the tool), and the friction laws of real benches
+Then rows only the independent generator can make: nulls with nominal parameters and the
+concealed generator's θ sensor (2 µrad white noise, no quantisation: the generator itself
+against the tool), and the friction laws of real benches
 (tanh-regularised, Dahl, LuGre), whose library names are regularised_friction and
 presliding_friction.
 
@@ -31,6 +32,7 @@ the effect is in the library; `unexplained` where it is not.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -64,6 +66,7 @@ class Job:
     law: str = 'set_valued'
     move: float = 0.15
     ideal: bool = False
+    encoder_noise: float = 0.0
 
     @property
     def truth(self) -> list[str]:
@@ -77,7 +80,8 @@ def write_job(job: Job, directory: str) -> str:
         return write_case(job.case, directory)
     from rths_nodes.validation import truth_plant as tp
     c = job.case
-    run = tp.BenchRun(seed=c.seed, moving=c.moving, periods=c.periods)
+    run = tp.BenchRun(seed=c.seed, moving=c.moving, periods=c.periods,
+                      encoder_noise=job.encoder_noise)
     if job.ideal:
         run.encoder_counts = None            # load-cell noise stays: the floor
     plant = tp.case_plant(c.hidden, c.seed, job.law, job.move)
@@ -136,7 +140,7 @@ def label(job: Job) -> str:
     if job.law != 'set_valued':
         return f'{job.law} friction law-{carriage}'
     if not job.case.hidden:
-        kind = 'null, nominal params, exact encoder' if job.ideal else 'null'
+        kind = 'null, nominal params, 2 µrad θ noise' if job.ideal else 'null'
         return f'{kind}-{carriage}'
     if '+' in name:
         return name
@@ -165,8 +169,9 @@ def independent_only() -> list[Job]:
     jobs = []
     for moving in (False, True):
         carriage = 'moving' if moving else 'fixed'
+        # the concealed generator's sensors: θ exact but for 2 µrad white noise
         jobs.append(Job('independent', Case(f'null-ideal-{carriage}-s200', {}, moving, 200),
-                        move=0.0, ideal=True))
+                        move=0.0, ideal=True, encoder_noise=2e-6))
         for law, seed in (('tanh', 210), ('dahl', 220), ('lugre', 230)):
             jobs.append(Job('independent', Case(f'{law}-{carriage}-s{seed}', {}, moving, seed),
                             law=law))
@@ -234,6 +239,11 @@ def main(argv=None) -> int:
     parser.add_argument('--only', nargs='*', help='mechanisms to include (full sweep)')
     parser.add_argument('--generator', choices=GENERATORS + ('both',), default='both')
     parser.add_argument('--out', help='also write the table and goals to this file')
+    parser.add_argument('--encoder-noise', type=float, default=0.0, metavar='RAD',
+                        help='independent plant: white noise on θ before quantisation')
+    parser.add_argument('--json', help='write the per-recording results to this file')
+    parser.add_argument('--merge', nargs='*', default=[], metavar='JSON',
+                        help='add the results of earlier --json runs to the table')
     args = parser.parse_args(argv)
     if args.quick:
         todo = quick_cases()
@@ -242,14 +252,23 @@ def main(argv=None) -> int:
         family = load_model(os.path.join(ROOT, 'config', 'actuator.yaml'))
         todo = cases(family, mechanisms=args.only, pairs=PAIRS)
     gens = GENERATORS if args.generator == 'both' else (args.generator,)
-    jobs = [Job(g, c) for c in todo for g in gens]
+    jobs = [Job(g, c, encoder_noise=args.encoder_noise if g == 'independent' else 0.0)
+            for c in todo for g in gens]
     if 'independent' in gens and not args.only:
-        jobs += independent_only()
+        jobs += [Job(j.generator, j.case, j.law, j.move, j.ideal,
+                     j.encoder_noise if j.ideal else args.encoder_noise)
+                 for j in independent_only()]
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         with ProcessPoolExecutor(max(1, min(args.jobs, 2))) as pool:
             results = list(pool.map(run_job, [(j, tmp) for j in jobs]))
     wall = time.perf_counter() - t0
+    if args.json:
+        with open(args.json, 'w') as fh:
+            json.dump(results, fh, indent=1, default=float)
+    for name in args.merge:
+        with open(name) as fh:
+            results += json.load(fh)
     for r in results:
         print(f'{r["generator"]:11s} {r["case"]:44s} truth {r["truth"]} verdict {r["verdict"]} '
               f'found {r["found"]} confusable {r["confusable"]} R/F {r["rmse_over_floor"]:.2f} '

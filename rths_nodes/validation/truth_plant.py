@@ -374,6 +374,7 @@ class BenchRun:
     record_ramp: bool = False
     load_cell_noise: float = LOAD_CELL_NOISE
     encoder_counts: int | None = ENCODER_COUNTS
+    encoder_noise: float = 0.0        # [rad], white, before quantisation (sin/cos jitter)
     carriage_noise: float = CARRIAGE_NOISE
 
 
@@ -420,7 +421,7 @@ def generate(name: str, plant: Plant, run: BenchRun) -> BenchRecording:
     n = tau.size - start
     t = np.arange(n) * DT
     f_out = force[sl] + plant.offset + run.load_cell_noise * rng.standard_normal(n)
-    th = theta[sl]
+    th = theta[sl] + run.encoder_noise * rng.standard_normal(n)
     if run.encoder_counts:
         q = 2 * np.pi / run.encoder_counts
         th = q * np.round(th / q)
