@@ -192,12 +192,18 @@ def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
     for mech in list(mechanisms) + ([new] if new else []):
         for s in family.parameter_specs(mech, datasets):
             free.append((mech, s.name, s.scale, s.lower, s.upper))
-    starts = [mechanisms]
+    starts = [(nominal, mechanisms)]
     if new:
-        starts = [dict(mechanisms, **{new: g}) for g in family.initial_guesses(new, datasets)]
+        guesses = family.initial_guesses(new, datasets)
+        starts = [(nominal, dict(mechanisms, **{new: g})) for g in guesses]
+        # the new term may be what moved the re-estimated nominal (a static friction taken
+        # for a larger Coulomb level): start from the nominal as the model file gives it too
+        given = dict(nominal, **{f[1]: family.nominal[f[1]] for f in free if f[0] is None})
+        if given != nominal:
+            starts += [(given, dict(mechanisms, **{new: g})) for g in guesses]
 
     def resid(x):
-        nom, mech = _unpack(x, nominal, starts[0] if not new else starts_mech[0], free)
+        nom, mech = _unpack(x, nominal, starts_mech[0], free)
         return _stack(normalised_residuals(family, datasets, split, nom, mech))
 
     if not free:
@@ -206,10 +212,9 @@ def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
     lo = np.array([f[3] / f[2] for f in free])
     hi = np.array([f[4] / f[2] for f in free])
     # pick the most promising starting point by its cost, then refine it
-    best = None
     costs = []
-    for s in starts:
-        x0 = np.clip(_pack(nominal, s, free), lo, hi)
+    for n0, s in starts:
+        x0 = np.clip(_pack(n0, s, free), lo, hi)
         nom, mech = _unpack(x0, nominal, s, free)
         r = _stack(normalised_residuals(family, datasets, split, nom, mech))
         costs.append((float(r @ r), x0, s))
