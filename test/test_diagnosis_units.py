@@ -213,7 +213,7 @@ def test_cli_cut_mcap_is_diagnosed_to_its_prefix_and_exits_1(tmp_path, capsys):
 
 def test_cli_end_to_end_and_improved_model_is_adequate(tmp_path, capsys, monkeypatch):
     hidden = {'offset': MAGNITUDES['offset'][1]}
-    path = write_case(Case('offset-cli', hidden, False, 4, periods=3), str(tmp_path))
+    path = write_case(Case('offset-cli', hidden, False, 4, periods=3, period=2.5), str(tmp_path))
     out = tmp_path / 'out'
     monkeypatch.chdir(tmp_path)      # the model as the README writes it, from any directory
     assert rths_main(['diagnose', path, '--model', 'config/actuator.yaml', '--out',
