@@ -70,8 +70,11 @@ class Engine:
         log.warning('%s at step %d (%s): %s', kind, step, node, reason)
         self._record(t.EVENT, step, msgs.event_msg, self.schedule, step, node, kind, reason)
 
-    def run(self, progress=None) -> EngineResult:
-        """Run every configured step; `progress(step, total)` is called now and then."""
+    def run(self, progress=None, stop_signal=None) -> EngineResult:
+        """Run every configured step; `progress(step, total)` is called now and then.
+        `stop_signal()`, asked before every step, returns the name of a signal that asks the
+        run to stop ('SIGINT', ...) or None: the run then ends after the step it is in, the
+        recording closed whole with the signal in rths_run_end."""
         sch = self.schedule
         answers = {}
         wrench = None
@@ -83,6 +86,10 @@ class Engine:
         try:
             step_times = []
             for step in range(self.total_steps):
+                interrupted = stop_signal() if stop_signal is not None else None
+                if interrupted:
+                    end_reason = f'interrupted by {interrupted}'
+                    break
                 step_start = time.perf_counter()
                 self._record(t.STEP, step, msgs.step_msg, sch, step)
                 body = self.body.step(step, wrench)
@@ -129,9 +136,6 @@ class Engine:
                     break
                 if progress is not None and step % 5000 == 0:
                     progress(step, self.total_steps)
-        except KeyboardInterrupt:
-            interrupted = 'SIGINT'
-            raise
         finally:
             self.mooring.close()
             wall = time.perf_counter() - start

@@ -14,7 +14,7 @@ as a user runs it, one process each, and prints one row per recording:
     plots     rths inspect RUN.mcap --plots DIR        (five PNG figures)
     html      rths inspect RUN.mcap --html PAGE.html
     verify    rths replay --verify RUN.mcap            (re-executes the four node cores)
-    summary   python -m rths_nodes.summary_cli RUN.mcap
+    summary   python -m rths_nodes.cli.summary RUN.mcap
 
 Every figure is the wall time of the whole command [s], Python's start-up and imports
 included; the `start` column is that share (`rths inspect --help`), and `read` is the one
@@ -47,7 +47,7 @@ COMMANDS = {
     'plots': lambda run, out: ['rths_nodes.cli', 'inspect', run, '--plots', f'{out}/png'],
     'html': lambda run, out: ['rths_nodes.cli', 'inspect', run, '--html', f'{out}/p.html'],
     'verify': lambda run, out: ['rths_nodes.cli', 'replay', '--verify', run],
-    'summary': lambda run, out: ['rths_nodes.summary_cli', run],
+    'summary': lambda run, out: ['rths_nodes.cli.summary', run],
 }
 
 

@@ -84,7 +84,7 @@ fi
 # Check the command line, the configuration and the output before anything is created.
 rundir="${out%.mcap}_logs"
 params="$rundir/parameters.yaml"
-"$py" -m rths_nodes.launch_prep "${pass[@]}" --out "$out" --logs "$rundir" || exit 2
+"$py" -m rths_nodes.cli.launch "${pass[@]}" --out "$out" --logs "$rundir" || exit 2
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
@@ -191,7 +191,7 @@ if [ $layout = host ]; then
   [ $interrupted = 1 ] && exit 130
   exit $clock_status
 fi
-"$py" -m rths_nodes.summary_cli "$out"
+"$py" -m rths_nodes.cli.summary "$out"
 summary_status=$?
 for n in "${!died[@]}"; do
   [ "${died[$n]}" = "exit status 0" ] && continue

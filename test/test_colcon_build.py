@@ -62,7 +62,7 @@ def test_the_installed_package_runs_the_graph_with_the_engines_bytes(install_spa
                                                                      ros_env):
     out = tmp_path / 'colcon.mcap'
     proc = in_install_space(install_space, (
-        f'python -m rths_nodes.launch_prep --duration 1 --seed 3 --out {out} '
+        f'python -m rths_nodes.cli.launch --duration 1 --seed 3 --out {out} '
         f'--logs logs && '
         f'{install_space}/rths_nodes/lib/rths_nodes/composed --ros-args '
         '--params-file logs/parameters.yaml'

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
-from rths_nodes.launch_prep import main as launch_prep
+from rths_nodes.cli.launch import main as launch_prep
 
 NODES = ('clock', 'wec_body', 'rate_transition', 'mooring', 'actuator', 'recorder')
 ROOT = Path(__file__).resolve().parent.parent

@@ -84,7 +84,7 @@ def test_every_command_warns_alike_and_exits_non_zero_on_a_cut_file(cut, tmp_pat
         'verify': ['rths_nodes.cli', 'replay', '--verify', str(cut)],
         'republish': ['rths_nodes.cli', 'replay', str(cut), '--lockstep', '--topics',
                       t.BODY_STATE],
-        'summary': ['rths_nodes.summary_cli', str(cut)],
+        'summary': ['rths_nodes.cli.summary', str(cut)],
     }
     out = {}
     for name, args in commands.items():

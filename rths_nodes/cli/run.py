@@ -5,14 +5,15 @@ and the same message bytes; faster, and no DDS.
 """
 from __future__ import annotations
 
+import signal
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from .engine import Engine
-from .launch_prep import add_run_arguments, checked_run_config
-from .summary import summarize
+from ..engine import Engine
+from .launch import add_run_arguments, checked_run_config
+from ..summary import summarize
 
 
 def add_arguments(parser) -> None:
@@ -38,15 +39,23 @@ def run(args) -> int:
         print(f'\r  step {step}/{total} ({100 * step / total:.0f} %)', end='', file=sys.stderr,
               flush=True)
 
-    with tempfile.TemporaryDirectory(prefix='rths_moordyn_') as workdir:
-        try:
-            result = Engine(config, out, workdir).run(progress if sys.stderr.isatty() else None)
-        except KeyboardInterrupt:
-            print(f'\nrths run: interrupted; {out} holds the steps run so far', file=sys.stderr)
-            print(summarize(out, config.froude()).text())
-            return 130
+    stopped: list[str] = []      # Ctrl-C or SIGTERM: finish the step, close the recording
+
+    def on_signal(signum, frame):
+        stopped.append(signal.Signals(signum).name)
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with tempfile.TemporaryDirectory(prefix='rths_moordyn_') as workdir:
+            result = Engine(config, out, workdir).run(
+                progress if sys.stderr.isatty() else None,
+                lambda: stopped[0] if stopped else None)
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     if sys.stderr.isatty():
         print(file=sys.stderr)
     print(summarize(out, config.froude(), result.wall_time).text())
+    if stopped:
+        return 130
     return 0 if result.end_reason == 'completed' else (3 if 'safe_stop' in result.end_reason
                                                         else 1)

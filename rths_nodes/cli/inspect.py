@@ -16,13 +16,13 @@ import logging
 import sys
 from pathlib import Path
 
-from .recording.reader import reports_cut_files
+from ..recording.reader import reports_cut_files
 
 log = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from .replay.plots import PLOTS
+    from ..replay.plots import PLOTS
     parser.add_argument('mcap', metavar='RUN.mcap', help='the recording (never modified)')
     parser.add_argument('--json', action='store_true', help='print the summary as JSON')
     parser.add_argument('--plots', metavar='DIR', help='write the figures as PNG files to DIR')
@@ -41,8 +41,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 @reports_cut_files
 def run(args) -> int:
-    from .recording.reader import RecordingError
-    from .replay.recording import Recording
+    from ..recording.reader import RecordingError
+    from ..replay.recording import Recording
 
     logging.basicConfig(level=logging.INFO, format='%(message)s')
     try:
@@ -61,9 +61,9 @@ def run(args) -> int:
 def _check_arguments(args, rec) -> list[str]:
     """Check every output path and topic name against the recording's head; return the
     topics the one read of the file must keep."""
-    from . import topics as t
-    from .replay.export import check_export, check_output
-    from .replay.plots import PLOT_TOPICS, PLOTS
+    from .. import topics as t
+    from ..replay.export import check_export, check_output
+    from ..replay.plots import PLOT_TOPICS, PLOTS
     if args.topics and not args.export:
         raise ValueError('--topics selects what --export writes; give --export OUT too')
     needed = [t.EVENT]
@@ -81,11 +81,11 @@ def _check_arguments(args, rec) -> list[str]:
 
 
 def _report(args, rec) -> int:
-    from .replay.stats import inspect
+    from ..replay.stats import inspect
     report = inspect(rec)
     print(report.to_json() if args.json else report.text())
     if args.plots or args.html:
-        from .replay.plots import PLOTS, figures, write_html, write_pngs
+        from ..replay.plots import PLOTS, figures, write_html, write_pngs
         figs = figures(rec, report, tuple(args.plot or PLOTS))
         if args.plots:
             for out in write_pngs(figs, args.plots, rec.path):
@@ -93,7 +93,7 @@ def _report(args, rec) -> int:
         if args.html:
             print(f'wrote {write_html(figs, args.html, report, rec.path)}')
     if args.export:
-        from .replay.export import export
+        from ..replay.export import export
         columns = export(rec, args.export, args.topics)
         print(f'wrote {args.export}: {len(columns["step [-]"])} rows x '
               f'{len(columns)} columns')

@@ -1,7 +1,7 @@
 """Check a run's command line and configuration, then write the one parameter file every
 node is started with (scripts/rths_launch.sh calls this before it starts any node).
 
-    python -m rths_nodes.launch_prep [--config A.yaml]... --out RUN.mcap [--force] \
+    python -m rths_nodes.cli.launch [--config A.yaml]... --out RUN.mcap [--force] \
         [--duration S] [--seed N] [--mode lockstep|realtime] --logs RUN_logs/
 
 Everything is checked before anything is written: a mistake is one line naming it (exit 2)
@@ -14,9 +14,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from .cli import OneLineParser
-from .config import FILE_KEYS, ConfigError, load_config
-from .command_paths import OutputPathError, check_output_file, check_output_folder
+from . import OneLineParser
+from ..config import FILE_KEYS, ConfigError, load_config
+from ..command_paths import OutputPathError, check_output_file, check_output_folder
 
 
 def overrides_from(args) -> dict:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 import sys
 
-from .command_paths import OutputPathError, check_output_folder
-from .recording.reader import RecordingError
+from ..command_paths import OutputPathError, check_output_folder
+from ..recording.reader import RecordingError
 
 
 def add_arguments(parser) -> None:
@@ -44,7 +44,7 @@ def text(report: dict) -> str:
 
 
 def run(args) -> int:
-    from .run_metrics import accuracy, plot_accuracy
+    from ..run_metrics import accuracy, plot_accuracy
     try:
         if args.plots:
             check_output_folder(args.plots, args.force, '--plots')

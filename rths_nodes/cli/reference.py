@@ -6,9 +6,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from .launch_prep import add_run_arguments, checked_run_config
-from .mooring import MooringError
-from .reference import ReferenceSolution
+from .launch import add_run_arguments, checked_run_config
+from ..mooring import MooringError
+from ..reference import ReferenceSolution
 
 
 def add_arguments(parser) -> None:

@@ -1,4 +1,5 @@
-"""The `rths` command: one entry point, one module per sub-command.
+"""The `rths` command: one entry point; each sub-command is a module of this package
+(`rths run` is rths_nodes.cli.run, and so on), as is the launcher's checker (cli.launch).
 
 Each sub-command module provides `add_arguments(parser)` and `run(args) -> int`; it is
 imported only when its sub-command is used, so `rths --help` stays fast.
@@ -18,15 +19,15 @@ itself is started with scripts/rths_launch.sh.  `rths COMMAND --help` describes 
 command and its options."""
 
 SUBCOMMANDS = {
-    'run': ('rths_nodes.run_cli', 'run the virtual RTHS in one process (the engine)'),
-    'reference': ('rths_nodes.reference_cli',
+    'run': ('rths_nodes.cli.run', 'run the virtual RTHS in one process (the engine)'),
+    'reference': ('rths_nodes.cli.reference',
                   'the monolithic solution (body and MoorDyn coupled directly) a run stands for'),
-    'sysid': ('rths_nodes.sysid.cli', 'actuator system identification from bench tests'),
-    'diagnose': ('rths_nodes.diagnosis.cli', 'locate and model a simulation/recording mismatch'),
-    'metrics': ('rths_nodes.metrics_cli',
+    'sysid': ('rths_nodes.cli.sysid', 'actuator system identification from bench tests'),
+    'diagnose': ('rths_nodes.cli.diagnose', 'locate and model a simulation/recording mismatch'),
+    'metrics': ('rths_nodes.cli.metrics',
                 'how accurate a hybrid run is: force tracking, and against a reference'),
-    'replay': ('rths_nodes.replay_cli', 'republish or verify an MCAP recording'),
-    'inspect': ('rths_nodes.inspect_cli', 'summarise and plot an MCAP recording'),
+    'replay': ('rths_nodes.cli.replay', 'republish or verify an MCAP recording'),
+    'inspect': ('rths_nodes.cli.inspect', 'summarise and plot an MCAP recording'),
 }
 
 

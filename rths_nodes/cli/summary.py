@@ -1,4 +1,4 @@
-"""Print the summary of a recorded run: `python -m rths_nodes.summary_cli RUN.mcap`.
+"""Print the summary of a recorded run: `python -m rths_nodes.cli.summary RUN.mcap`.
 
 Exit status: 0; 1 when the recording cannot be summarised, or is cut short (its readable
 prefix is summarised, with the warning every reader gives).
@@ -6,8 +6,8 @@ prefix is summarised, with the warning every reader gives).
 import argparse
 import sys
 
-from .recording.reader import RecordingError, reports_cut_files
-from .summary import summarize
+from ..recording.reader import RecordingError, reports_cut_files
+from ..summary import summarize
 
 
 @reports_cut_files

@@ -17,8 +17,8 @@ import logging
 import os
 import sys
 
-from .config import ConfigError
-from .recording.reader import RecordingError, reports_cut_files
+from ..config import ConfigError
+from ..recording.reader import RecordingError, reports_cut_files
 
 log = logging.getLogger(__name__)
 
@@ -68,7 +68,7 @@ def run(args) -> int:
 
 
 def _verify(args) -> int:
-    from .replay.verify import verify
+    from ..replay.verify import verify
     report = verify(args.mcap, args.node, args.config)
     print(report.text())
     return 0 if report.ok else 1
@@ -78,9 +78,9 @@ def _replay(args) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from .replay.recording import Recording
-    from .replay.republish import ReplayError, Republisher
-    from .replay.selection import Pacing, step_range
+    from ..replay.recording import Recording
+    from ..replay.republish import ReplayError, Republisher
+    from ..replay.selection import Pacing, step_range
 
     rec = Recording(args.mcap)
     topics = rec.check_topics(args.topics)
