@@ -73,6 +73,9 @@ MOTOR_KEYS = ('inertia', 'viscous_damping', 'coulomb_friction', 'cable_stiffness
               'motor_stiffness', 'pulley_radius')
 Z_WINDOW = 41   # Savitzky–Golay window (cubic) smoothing/differentiating z [samples]
 EVENT_SUBSTEPS = 4  # substeps per sample with the set-valued law (stick instants, held z)
+# smallest presliding angle τ_c/σ0 fitted [rad]: the load cell then moves by k·r·1e-5 ≈ 0.4 N
+# while presliding, the bench's noise
+PRESLIDING_MIN_ANGLE = 1e-5
 
 
 class ActuatorFamily(ModelFamily):
@@ -182,20 +185,23 @@ class ActuatorFamily(ModelFamily):
         nom = self.nominal
         tau_peak = max(float(np.max(np.abs(d.inputs['tau_in']))) for d in datasets)
         k = nom['cable_stiffness']
-        # the held bristle (or tanh) pole must be resolved with MAX_SUBSTEPS substeps
+        # the held bristle (or tanh) pole must be resolved with MAX_SUBSTEPS substeps; a
+        # presliding angle τ_c/σ0 below PRESLIDING_MIN_ANGLE cannot be told from the
+        # set-valued law on the bench, and would only cost substeps
         fast = KAPPA * MAX_SUBSTEPS / min(d.dt for d in datasets)
         r = nom['pulley_radius']
+        level = max(nom['coulomb_friction'], 0.1)
         s0_high = max(nom['inertia'] * fast ** 2 - r * r * k - r * nom['motor_stiffness'], 20.0)
-        s0_high = min(s0_high, 1e6)
-        level = nom['coulomb_friction'] + 10.0
-        vr_low = max(1e-4, level / (nom['inertia'] * fast))
+        s0_high = min(s0_high, level / PRESLIDING_MIN_ANGLE)
+        s1_high = np.sqrt(s0_high * nom['inertia'])     # a critically damped bristle
+        vr_low = max(5e-3, level / (nom['inertia'] * fast))   # slope τ_c/ω_r ≤ 4 b
         table = {
             'coulomb_friction': [ParameterSpec('delta_tau_c', 'N m', -nom['coulomb_friction'],
                                                10.0, 0.1)],
             'stribeck_friction': [ParameterSpec('tau_s', 'N m', 0.0, 10.0, 0.1),
                                   ParameterSpec('v_s', 'rad/s', 1e-4, 1.0, 0.01)],
             'presliding_friction': [ParameterSpec('stiffness', 'N m/rad', 10.0, s0_high, 1e3),
-                                    ParameterSpec('damping', 'N m s/rad', 0.0, 200.0, 1.0)],
+                                    ParameterSpec('damping', 'N m s/rad', 0.0, s1_high, 1.0)],
             'regularised_friction': [ParameterSpec('speed', 'rad/s', vr_low, 1.0, 0.01)],
             'viscous_friction': [ParameterSpec('delta_b', 'N m s/rad', -nom['viscous_damping'],
                                                1e3, 1.0)],
@@ -215,7 +221,7 @@ class ActuatorFamily(ModelFamily):
     def initial_guesses(self, mechanism, datasets):
         tau_peak = max(float(np.max(np.abs(d.inputs['tau_in']))) for d in datasets)
         k = self.nominal['cable_stiffness']
-        level = self.nominal['coulomb_friction'] or 0.1
+        level = max(self.nominal['coulomb_friction'], 0.1)
         guesses = {
             'coulomb_friction': [{'delta_tau_c': 0.05}, {'delta_tau_c': -0.05}],
             # a grid: the cost has local minima along v_s (few samples carry it), and one
@@ -223,10 +229,10 @@ class ActuatorFamily(ModelFamily):
             'stribeck_friction': [{'tau_s': ts, 'v_s': float(v)}
                                   for ts in (0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
                                   for v in np.logspace(-3.3, -0.7, 14)],
-            # presliding angle τ_c/σ0 of 10 µrad to 1 mrad (the fixed carriage moves ~0.4 mrad)
+            # presliding angle τ_c/σ0 of 20 µrad to 1 mrad (the fixed carriage moves ~0.4 mrad)
             'presliding_friction': [{'stiffness': level / a, 'damping': 0.0}
-                                    for a in (1e-5, 1e-4, 1e-3)],
-            'regularised_friction': [{'speed': w} for w in (1e-3, 1e-2, 1e-1)],
+                                    for a in (2e-5, 1e-4, 1e-3)],
+            'regularised_friction': [{'speed': w} for w in (5e-3, 2e-2, 1e-1)],
             'viscous_friction': [{'delta_b': 1.0}, {'delta_b': -1.0}],
             'quadratic_friction': [{'coefficient': 1.0}],
             'cable_damping': [{'coefficient': c} for c in (1e3, 3e4)],
