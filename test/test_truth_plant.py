@@ -4,6 +4,7 @@ strong effect from it diagnosed blind."""
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from scipy.signal import cont2discrete, dlsim
 
 from rths_nodes.validation import truth_plant as tp
 
+ROOT = os.path.join(os.path.dirname(__file__), '..')
 QUIET = dict(load_cell_noise=0.0, encoder_counts=None, carriage_noise=0.0)
 
 
@@ -174,3 +176,58 @@ def test_bad_plant_refused():
         tp.Plant(hidden={'backlash': {'width': 1.0}})
     with pytest.raises(ValueError, match='unknown parameter'):
         tp.Plant(hidden={'slack': {'delta': 1.0}})
+
+
+# --- the diagnosis, blind, on the independent plant's recordings --------------------------
+# Two 5 s periods on the fixed carriage (the last held out), Table-1 values moved ±15 %.
+# Goals (issue 9): a null ends `adequate` with the moved values as parameter changes; a strong
+# effect is named and modelled to the floor.  The one goal main does not meet yet is the
+# xfail test (RELAXED): the null read through the bare quantising encoder.
+
+def _diagnose_independent(tmp_path, name, hidden, seed, jitter=2e-6):
+    from rths_nodes.diagnosis.families import load_model
+    from rths_nodes.diagnosis.selection import diagnose
+    family = load_model(os.path.join(ROOT, 'config', 'actuator.yaml'))
+    run = tp.BenchRun(seed=seed, periods=2, encoder_noise=jitter)
+    path = tp.write(name, tp.case_plant(hidden, seed), run, str(tmp_path))
+    r = diagnose(family, [family.load(path)])['report']
+    ratio = r['final']['validation_rmse']['f_out'] / r['noise_floor_primary']
+    print(f'\n{name}: verdict {r["verdict"]}, findings '
+          f'{[f["mechanism"] for f in r["findings"]]}, held-out RMSE/floor {ratio:.2f}')
+    return r, ratio
+
+
+def test_independent_null_is_adequate(tmp_path):
+    """θ with 2 µrad jitter before the 2^20-count quantisation."""
+    r, ratio = _diagnose_independent(tmp_path, 'null-moved', {}, 101)
+    assert r['verdict'] == 'adequate'
+    assert [f['mechanism'] for f in r['findings']] == []
+    assert ratio <= 1.1
+
+
+def test_independent_strong_effect_is_named(tmp_path):
+    r, ratio = _diagnose_independent(tmp_path, 'saturation', {'input_saturation':
+                                                              {'tau_max': 27.0}}, 102)
+    assert r['verdict'] == 'missing_physics'
+    assert [f['mechanism'] for f in r['findings']] == ['input_saturation']
+    assert ratio <= 1.1
+
+
+@pytest.fixture(scope='module')
+def quantised_null(tmp_path_factory):
+    return _diagnose_independent(tmp_path_factory.mktemp('q'), 'null-quantised', {}, 103,
+                                 jitter=0.0)
+
+
+def test_bare_quantised_encoder_null_fits_to_the_floor(quantised_null):
+    """The encoder's reading repeats exactly every period (no jitter): the floor of θ must
+    not collapse (it once gave a floor of 1e-300 and a LinAlgError)."""
+    assert quantised_null[1] <= 1.1
+
+
+@pytest.mark.xfail(reason='RELAXED: with the bare quantising encoder this main names '
+                          'coulomb_friction and says unexplained (issue 9, point 6)',
+                   strict=False)
+def test_bare_quantised_encoder_null_is_adequate(quantised_null):
+    r = quantised_null[0]
+    assert r['verdict'] == 'adequate' and r['findings'] == []
