@@ -7,6 +7,11 @@ Coulomb law (event-driven: slide until v = 0, stick while |u − k·q| ≤ F_c).
 model given to `rths diagnose` has the paper's set-valued law.  The LuGre recording must be
 diagnosed as presliding friction (or a finding confusable with it, named); the set-valued
 recording must not be called presliding.
+
+Measured (commit 1b41acb): LuGre plant → missing_physics, presliding_friction, held-out RMSE
+2.8e-4 → 1.03e-6 m against a 1e-6 m noise σ; set-valued plant → adequate, 1.01e-6 m.  The
+actuator kernel's presliding law is 6.4e-10 rad from an LSODA solution where the set-valued
+law differs by 2.6e-5 rad.
 """
 from __future__ import annotations
 
