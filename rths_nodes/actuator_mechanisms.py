@@ -236,7 +236,7 @@ def _friction_level(theta_dot, p, m):
     return max(level, 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)     # the diagnosis simulates its datasets in threads
 def simulate(tau_in, z, z_dot, dt, substeps, p, m, theta0, theta_dot0=0.0):
     """Eq. 3 with the mechanisms m over a sampled record: τ_in [N m] (delayed and
     saturated here), z [m] and ż [m/s] held over each interval of dt [s], `substeps`

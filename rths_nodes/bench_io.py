@@ -86,7 +86,8 @@ class BenchRecording:
 
     t [s], tau_in [N m], f_out [N], theta [rad] or None, z [m] or None.  Recordings of the
     rig add tau_sub, (n, S): the torque [N m] of each of the S controller substeps of the
-    control step that ends at sample k, and z_rate [m/s], the rate of z over that step.
+    control step that ends at sample k, z_rate [m/s], the rate of z over that step, and
+    theta_dot [rad/s], the motor speed at each sample (the state a replay starts from).
     """
 
     path: str
@@ -97,6 +98,7 @@ class BenchRecording:
     z: np.ndarray | None = None
     tau_sub: np.ndarray | None = None
     z_rate: np.ndarray | None = None
+    theta_dot: np.ndarray | None = None
 
     @property
     def dt(self) -> float:
@@ -128,7 +130,7 @@ class BenchRecording:
             return None if a is None else a[start:stop].copy()
         return BenchRecording(self.path, self.t[start:stop].copy(), self.tau_in[start:stop].copy(),
                               self.f_out[start:stop].copy(), cut(self.theta), cut(self.z),
-                              cut(self.tau_sub), cut(self.z_rate))
+                              cut(self.tau_sub), cut(self.z_rate), cut(self.theta_dot))
 
     def substep_inputs(self):
         """The inputs at the controller's substep rate, for replaying a rig recording exactly.
@@ -171,7 +173,7 @@ def read_bench_recording(path: str | os.PathLike, min_duration: float | None = N
         raise RecordingError(path, f'unknown recording type {ext!r} (expected .csv or .mcap)')
     rec = BenchRecording(path, columns['t'], columns['tau_in'], columns['f_out'],
                          columns.get('theta'), columns.get('z'), columns.get('tau_sub'),
-                         columns.get('z_rate'))
+                         columns.get('z_rate'), columns.get('theta_dot'))
     validate(rec, row_of=row_of, min_duration=min_duration)
     logger.debug('read %s: %d samples at dt = %g s', path, len(rec), rec.dt)
     return rec
@@ -365,7 +367,7 @@ def _read_csv(path: str):
 
 def _read_mcap(path: str):
     from rths_nodes.recording.reader import read_ros2_messages   # a cut file: its prefix
-    fields = ('stamp', 'step', 'tau_in', 'f_out', 'theta', 'z')
+    fields = ('stamp', 'step', 'tau_in', 'f_out', 'theta', 'z', 'theta_dot')
     values = {f: [] for f in fields}
     substeps, tau_sub, z_rate = [], [], []
     try:
@@ -413,4 +415,5 @@ def _read_mcap(path: str):
     if counts != {0}:
         out['tau_sub'] = np.asarray(tau_sub, dtype=np.float64)[order]
         out['z_rate'] = np.asarray(z_rate, dtype=np.float64)[order]
+        out['theta_dot'] = np.asarray(values['theta_dot'], dtype=np.float64)[order]
     return out, lambda i: int(order[i]) + 1

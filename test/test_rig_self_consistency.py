@@ -115,3 +115,33 @@ def test_sysid_fit_recovers_the_composed_graphs_parameters(tmp_path, ros_env):
     report = fit_and_compare(run, tmp_path / 'fit')
     assert report['fit_metrics'][0]['rmse'] == pytest.approx(NOISE, rel=0.1)
     assert report['model_form']['verdict'] == 'adequate', report['model_form']['failed']
+
+
+def diagnose_says(run, out):
+    from rths_nodes.diagnosis.families import load_model
+    family = load_model(MODEL)
+    data = family.load(str(run))
+    assert 'tau_fine' in data.inputs                   # replayed at the substep rate
+    pred = family.predict(data, family.nominal, {})
+    f_rms = float(np.sqrt(np.mean((data.measured['f_out'] - pred.outputs['f_out']) ** 2)))
+    assert f_rms == pytest.approx(NOISE, rel=0.1)      # the family model is the rig's plant
+    assert np.max(np.abs(data.measured['theta'] - pred.outputs['theta'])) < 1e-12
+    assert main(['diagnose', str(run), '--model', MODEL, '--out', str(out),
+                 '--no-plots']) == 0
+    return json.loads((out / 'report.json').read_text())
+
+
+def test_diagnose_calls_the_engine_rig_adequate(engine_run, tmp_path):
+    report = diagnose_says(engine_run, tmp_path / 'diag')
+    assert report['verdict'] == 'adequate', report['verdict']
+    assert not report['findings']
+    assert report['final']['residual_over_floor']['f_out'] < 1.1
+
+
+@pytest.mark.graph
+def test_diagnose_calls_the_composed_graph_rig_adequate(tmp_path, ros_env):
+    run = tmp_path / 'composed.mcap'
+    proc = launch(run, ros_env, '--composed', '--duration', DURATION, '--seed', 5)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    report = diagnose_says(run, tmp_path / 'diag')
+    assert report['verdict'] == 'adequate', report['verdict']

@@ -26,7 +26,9 @@
 from __future__ import annotations
 
 import logging
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -46,6 +48,8 @@ MIN_BLOCKS = 10         # per held-out series
 MAX_BLOCKS = 20         # per held-out series
 FLIPS = 20000           # random sign assignments of the held-out test
 JOINT_REFITS = 2        # screened candidates re-fitted with the nominal parameters free
+FIT_NFEV = 60           # model evaluations of a least-squares fit
+SCREEN_NFEV = 24        # ... of a screening fit (nominal held): enough to rank candidates
 
 
 @dataclass
@@ -152,11 +156,21 @@ def _input_key(ds: Dataset) -> str:
     return 'tau_in' if 'tau_in' in ds.inputs else 'u'
 
 
+_POOL = ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1)))
+
+
+def predictions(family, datasets, nominal, mechanisms) -> list:
+    """family.predict of every dataset, in threads (the families' kernels release the GIL):
+    on 2 cores two datasets cost the wall time of one."""
+    if len(datasets) < 2:
+        return [family.predict(ds, nominal, mechanisms) for ds in datasets]
+    return list(_POOL.map(lambda ds: family.predict(ds, nominal, mechanisms), datasets))
+
+
 def normalised_residuals(family, datasets, split, nominal, mechanisms) -> dict:
     """{(dataset, output): (measured − model)/σ} for every dataset and output."""
     out = {}
-    for ds in datasets:
-        pred = family.predict(ds, nominal, mechanisms)
+    for ds, pred in zip(datasets, predictions(family, datasets, nominal, mechanisms)):
         for name, y in ds.measured.items():
             out[(ds.name, name)] = (y - pred.outputs[name]) / split.sigma[(ds.name, name)]
     return out
@@ -183,7 +197,7 @@ def _unpack(x, nominal, mechanisms, free):
 
 
 def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
-        new: str | None = None, max_nfev: int = 60, hold_nominal: bool = False) -> Fit:
+        new: str | None = None, max_nfev: int = FIT_NFEV, hold_nominal: bool = False) -> Fit:
     """Bounded least squares of the re-estimated nominal (unless `hold_nominal`), the accepted
     mechanisms and `new`."""
     datasets = split.estimation
@@ -664,7 +678,7 @@ def _try_candidate(family, split: Split, current: Fit, m: str, rss_current: dict
     """Fit candidate `m` on top of `current`; store (ΔBIC, fit) in cand[m]."""
     try:
         f = fit(family, split, current.nominal, current.mechanisms, new=m,
-                hold_nominal=hold_nominal)
+                max_nfev=SCREEN_NFEV if hold_nominal else FIT_NFEV, hold_nominal=hold_nominal)
     except (ValueError, FloatingPointError) as exc:
         logger.warning('fitting %s failed: %s', m, exc)
         return

@@ -15,7 +15,8 @@ Floor test, per output o over its held-out series (residual z = (measured − mo
                |ρ̂| times √n_eff as a normal deviate, Bonferroni over the lags; passes if p ≥
                ALPHA_EACH or max |ρ̂| ≤ √TOLERANCE_SHARE.
 TOLERANCE_SHARE = 1 − 1/FLOOR_TOLERANCE²: a structured part that raises the RMS by no more
-than the level tolerance.  ALPHA_EACH = ALPHA/(3·outputs).  At the floor = every test passes
+than the level tolerance; both shares are taken against the floor's power (the residual's own
+share times its mean square), so a residual far below the floor passes.  ALPHA_EACH = ALPHA/(3·outputs).  At the floor = every test passes
 for every output.
 
 Black-box augmentation of the residual: a linear-in-parameters NFIR polynomial, the monomials
@@ -88,10 +89,12 @@ def floor_test(series: dict, floors: dict, inputs: dict, outputs: list[str]) -> 
             p_x = min(p_x, p * len(keys))
         p_white = float(stats.chi2.sf(q, max(dof_q, 1)))
         share = max(excess) if excess else 0.0
+        # structure is measured against the floor's power: a correlated part of a residual
+        # far below the floor (ms ≪ 1) is no evidence of missing physics
         white = {'statistic': q, 'dof': dof_q, 'p': p_white, 'slow_structure_share': share,
-                 'passes': bool(p_white >= alpha or share <= TOLERANCE_SHARE)}
+                 'passes': bool(p_white >= alpha or share * ms <= TOLERANCE_SHARE)}
         cross = {'max_abs_correlation': xmax, 'p': min(p_x, 1.0),
-                 'passes': bool(p_x >= alpha or xmax <= np.sqrt(TOLERANCE_SHARE))}
+                 'passes': bool(p_x >= alpha or xmax * np.sqrt(ms) <= np.sqrt(TOLERANCE_SHARE))}
         result[out] = {'level': level, 'whiteness': white, 'input_correlation': cross,
                        'at_floor': bool(level['passes'] and white['passes'] and
                                         cross['passes'])}

@@ -37,12 +37,22 @@ class Dataset:
         return int(self.t.shape[0])
 
     def slice(self, start: int, stop: int, suffix: str = '') -> 'Dataset':
-        """Samples start … stop−1 as a new dataset."""
+        """Samples start … stop−1 as a new dataset.  Inputs at S substeps per sample
+        (info['substeps_recorded'], (n − 1)·S + 1 entries: a rig recording) keep the substeps
+        from sample start to sample stop − 1."""
+        n, every = len(self), self.info.get('substeps_recorded')
+
+        def cut(v):
+            if not isinstance(v, np.ndarray):
+                return v
+            if v.shape[:1] == self.t.shape:
+                return v[start:stop].copy()
+            if every and v.shape[0] == (n - 1) * every + 1:
+                return v[start * every:(stop - 1) * every + 1].copy()
+            return v
         return Dataset(self.name + suffix, self.t[start:stop].copy(), self.dt,
                        {k: v[start:stop].copy() for k, v in self.measured.items()},
-                       {k: (v[start:stop].copy() if isinstance(v, np.ndarray) and
-                            v.shape[:1] == self.t.shape else v)
-                        for k, v in self.inputs.items()}, dict(self.info))
+                       {k: cut(v) for k, v in self.inputs.items()}, dict(self.info))
 
 
 @dataclass

@@ -126,11 +126,28 @@ class ActuatorFamily(ModelFamily):
         return {'actuator': {'ros__parameters': params}}
 
     def load(self, path: str) -> Dataset:
+        """A bench recording; one of the rig (its substep torques recorded) is replayed at the
+        controller's substep rate with z as the actuator held it, not smoothed."""
         rec = read_bench_recording(path)
         dt = rec.dt
         measured = {'f_out': rec.f_out.copy()}
         if rec.theta is not None:
             measured['theta'] = rec.theta.copy()
+        fine = rec.substep_inputs()
+        if fine is not None:
+            tau_fine, z_fine, z_dot_fine, h = fine
+            z = np.zeros_like(rec.t) if rec.z is None else rec.z
+            z_dot = np.zeros_like(rec.t) if rec.z_rate is None else rec.z_rate
+            inputs = {'tau_in': rec.tau_in.copy(), 'z': np.ascontiguousarray(z, dtype=float),
+                      'z_dot': np.ascontiguousarray(z_dot, dtype=float),
+                      'tau_fine': np.ascontiguousarray(tau_fine),
+                      'z_fine': np.ascontiguousarray(z_fine),
+                      'z_dot_fine': np.ascontiguousarray(z_dot_fine)}
+            info = {'moving_carriage': bool(np.ptp(z) > 1e-4),
+                    'theta_recorded': rec.theta is not None,
+                    'substeps_recorded': rec.tau_sub.shape[1], 'substep_dt': h}
+            inputs['theta_dot'] = rec.theta_dot.copy()       # the recorded motor speed
+            return Dataset(str(path), rec.t.copy(), dt, measured, inputs, info)
         if rec.z is not None and len(rec.z) > Z_WINDOW:
             z = savgol_filter(rec.z, Z_WINDOW, 3, mode='interp')
             z_dot = savgol_filter(rec.z, Z_WINDOW, 3, deriv=1, delta=dt, mode='interp')
@@ -148,7 +165,10 @@ class ActuatorFamily(ModelFamily):
         tau = np.ascontiguousarray(ds.inputs['tau_in'])
         z = ds.inputs['z']
         theta_dot0 = 0.0
-        if 'theta' in ds.measured:       # start where the encoder says (line through 21)
+        if 'tau_fine' in ds.inputs and 'theta' in ds.measured:   # the rig's recorded state
+            theta0 = float(ds.measured['theta'][0])
+            theta_dot0 = float(ds.inputs['theta_dot'][0])
+        elif 'theta' in ds.measured:     # start where the encoder says (line through 21)
             head = ds.measured['theta'][:21]
             slope, icpt = np.polyfit(np.arange(head.size) * ds.dt, head, 1)
             theta0, theta_dot0 = float(icpt), float(slope)
@@ -161,8 +181,21 @@ class ActuatorFamily(ModelFamily):
             speed = float(np.max(np.abs(ds.inputs['z_dot']))) / params.pulley_radius + 0.01
             substeps = substeps_from_rate(smooth_friction_rate(p, m, speed), ds.dt,
                                           EVENT_SUBSTEPS)
-        theta, theta_dot, f_out, stretch = simulate_augmented(
-            tau, z, ds.inputs['z_dot'], ds.dt, substeps, p, m, float(theta0), theta_dot0)
+        if 'tau_fine' in ds.inputs:       # a rig recording: one plant substep per controller
+            every = ds.info['substeps_recorded']          # substep, as the actuator ran it
+            theta, theta_dot, f_out, stretch = (
+                a[::every] for a in simulate_augmented(
+                    ds.inputs['tau_fine'], ds.inputs['z_fine'], ds.inputs['z_dot_fine'],
+                    ds.info['substep_dt'], 1, p, m, float(theta0), theta_dot0))
+            # the load cell reads at the step's end, with z there, not with the z held over
+            # the next step's first substep: the line's elastic force at the recorded z
+            # (exact for Eq. 3; rate-dependent mechanisms keep the held rate)
+            held = ds.inputs['z_fine'][::every]
+            f_out = f_out + params.cable_stiffness * (z - held)
+            stretch = stretch + (z - held)
+        else:
+            theta, theta_dot, f_out, stretch = simulate_augmented(
+                tau, z, ds.inputs['z_dot'], ds.dt, substeps, p, m, float(theta0), theta_dot0)
         outputs = {'f_out': f_out}
         if 'theta' in ds.measured:
             outputs['theta'] = theta

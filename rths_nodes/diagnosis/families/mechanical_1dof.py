@@ -187,7 +187,7 @@ def _level(v, w):
     return max(level, 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)     # the diagnosis simulates its datasets in threads
 def simulate_1dof(u, dt, substeps, v, pg, first_order):
     """Open-loop simulation from rest.  Returns (q, q̇) at the sample instants.
 
