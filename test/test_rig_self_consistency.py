@@ -107,12 +107,22 @@ def test_sysid_fit_recovers_the_engine_rigs_parameters(engine_run, tmp_path):
     assert report['model_form']['verdict'] == 'adequate', report['model_form']['failed']
 
 
-@pytest.mark.graph
-def test_sysid_fit_recovers_the_composed_graphs_parameters(tmp_path, ros_env):
-    run = tmp_path / 'composed.mcap'
-    proc = launch(run, ros_env, '--composed', '--duration', DURATION, '--seed', 5)
+@pytest.fixture(scope='module')
+def composed_run(tmp_path_factory):
+    """The same run by the node graph composed in one process."""
+    import os
+    base = tmp_path_factory.mktemp('composed')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(120 + os.getpid() % 50),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    run = base / 'composed.mcap'
+    proc = launch(run, env, '--composed', '--duration', DURATION, '--seed', 5)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    report = fit_and_compare(run, tmp_path / 'fit')
+    return run
+
+
+@pytest.mark.graph
+def test_sysid_fit_recovers_the_composed_graphs_parameters(composed_run, tmp_path):
+    report = fit_and_compare(composed_run, tmp_path / 'fit')
     assert report['fit_metrics'][0]['rmse'] == pytest.approx(NOISE, rel=0.1)
     assert report['model_form']['verdict'] == 'adequate', report['model_form']['failed']
 
@@ -139,9 +149,6 @@ def test_diagnose_calls_the_engine_rig_adequate(engine_run, tmp_path):
 
 
 @pytest.mark.graph
-def test_diagnose_calls_the_composed_graph_rig_adequate(tmp_path, ros_env):
-    run = tmp_path / 'composed.mcap'
-    proc = launch(run, ros_env, '--composed', '--duration', DURATION, '--seed', 5)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    report = diagnose_says(run, tmp_path / 'diag')
+def test_diagnose_calls_the_composed_graph_rig_adequate(composed_run, tmp_path):
+    report = diagnose_says(composed_run, tmp_path / 'diag')
     assert report['verdict'] == 'adequate', report['verdict']
