@@ -10,7 +10,8 @@ latency, the exchange period N, the load-cell noise, the force controller's gain
 of them at once, and the compensation the actuator offers (a higher force-feedback gain,
 the tracked velocity extrapolated over the tracker's delay).  Columns: force tracking (true line force against the command, J1 [ms],
 J2 [%]) and the run against the reference (heave J2, tension J2 [%], and the difference of
-the tension's significant value 4σ [%]).  About 1 s of CPU per 10 s of lab time per row.
+the tension's significant value 4σ [%]).  Then the default and the compensated loop in a
+severe sea (Hs 2 m).  About 1 s of CPU per 10 s of lab time per row.
 """
 from __future__ import annotations
 
@@ -35,7 +36,10 @@ VARIANTS = {
     'no sensor noise': {'wec_body': NO_SENSOR_NOISE},
     'no tracking filter': {'wec_body': NO_FILTER},
     'no noise, no filter': {'wec_body': {**NO_SENSOR_NOISE, **NO_FILTER}},
+    'predictor order 1': {'rate_transition': {'predictor_order': 1}},
+    'predictor order 3': {'rate_transition': {'predictor_order': 3}},
     'host latency 0': {'/**': {'host_latency_steps': 0}},
+    'host latency 4 (N - 1)': {'/**': {'host_latency_steps': 4}},
     'host latency 7 (> N)': {'/**': {'host_latency_steps': 7}},
     'N = 1, latency 0': {'/**': IDEAL_HOST},
     'no load-cell noise': {'actuator': {'load_cell_noise': 0.0}},
@@ -49,6 +53,36 @@ VARIANTS = {
 }
 
 
+# the second sea: Hs 2 m, Tp 8 s at full scale (where this body pitches past 30 degrees)
+SEVERE_SEA = {'wec_body': {'waves.significant_height': 0.1667}}
+SEVERE_VARIANTS = ('default', 'feedback gain 8', 'gain 8 + lead 10 ms')
+
+
+def study(sea: dict, names, out: Path, duration: float, tag: str) -> None:
+    """One table: each variant of `names` in sea `sea`, against that sea's reference."""
+    base = {'clock': {'duration': duration}}
+    for node, keys in sea.items():
+        base.setdefault(node, {}).update(keys)
+    reference = out / f'reference{tag}.mcap'
+    reference.unlink(missing_ok=True)
+    ReferenceSolution(load_config(overrides=base), reference, 1, out / f'md_ref{tag}').run()
+    print(f'{"variant":<24} {"force J1 ms":>11} {"force J2 %":>10} {"heave J2 %":>10} '
+          f'{"tension J2 %":>12} {"tension 4σ %":>12}')
+    for i, name in enumerate(names):
+        overrides = {k: dict(v) for k, v in base.items()}
+        for node, keys in VARIANTS[name].items():
+            overrides.setdefault(node, {}).update(keys)
+        path = out / f'variant{tag}{i}.mcap'
+        path.unlink(missing_ok=True)
+        Engine(load_config(overrides=overrides), path, out / f'md{tag}{i}').run()
+        r = accuracy(path, reference)
+        force, ref = r['force_tracking']['true'], r['against_reference']
+        print(f'{name:<24} {force["j1_delay_ms"]:>11.2f} {force["j2_nrms_percent"]:>10.2f} '
+              f'{ref["heave"]["j2_nrms_percent"]:>10.2f} '
+              f'{ref["tension_full"]["j2_nrms_percent"]:>12.2f} '
+              f'{ref["tension_full"]["significant_difference_percent"]:>+12.2f}', flush=True)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=20.0, help='lab time per run [s]')
@@ -56,27 +90,13 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    base = {'clock': {'duration': args.duration}}
-    reference = out / 'reference.mcap'
-    reference.unlink(missing_ok=True)
-    ReferenceSolution(load_config(overrides=base), reference, 1, out / 'md_ref').run()
-    print(f'{"variant":<24} {"force J1 ms":>11} {"force J2 %":>10} {"heave J2 %":>10} '
-          f'{"tension J2 %":>12} {"tension 4σ %":>12}')
     start = time.perf_counter()
-    for i, (name, change) in enumerate(VARIANTS.items()):
-        overrides = {k: dict(v) for k, v in base.items()}
-        for node, keys in change.items():
-            overrides.setdefault(node, {}).update(keys)
-        path = out / f'variant{i}.mcap'
-        path.unlink(missing_ok=True)
-        Engine(load_config(overrides=overrides), path, out / f'md{i}').run()
-        r = accuracy(path, reference)
-        force, ref = r['force_tracking']['true'], r['against_reference']
-        print(f'{name:<24} {force["j1_delay_ms"]:>11.2f} {force["j2_nrms_percent"]:>10.2f} '
-              f'{ref["heave"]["j2_nrms_percent"]:>10.2f} '
-              f'{ref["tension_full"]["j2_nrms_percent"]:>12.2f} '
-              f'{ref["tension_full"]["significant_difference_percent"]:>+12.2f}', flush=True)
-    print(f'({len(VARIANTS)} runs of {args.duration:g} s in {time.perf_counter() - start:.0f} s)')
+    print('Sea Hs 1 m, Tp 8 s (the default):')
+    study({}, list(VARIANTS), out, args.duration, '')
+    print('\nSea Hs 2 m, Tp 8 s:')
+    study(SEVERE_SEA, SEVERE_VARIANTS, out, args.duration, '_severe')
+    print(f'({len(VARIANTS) + len(SEVERE_VARIANTS)} runs of {args.duration:g} s in '
+          f'{time.perf_counter() - start:.0f} s)')
     return 0
 
 
