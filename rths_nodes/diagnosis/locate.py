@@ -192,6 +192,21 @@ def non_excited_lines_floor(y: np.ndarray, u: np.ndarray, periodic: Periodicity
     return float(np.sqrt(P * np.median(power) / (np.log(2.0) * L)))
 
 
+def quantisation_step(y: np.ndarray) -> float:
+    """The step of a quantised record (encoder counts, ADC codes) [unit of y], or 0 when the
+    values are not on a grid: the smallest gap between distinct values, if every gap is a
+    whole multiple of it (to 1 %)."""
+    values = np.unique(y[np.isfinite(y)])
+    if values.size < 3 or values.size > y.size // 4:     # continuous values: all distinct
+        return 0.0
+    gaps = np.diff(values)
+    step = float(gaps.min())
+    if step <= 0:
+        return 0.0
+    multiples = gaps / step
+    return step if np.all(np.abs(multiples - np.round(multiples)) < 0.01) else 0.0
+
+
 def estimate_floor(y: np.ndarray, periodic: Periodicity | None,
                    u: np.ndarray | None = None) -> NoiseFloor:
     """Noise floor of a measured output by two methods (see the module text).  `u` is the
@@ -221,6 +236,15 @@ def estimate_floor(y: np.ndarray, periodic: Periodicity | None,
         estimates = {method: sigma,
                      'high-order smooth fit (Savitzky–Golay residual)': smooth_fit_floor(y)}
         tau, acf = 1.0, np.eye(1, ACF_LAGS + 1)[0]
+    # a quantised record is never known better than its step: a settled plant read by an
+    # encoder repeats the same counts every period, and its period spread is exactly zero
+    step = quantisation_step(y)
+    if step > 0:
+        estimates['quantisation (step / √12)'] = step / np.sqrt(12.0)
+        if sigma < step / np.sqrt(12.0):
+            sigma, method = step / np.sqrt(12.0), 'quantisation (step / √12)'
+            tau, acf = 1.0, np.eye(1, ACF_LAGS + 1)[0]
+            dof = float(y.size)
     return with_warning(NoiseFloor(max(sigma, 1e-300), method, tau, dof, estimates, acf))
 
 
