@@ -8,8 +8,10 @@ out.  Prints the wall time of `diagnose` (numba compilation excluded: warmed up 
 (rths_nodes/validation/truth_plant.py: parameters moved ±15 %, quantising encoder, settled
 pretension, so three 5 s periods without the ramp).
 
-Last run (commit b45f982, 2 cores shared with other jobs, load ≈ 3): 10.6 s, verdict
-missing_physics, findings ['cable_damping'] (target < 60 s).
+Last run (commit 6383840, idle 2-core machine): 42.3 s wall, 80 s CPU (the datasets are
+simulated in two threads), verdict missing_physics, findings ['cable_damping'] (target
+< 60 s); `--generator independent`: 37.8 s, verdict unexplained, findings ['cable_damping'].
+(At b45f982, before parameters were re-estimated first and the floor tested: 10.6 s.)
 """
 from __future__ import annotations
 
