@@ -6,12 +6,13 @@ default case, each against the same reference solution (rths reference), in one 
 
 Variants switch one element of the loop off (or change it) at a time: the motion tracker's
 sensor noise and its filter (moving average + low-pass, a delay of about 10 ms), the host
-latency, the exchange period N, the load-cell noise, the force controller's gain, and all
-of them at once, and the compensation the actuator offers (a higher force-feedback gain,
-the tracked velocity extrapolated over the tracker's delay).  Columns: force tracking (true line force against the command, J1 [ms],
-J2 [%]) and the run against the reference (heave J2, tension J2 [%], and the difference of
-the tension's significant value 4σ [%]).  Then the default and the compensated loop in a
-severe sea (Hs 2 m).  About 1 s of CPU per 10 s of lab time per row.
+latency, the exchange period N, the load-cell noise, the force controller's gain, and all of
+them at once, and the compensation the actuator offers (a higher force-feedback gain, the
+tracked velocity extrapolated over the tracker's delay). Columns: force tracking (true line
+force against the command, J1 [ms], J2 [%]) and the run against the reference (heave J2,
+tension J2 [%], and the difference of the tension's significant value 4σ [%]). Then the
+default and the compensated loop in a severe sea (Hs 2 m). About 1 s of CPU per 10 s of lab
+time per row.
 """
 from __future__ import annotations
 

@@ -30,3 +30,18 @@ def ros_env(tmp_path):
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['AMENT_PREFIX_PATH'] = sys.prefix
     return env
+
+
+STEPS = 600   # steps of the `run` fixture
+
+
+@pytest.fixture(scope='module')
+def run(tmp_path_factory):
+    """A 600-step engine recording in small chunks (so that cutting it leaves whole chunks),
+    for the tests of damaged and cut files."""
+    from rths_nodes.engine import Engine
+    path = tmp_path_factory.mktemp('bad') / 'run.mcap'
+    config = load_config(overrides={'clock': {'duration': STEPS * 0.002},
+                                    'recorder': {'chunk_size': 16384}})
+    Engine(config, path).run()
+    return path

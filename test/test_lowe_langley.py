@@ -6,7 +6,6 @@ This drives rths_nodes.mooring.Mooring exactly as the rate transition does: the 
 start-of-step displacement and velocity each integration step, the force at the end back.
 """
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -22,7 +22,7 @@ from rths_nodes.recording.writer import RunWriter
 from rths_nodes.replay.stats import inspect
 from rths_nodes.summary import summarize
 
-from test_replay_bad_input import STEPS, run  # noqa: F401  the same 600-step run, small chunks
+from conftest import STEPS   # and its 600-step `run` fixture, small chunks
 
 ROOT = Path(__file__).resolve().parent.parent
 

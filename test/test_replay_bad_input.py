@@ -10,24 +10,13 @@ from mcap.writer import Writer
 
 from rths_nodes import cli
 from rths_nodes import topics as t
-from rths_nodes.config import load_config
-from rths_nodes.engine import Engine
 from rths_nodes.recording.reader import RecordingError
 from rths_nodes.replay.export import export
 from rths_nodes.replay.recording import Recording, TruncatedRecordingWarning
 from rths_nodes.replay.stats import inspect
 from rths_nodes.replay.verify import verify
 
-STEPS = 600
-
-
-@pytest.fixture(scope='module')
-def run(tmp_path_factory):
-    path = tmp_path_factory.mktemp('bad') / 'run.mcap'
-    config = load_config(overrides={'clock': {'duration': STEPS * 0.002},
-                                    'recorder': {'chunk_size': 16384}})
-    Engine(config, path).run()
-    return path
+from conftest import STEPS  # the 600-step `run` fixture (conftest.py)
 
 
 def digest(path):

@@ -16,8 +16,8 @@ Floor test, per output o over its held-out series (residual z = (measured − mo
                ALPHA_EACH or max |ρ̂| ≤ √TOLERANCE_SHARE.
 TOLERANCE_SHARE = 1 − 1/FLOOR_TOLERANCE²: a structured part that raises the RMS by no more
 than the level tolerance; both shares are taken against the floor's power (the residual's own
-share times its mean square), so a residual far below the floor passes.  ALPHA_EACH = ALPHA/(3·outputs).  At the floor = every test passes
-for every output.
+share times its mean square), so a residual far below the floor passes.
+ALPHA_EACH = ALPHA/(3·outputs).  At the floor = every test passes for every output.
 
 Black-box augmentation of the residual: a linear-in-parameters NFIR polynomial, the monomials
 of degree ≤ 3 in the normalised position, velocity and input (as the family's regressors name

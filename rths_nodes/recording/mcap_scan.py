@@ -317,7 +317,8 @@ def scan_file(path: str | Path, topics, head_only: bool) -> McapContents:
     head_only, only the definitions and metadata before the first chunk."""
     path = Path(path)
     if topics is None:
-        keep = (lambda _: True)
+        def keep(_topic: str) -> bool:
+            return True
     else:
         wanted = set(topics)
         keep = wanted.__contains__
