@@ -186,7 +186,7 @@ class Actuator:
         self.friction_compensation = params['controller.friction_compensation']
         self.velocity_feedforward = params['controller.velocity_feedforward']
         self.velocity_lead = params['controller.velocity_lead']
-        self._tracked = None       # the last VELOCITY_LEAD_BASE + 1 tracked velocities (3,)
+        self._tracked = None       # ring of the last VELOCITY_LEAD_BASE tracked velocities
         self.load_cell_rating = params['limits.load_cell_rating']
         self.torque_limit = params['limits.torque_limit']
         self.tracking_limit = params['limits.tracking_error']
@@ -230,10 +230,10 @@ class Actuator:
         """The tracked fairlead velocity extrapolated velocity_lead ahead [m/s]."""
         v = np.asarray(tracked, dtype=float)
         if self._tracked is None:
-            self._tracked = np.tile(v, (VELOCITY_LEAD_BASE + 1, 1))
-        self._tracked = np.roll(self._tracked, -1, axis=0)
-        self._tracked[-1] = v
-        acceleration = (v - self._tracked[0]) / (VELOCITY_LEAD_BASE * self.schedule.dt_con)
+            self._tracked = np.tile(v, (VELOCITY_LEAD_BASE, 1))
+        slot = self.last_step % VELOCITY_LEAD_BASE      # the ring's oldest entry: k − BASE
+        acceleration = (v - self._tracked[slot]) / (VELOCITY_LEAD_BASE * self.schedule.dt_con)
+        self._tracked[slot] = v
         return v + self.velocity_lead * acceleration
 
     def step(self, step: int, f_command: float, fairlead_displacement: np.ndarray,
