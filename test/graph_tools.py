@@ -1,9 +1,12 @@
 """Helpers for tests that run the node graph as separate processes."""
 import os
+import re
 import signal
 import subprocess
+import threading
 import time
 from collections import defaultdict
+from contextlib import contextmanager
 from pathlib import Path
 
 from rths_nodes.recording.cdr import stamp_and_step
@@ -58,3 +61,54 @@ def wait_for(predicate, timeout, interval=0.1):
 
 def signal_group(proc, sig=signal.SIGINT):
     os.killpg(os.getpgid(proc.pid), sig)
+
+
+@contextmanager
+def listening(topics, spin_after=1.0):
+    """Subscribe (raw bytes, the loop's reliable QoS) to `topics` in the environment's
+    ROS_DOMAIN_ID while the body runs; yields {topic: [payload, ...]} as they arrive, and
+    keeps spinning `spin_after` seconds after the body for the messages still in flight."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from rths_nodes import topics as t
+    from rths_nodes.nodes.common import LOOP_QOS
+
+    context = Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('test_listener', context=context)
+    got = {name: [] for name in topics}
+    for name in topics:
+        node.create_subscription(t.message_class(t.TOPICS[name].type_name), name,
+                                 lambda data, name=name: got[name].append(bytes(data)),
+                                 LOOP_QOS, raw=True)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    stop = threading.Event()
+
+    def spin():
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.05)
+
+    spinner = threading.Thread(target=spin, daemon=True)
+    spinner.start()
+    try:
+        yield got
+        time.sleep(spin_after)
+    finally:
+        stop.set()
+        spinner.join()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+def readme_command_lines():
+    """Lines of the README's bash blocks, in order, continuation lines joined and comments
+    dropped (a two-column block's lines hold two commands)."""
+    lines = []
+    for block in re.findall(r'```bash\n(.*?)```', (ROOT / 'README.md').read_text(), re.S):
+        joined = re.sub(r'\\\n\s*', ' ', block)
+        lines += [re.sub(r'\s+#.*', '', line).strip() for line in joined.splitlines()]
+    return lines

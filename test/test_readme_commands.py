@@ -8,21 +8,14 @@ import sys
 
 import pytest
 
-from graph_tools import LAUNCHER, ROOT
+from graph_tools import LAUNCHER, ROOT, readme_command_lines
 
 
 def readme_commands():
     """Command lines of the README's bash blocks that start with scripts/rths or the
-    launcher (continuation lines joined, comments dropped; two-column blocks skipped)."""
-    text = (ROOT / 'README.md').read_text()
-    lines = []
-    for block in re.findall(r'```bash\n(.*?)```', text, re.S):
-        joined = re.sub(r'\\\n\s*', ' ', block)
-        for line in joined.splitlines():
-            line = re.sub(r'\s+#.*', '', line).strip()
-            if line.startswith('scripts/rths') and line.count('scripts/') == 1:
-                lines.append(line)
-    return lines
+    launcher (two-column blocks skipped)."""
+    return [line for line in readme_command_lines()
+            if line.startswith('scripts/rths') and line.count('scripts/') == 1]
 
 
 def options_of(help_text):

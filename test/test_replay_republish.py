@@ -4,18 +4,14 @@ import os
 import re
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from graph_tools import listening
 
 from rths_nodes import topics as t
 from rths_nodes.config import load_config
 from rths_nodes.engine import Engine
-from rths_nodes.nodes.common import LOOP_QOS
 from rths_nodes.replay.recording import Recording
 from rths_nodes.replay.selection import parse_bound, step_range
 from rths_nodes.replay.verify import verify
@@ -56,36 +52,13 @@ def expected(path, topics, first=0, last=None):
 
 
 def replay_and_listen(path, env, topics, *args, timeout=60):
-    """Start `rths replay` and collect what arrives on `topics` (raw bytes)."""
-    context = Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node('replay_listener', context=context)
-    got = {n: [] for n in topics}
-    for name in topics:
-        node.create_subscription(t.message_class(t.TOPICS[name].type_name), name,
-                                 lambda data, name=name: got[name].append(bytes(data)),
-                                 LOOP_QOS, raw=True)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    proc = subprocess.Popen([sys.executable, '-m', 'rths_nodes.cli', 'replay', str(path),
-                             '--wait-for-subscribers', '1', '--topics', *topics, *args],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + timeout
-    try:
-        while proc.poll() is None and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-        end = time.monotonic() + 1.0          # the last messages in flight
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        out, err = proc.communicate()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=context)
-    assert proc.returncode == 0, err
-    return got, out
+    """Run `rths replay` and collect what arrives on `topics` (raw bytes)."""
+    with listening(topics) as got:
+        done = subprocess.run([sys.executable, '-m', 'rths_nodes.cli', 'replay', str(path),
+                               '--wait-for-subscribers', '1', '--topics', *topics, *args],
+                              env=env, capture_output=True, text=True, timeout=timeout)
+    assert done.returncode == 0, done.stderr
+    return got, done.stdout
 
 
 def test_lockstep_replay_republishes_every_message_bytes_and_order(run, domain):

@@ -1,0 +1,133 @@
+"""The README's example commands, run as written, in order, from a scratch copy of the
+repository root (its folders linked, `runs/` empty), and the files each one says it writes
+are there.
+
+Left out, each run elsewhere: the two-column two-machine block (test_two_hosts.py) and the
+colcon build (test_colcon_build.py), and the test command itself (.ci/run runs it, after the
+first command on an empty numba cache).  The README's placeholders get real files: `RUN.mcap`
+a 2 s engine recording made here, `my_actuator.yaml` and `other_gains.yaml` small parameter files,
+`runs/rths_<date>_<time>.mcap` the recording the first command wrote.  Synopsis lines
+(`DATA...`, `[--validate FILE...]`) are skipped.  The one command the README shows finding a
+difference (`--verify … --config other_gains.yaml`) must exit 1 and name it."""
+import os
+import re
+import shlex
+import subprocess
+import sys
+import time
+
+import pytest
+from graph_tools import ROOT, listening, readme_command_lines
+
+from rths_nodes import topics as t
+
+LINKED = ('scripts', 'config', 'data', 'docs', 'rths_nodes', 'msg_defs', '.venv')
+MY_ACTUATOR = """actuator:
+  ros__parameters:
+    controller:
+      feedback_gain: 8.0
+      velocity_lead: 0.010
+"""
+OTHER_GAINS = """actuator:
+  ros__parameters:
+    controller:
+      feedback_gain: 4.0
+"""
+EXIT_STATUS = {'other_gains.yaml': 1}      # a README command meant to find a difference
+OUTPUT_OPTIONS = ('--out', '--plots', '--html', '--export')
+
+
+def example_lines():
+    """The README's commands in order: lines that start with scripts/ or .venv/, without
+    two-column blocks, synopses and the test command."""
+    return [line for line in readme_command_lines()
+            if line.count('scripts/') == 1 and line.startswith(('scripts/', '.venv/'))
+            and 'DATA...' not in line and '[--' not in line and line != 'scripts/run_tests.sh']
+
+
+@pytest.fixture(scope='module')
+def scratch(tmp_path_factory, ros_domain):
+    root = tmp_path_factory.mktemp('readme')
+    for name in LINKED:
+        (root / name).symlink_to(ROOT / name)
+    (root / 'runs').mkdir()
+    (root / 'my_actuator.yaml').write_text(MY_ACTUATOR)
+    (root / 'other_gains.yaml').write_text(OTHER_GAINS)
+    made = subprocess.run(['scripts/rths', 'run', '--duration', '2', '--out', 'RUN.mcap'],
+                          cwd=root, env=ros_domain, capture_output=True, text=True, timeout=300)
+    assert made.returncode == 0, made.stderr
+    return root
+
+
+@pytest.fixture(scope='module')
+def ros_domain():
+    env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', AMENT_PREFIX_PATH=sys.prefix)
+    saved = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
+    os.environ.update({k: env[k] for k in saved})      # for the listener of this process
+    yield env
+    for k, v in saved.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
+
+
+def outputs_of(words):
+    """The paths a command line says it writes (every value of an output option)."""
+    paths, option = [], None
+    for word in words:
+        if option:
+            paths.append(word)
+            option = None
+        elif word in OUTPUT_OPTIONS:
+            option = word
+    return paths
+
+
+def newest_launch_recording(root):
+    found = sorted((root / 'runs').glob('rths_*.mcap'))
+    assert found, 'the first command left no runs/rths_<date>_<time>.mcap'
+    return found[-1].relative_to(root).as_posix()
+
+
+def run_line(line, root, env):
+    if '<date>_<time>' in line:
+        line = re.sub(r'runs/rths_<date>_<time>\.mcap', newest_launch_recording(root), line)
+    start = time.monotonic()
+    command = dict(args=['bash', '-c', line], cwd=root, env=env, capture_output=True,
+                   text=True, timeout=900)
+    if '--wait-for-subscribers' in line:
+        with listening(list(t.TOPICS)) as got:      # --wait-for: one on every topic
+            done = subprocess.run(**command)
+        assert got[t.STEP], f'{line}: the listener heard nothing'
+    else:
+        done = subprocess.run(**command)
+    wall = time.monotonic() - start
+    return done, wall
+
+
+LINES = example_lines()
+
+
+def test_the_readme_has_its_examples():
+    assert len(LINES) >= 25
+    assert LINES[0] == 'scripts/rths_launch.sh --duration 60'
+
+
+@pytest.mark.parametrize('line', LINES)
+def test_readme_example_runs_as_written(line, scratch, ros_domain):
+    done, wall = run_line(line, scratch, ros_domain)
+    want = next((status for key, status in EXIT_STATUS.items() if key in line), 0)
+    said = (done.stdout + done.stderr)[-3000:]
+    assert done.returncode == want, f'{line}\n(exit {done.returncode}, {wall:.0f} s)\n{said}'
+    if want:
+        assert 'differ' in said or 'first difference' in said, said
+    words = shlex.split(line)
+    for path in outputs_of(words):
+        written = scratch / path
+        assert written.exists(), f'{line}: no {path}'
+        if written.is_dir():
+            assert any(written.iterdir()), f'{line}: {path} is empty'
+    assert 'Traceback' not in said, said
+    print(f'{wall:5.1f} s  {line}')
