@@ -28,6 +28,8 @@ SUBCOMMANDS = {
                 'how accurate a hybrid run is: force tracking, and against a reference'),
     'replay': ('rths_nodes.cli.replay', 'republish or verify an MCAP recording'),
     'inspect': ('rths_nodes.cli.inspect', 'summarise and plot an MCAP recording'),
+    'study': ('rths_nodes.cli.study',
+              'a parametric study: one engine run per point, on Dask, one Parquet table'),
 }
 
 
