@@ -87,6 +87,8 @@ wec_body:
 rate_transition:
   ros__parameters:
     predictor_order: 2           # Lagrange order of the predictor-corrector (1-3)
+    motion_lead: 0.0             # extrapolate the tracked fairlead motion sent to the host this
+                                 # far ahead, against the tracker's delay (~0.010 s) [s]
     # Real time, when the host's answer has not arrived host_latency_steps after its exchange:
     # predict: keep extrapolating (OpenFresco's default); hold: repeat the last command until
     # it arrives; wait: do not command the step until it arrives (the loop slows down, the
@@ -115,6 +117,12 @@ actuator:
       velocity_feedforward: true     # reel the line at the rate the fairlead moves
       velocity_lead: 0.0         # extrapolate the tracked fairlead velocity this far ahead,
                                  # against the tracker's delay (~0.010 s) [s]
+      model_feedforward: false   # feed-forward through the whole model: + I*theta_ddot_ref,
+                                 # the model's friction mechanisms, its load-cell offset and
+                                 # time delay (rths_nodes/actuator.py) [-]
+      feedforward_model: plant   # plant: the model is motor.* and mechanisms.* (the actuator
+                                 # itself); given: feedforward.motor.* (default motor.*) and
+                                 # feedforward.mechanisms.*, e.g. rths diagnose's feedforward.yaml
     limits:
       load_cell_rating: 4000.0   # Sensing Systems submersible load cell [N] (paper)
       torque_limit: 150.0        # winch motor peak torque (assumed; the paper gives none) [N m]

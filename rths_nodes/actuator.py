@@ -15,6 +15,19 @@ docs/fidelity_study.md for what it does).
              + b·θ̇_ref + τ_c·tanh(θ̇_ref / ω_f)              (friction compensation)
              + r·(K_p·e + K_i·∫e dt)                          (force feedback)
 
+With `controller.model_feedforward` the feed-forward inverts the whole model instead: it adds
+the inertia I·θ̈_ref (θ̈_ref = −z̈_meas / r, the tracked acceleration), takes the friction at
+θ̇_ref from every friction mechanism of the model (extra Coulomb level, Stribeck, quadratic,
+extra viscous), takes the model's load-cell offset off the feedback, and leads the command
+and the tracked velocity over the model's time delay.  Without it the rotor's mechanical
+time constant I/b (2 ms with Table 1) lags the reeling behind the fairlead, and because the
+line is stiff (k_cable·ż·2 ms) that lag is most of the tracking error left with a fast loop.
+The model is the actuator's own (`motor.*`, `mechanisms.*`) unless
+`controller.feedforward_model: given`; then it is `feedforward.motor.*` (each defaulting to
+`motor.*`) with `feedforward.mechanisms.*`, as `rths diagnose` writes them in
+`feedforward.yaml`: the controller knows the model a diagnosis identified, the plant stays
+what the rig really is.
+
 and the motor/cable plant of Eq. 3 (rths_nodes.motor_model) advances with τ_in held, the far
 end of the line at z = the change of the fairlead-to-floor-pulley distance.  The line force
 f = k_cable·(z + r·θ) acts on the body at the fairlead along the line towards the pulley; its
@@ -37,8 +50,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .actuator_mechanisms import (augmented_substep, line_force, mechanism_vector,
-                                  plant_tables, saturate)
+from .actuator_mechanisms import (augmented_substep, friction_level, line_force,
+                                  mechanism_vector, plant_tables, saturate)
 from .motor_model import MotorCableParams
 from .rigid_body import rotate
 from .timing import Schedule
@@ -70,16 +83,17 @@ class ActuatorOutput:
 
 @njit(cache=True)
 def _inner_loop(state, history, f_command, feedforward, z0, z_rate, noise, p, m, tables,
-                kp, ki, dt_sub, lag, torque_limit, taus):
+                kp, ki, dt_sub, lag, torque_limit, taus, stiffness_ff, offset_known):
     """The controller's substeps within one control step, each followed by one exact
     substep of the plant (Eq. 3 plus any identified mechanisms).
 
     state = [θ, θ̇, ∫e, e_v, history head] is updated in place; history holds past torque
     commands for a time delay of `lag` substeps.  Returns the last torque commanded, the
     mean true line force over the step [N] and the largest |torque| the controller asked
-    for [N m]; the torque applied never exceeds torque_limit."""
+    for [N m]; the torque applied never exceeds torque_limit.  stiffness_ff = r·k_motor of
+    the controller's model [N m/rad]; offset_known = the load-cell offset it takes off [N]."""
     p_taut, pg_taut, p_slack, pg_slack, relax = tables
-    r, k_motor = p[5], p[4]
+    r = p[5]
     theta, theta_dot, integral, e_v = state[0], state[1], state[2], state[3]
     head = int(state[4])
     size = history.shape[0]
@@ -89,9 +103,9 @@ def _inner_loop(state, history, f_command, feedforward, z0, z_rate, noise, p, m,
     for i in range(n):
         z = z0 + z_rate * i * dt_sub
         f_meas = line_force(theta, theta_dot, e_v, z, z_dot, p, m) + m[12] + noise[i]
-        error = f_command - f_meas
+        error = f_command - (f_meas - offset_known)
         integral += error * dt_sub
-        tau = feedforward + r * k_motor * theta + r * (kp * error + ki * integral)
+        tau = feedforward + stiffness_ff * theta + r * (kp * error + ki * integral)
         if not np.isfinite(tau):
             tau, requested = 0.0, np.inf
         requested = max(requested, abs(tau))
@@ -113,13 +127,15 @@ def _inner_loop(state, history, f_command, feedforward, z0, z_rate, noise, p, m,
 
 
 @njit(cache=True)
-def _control_step(state, history, f_command, f_rate, disp, vel, mvel, angles, noise, p, m,
-                  tables, gains, pulley, fairlead, rest_length, arm_g, dt_con, dt_sub, lag,
-                  torque_limit, velocity_feedforward, friction_compensation, taus):
+def _control_step(state, history, f_command, f_rate, disp, vel, mvel, macc, angles, noise, p,
+                  m, tables, pc, mc, gains, pulley, fairlead, rest_length, arm_g, dt_con,
+                  dt_sub, lag, torque_limit, velocity_feedforward, friction_compensation,
+                  model_feedforward, taus):
     """One control step from the line geometry to the wrench (see the module docstring).
-    gains = (K_p, K_i); taus receives the substeps' torques.  Returns (τ_in, f_out, z_end,
-    requested |τ|, wrench (6,), ż [m/s])."""
-    r, k_cable, b, tau_c = p[5], p[3], p[1], p[2]
+    p, m: the plant; pc, mc: the controller's model of it; mvel, macc: the tracked fairlead
+    velocity [m/s] and acceleration [m/s²]; gains = (K_p, K_i); taus receives the substeps'
+    torques.  Returns (τ_in, f_out, z_end, requested |τ|, wrench (6,), ż [m/s])."""
+    r, k_cable, inertia = pc[5], pc[3], pc[0]
     to_pulley = pulley - (fairlead + disp)
     length = np.sqrt(to_pulley[0] ** 2 + to_pulley[1] ** 2 + to_pulley[2] ** 2)
     direction = to_pulley / length
@@ -127,14 +143,26 @@ def _control_step(state, history, f_command, f_rate, disp, vel, mvel, angles, no
     z_rate = -(direction[0] * vel[0] + direction[1] * vel[1] + direction[2] * vel[2])
     z_rate_measured = -(direction[0] * mvel[0] + direction[1] * mvel[1]
                         + direction[2] * mvel[2])
-    theta_dot_ref = (f_rate / k_cable - z_rate_measured) / r if velocity_feedforward else 0.0
-    feedforward = r * f_command
+    z_acc_measured = -(direction[0] * macc[0] + direction[1] * macc[1]
+                       + direction[2] * macc[2])
+    lead = mc[10] if model_feedforward else 0.0        # the model's time delay [s]
+    f_led = f_command + lead * f_rate
+    z_rate_led = z_rate_measured + lead * z_acc_measured
+    theta_dot_ref = (f_rate / k_cable - z_rate_led) / r if velocity_feedforward else 0.0
+    feedforward = r * f_led
     if friction_compensation:
-        feedforward += b * theta_dot_ref + tau_c * np.tanh(
+        b, level = pc[1], pc[2]
+        if model_feedforward:
+            b, level = pc[1] + mc[3], friction_level(theta_dot_ref, pc, mc)
+        feedforward += b * theta_dot_ref + level * np.tanh(
             theta_dot_ref / FRICTION_COMPENSATION_SPEED)
+    if model_feedforward and velocity_feedforward:
+        feedforward -= inertia * z_acc_measured / r
+    offset_known = mc[12] if model_feedforward else 0.0
     tau, mean_force, requested = _inner_loop(state, history, f_command, feedforward, z0,
                                              z_rate, noise, p, m, tables, gains[0], gains[1],
-                                             dt_sub, lag, torque_limit, taus)
+                                             dt_sub, lag, torque_limit, taus, r * pc[4],
+                                             offset_known)
     z_end = z0 + z_rate * dt_con
     f_out = line_force(state[0], state[1], state[3], z_end, z_rate, p, m) + m[12] + noise[-1]
     force = max(mean_force, 0.0) * direction            # a line only pulls
@@ -156,10 +184,25 @@ def mechanisms_from(params: dict) -> dict[str, dict[str, float]]:
     return found
 
 
-def motor_params_from(params: dict) -> MotorCableParams:
-    return MotorCableParams(params['motor.inertia'], params['motor.viscous_damping'],
-                            params['motor.coulomb_friction'], params['motor.cable_stiffness'],
-                            params['motor.motor_stiffness'], params['motor.pulley_radius'])
+def motor_params_from(params: dict, prefix: str = 'motor.') -> MotorCableParams:
+    """Eq. 3's parameters from `<prefix>inertia` ... keys; a `feedforward.motor.` key that is
+    not given falls back to the plant's `motor.` key."""
+    def value(name):
+        return params.get(prefix + name, params['motor.' + name])
+    return MotorCableParams(value('inertia'), value('viscous_damping'),
+                            value('coulomb_friction'), value('cable_stiffness'),
+                            value('motor_stiffness'), value('pulley_radius'))
+
+
+def controller_model_from(params: dict) -> tuple[MotorCableParams, dict]:
+    """The model the controller's feed-forward inverts: the plant's own (`motor.*`,
+    `mechanisms.*`), or with `controller.feedforward_model: given` the `feedforward.motor.*`
+    and `feedforward.mechanisms.*` keys (see the module docstring)."""
+    if params.get('controller.feedforward_model', 'plant') == 'plant':
+        return motor_params_from(params), mechanisms_from(params)
+    given = {k[len('feedforward.'):]: v for k, v in params.items()
+             if k.startswith('feedforward.mechanisms.')}
+    return motor_params_from(params, 'feedforward.motor.'), mechanisms_from(given)
 
 
 class Actuator:
@@ -186,6 +229,10 @@ class Actuator:
         self.friction_compensation = params['controller.friction_compensation']
         self.velocity_feedforward = params['controller.velocity_feedforward']
         self.velocity_lead = params['controller.velocity_lead']
+        self.model_feedforward = params.get('controller.model_feedforward', False)
+        model_motor, model_mechanisms = controller_model_from(params)
+        self._pc = model_motor.as_array()
+        self._mc = mechanism_vector(model_mechanisms)
         self._tracked = None       # ring of the last VELOCITY_LEAD_BASE tracked velocities
         self.load_cell_rating = params['limits.load_cell_rating']
         self.torque_limit = params['limits.torque_limit']
@@ -226,15 +273,15 @@ class Actuator:
                     f'{self.tracking_steps} control steps')
         return ''
 
-    def _led(self, tracked: np.ndarray) -> np.ndarray:
-        """The tracked fairlead velocity extrapolated velocity_lead ahead [m/s]."""
-        v = np.asarray(tracked, dtype=float)
+    def _tracked_acceleration(self, v: np.ndarray) -> np.ndarray:
+        """The tracked fairlead velocity's change over the last VELOCITY_LEAD_BASE steps, as
+        an acceleration [m/s²] (zero until that many steps have been seen)."""
         if self._tracked is None:
             self._tracked = np.tile(v, (VELOCITY_LEAD_BASE, 1))
         slot = self.last_step % VELOCITY_LEAD_BASE      # the ring's oldest entry: k − BASE
         acceleration = (v - self._tracked[slot]) / (VELOCITY_LEAD_BASE * self.schedule.dt_con)
         self._tracked[slot] = v
-        return v + self.velocity_lead * acceleration
+        return acceleration
 
     def step(self, step: int, f_command: float, fairlead_displacement: np.ndarray,
              fairlead_velocity: np.ndarray, measured_fairlead_velocity: np.ndarray,
@@ -248,8 +295,11 @@ class Actuator:
         self.last_step = step
         m = self.motor
         disp = np.asarray(fairlead_displacement, dtype=float)
-        if self.velocity_lead > 0:
-            measured_fairlead_velocity = self._led(measured_fairlead_velocity)
+        tracked = np.asarray(measured_fairlead_velocity, dtype=float)
+        acceleration = np.zeros(3)
+        if self.velocity_lead > 0 or self.model_feedforward:
+            acceleration = self._tracked_acceleration(tracked)
+            tracked = tracked + self.velocity_lead * acceleration
         if self.previous_command is None:     # start at rest, carrying the first command
             z0, _ = self.line_geometry(disp)
             self._state[0] = m.equilibrium_angle(f_command, z0)
@@ -261,12 +311,12 @@ class Actuator:
         taus = np.empty(self.substeps)
         tau, f_out, z_end, requested, wrench, z_rate = _control_step(
             self._state, self._history, f_command, f_rate, disp,
-            np.asarray(fairlead_velocity, dtype=float),
-            np.asarray(measured_fairlead_velocity, dtype=float),
+            np.asarray(fairlead_velocity, dtype=float), tracked, acceleration,
             np.asarray(body_angles, dtype=float), noise, self._p, self._m, self._tables,
-            self._gains, self.pulley, self.fairlead, self.rest_length, self.fairlead_from_g,
-            self.schedule.dt_con, self.dt_sub, self._lag, self.torque_limit,
-            self.velocity_feedforward, self.friction_compensation, taus)
+            self._pc, self._mc, self._gains, self.pulley, self.fairlead, self.rest_length,
+            self.fairlead_from_g, self.schedule.dt_con, self.dt_sub, self._lag,
+            self.torque_limit, self.velocity_feedforward, self.friction_compensation,
+            self.model_feedforward, taus)
         reason = self._interlock(f_command, requested, False)
         theta, theta_dot = self._state[0], self._state[1]
         error = f_command - f_out

@@ -216,7 +216,7 @@ def _smooth_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, p_taut, pg_taut,
     fric = held_friction(theta_dot, level, m[BRISTLE], h, m[14], m[15], m[16])
     predicted, _ = substep(theta, theta_dot, drive - fric, z_line, q, pg)
     speed = (predicted - theta) / h
-    level = _friction_level(speed, p, m)
+    level = friction_level(speed, p, m)
     fric = held_friction(speed, level, m[BRISTLE], h, m[14], m[15], m[16])
     start = theta
     theta, theta_dot = substep(theta, theta_dot, drive - fric, z_line, q, pg)
@@ -228,7 +228,7 @@ def _smooth_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, p_taut, pg_taut,
 
 
 @njit(cache=True)
-def _friction_level(theta_dot, p, m):
+def friction_level(theta_dot, p, m):
     """Friction level [N m] ≥ 0 at speed θ̇: τ_c + Δτ_c + c_q·θ̇² + Stribeck."""
     level = p[2] + m[0] + m[4] * theta_dot * theta_dot
     if m[1] > 0.0:

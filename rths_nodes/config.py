@@ -142,6 +142,7 @@ SCHEMA: dict[str, dict[str, Spec]] = {
     },
     'rate_transition': {
         'predictor_order': _int('-', lambda v: 1 <= v <= 3, 'must be 1, 2 or 3'),
+        'motion_lead': _nonneg('s'),
         'late_host': Spec('str', '-', lambda v: v in LATE_HOST_POLICIES,
                           'must be ' + ', '.join(repr(p) for p in LATE_HOST_POLICIES)),
     },
@@ -162,6 +163,9 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'controller.friction_compensation': Spec('bool', '-'),
         'controller.velocity_feedforward': Spec('bool', '-'),
         'controller.velocity_lead': _nonneg('s'),
+        'controller.model_feedforward': Spec('bool', '-'),
+        'controller.feedforward_model': Spec('str', '-', lambda v: v in ('plant', 'given'),
+                                             "must be 'plant' or 'given'"),
         'limits.load_cell_rating': _pos('N'),
         'limits.torque_limit': _pos('N m'),
         'limits.tracking_error': _pos('N'),
@@ -233,21 +237,36 @@ def _coerce(node: str, key: str, spec: Spec, value: Any, where: str):
     return value
 
 
-def _mechanism_parameter(key: str, value: Any, where: str) -> float:
-    """actuator.mechanisms.<mechanism>.<parameter> (written by `rths diagnose`)."""
+def _mechanism_parameter(key: str, value: Any, where: str, shown: str = '') -> float:
+    """actuator.mechanisms.<mechanism>.<parameter> (written by `rths diagnose`); errors name
+    the key as `shown` (default: key)."""
+    key_shown = shown or key
     from .actuator_mechanisms import PARAMS, mechanism_vector
     parts = key.split('.')
     if len(parts) != 3 or parts[1] not in PARAMS or parts[2] not in PARAMS[parts[1]]:
         known = '; '.join(f'{m}: {", ".join(p)}' for m, p in PARAMS.items())
-        raise ConfigError(f'{where}: unknown key actuator.{key} (mechanisms and their '
+        raise ConfigError(f'{where}: unknown key actuator.{key_shown} (mechanisms and their '
                           f'parameters: {known})')
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f'{where}: actuator.{key} = {value!r} is not a number')
+        raise ConfigError(f'{where}: actuator.{key_shown} = {value!r} is not a number')
     try:
         mechanism_vector({parts[1]: {parts[2]: value}})
     except ValueError as exc:
-        raise ConfigError(f'{where}: actuator.{key}: {exc}') from None
+        raise ConfigError(f'{where}: actuator.{key_shown}: {exc}') from None
     return float(value)
+
+
+def _feedforward_parameter(key: str, value: Any, schema: dict, where: str) -> float:
+    """actuator.feedforward.motor.<parameter> or actuator.feedforward.mechanisms.<m>.<p>:
+    the controller's model (`controller.feedforward_model: given`)."""
+    inner = key[len('feedforward.'):]
+    if inner.startswith('mechanisms.'):
+        return _mechanism_parameter(inner, value, where, key)
+    if inner not in schema or not inner.startswith('motor.'):
+        raise ConfigError(f'{where}: unknown key actuator.{key} (the controller\'s model: '
+                          'feedforward.motor.<Eq. 3 parameter> or '
+                          'feedforward.mechanisms.<mechanism>.<parameter>)')
+    return _coerce('actuator', key, schema[inner], value, where)
 
 
 def validate_section(node: str, flat: dict[str, Any], where: str = 'configuration',
@@ -263,6 +282,9 @@ def validate_section(node: str, flat: dict[str, Any], where: str = 'configuratio
             continue
         if node == 'actuator' and key.startswith('mechanisms.'):
             out[key] = _mechanism_parameter(key, value, where)
+            continue
+        if node == 'actuator' and key.startswith('feedforward.'):
+            out[key] = _feedforward_parameter(key, value, schema, where)
             continue
         if key not in schema:
             raise ConfigError(f'{where}: unknown key {node}.{key} (known keys of {node}: '

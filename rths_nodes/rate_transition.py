@@ -1,7 +1,10 @@
 """Rate transition: the N-step counter, Froude scaling both ways and the force command.
 
 Target side in (lab scale, every control step): the measured body motion.  Host side out
-(full scale, every N steps): the fairlead displacement and velocity.  Host side in: the
+(full scale, every N steps): the fairlead displacement and velocity, extrapolated
+`motion_lead` ahead when that is set (x + τ·v + ½τ²·a, v + τ·a, with a the tracked velocity's
+change since the last exchange): compensation of the motion tracker's delay, so that the host
+sees the body where it is rather than where the filtered measurement says it was.  Host side in: the
 full-scale fairlead force, one target per exchange.  Target side out (every step): the
 lab-scale force vector f from the predictor-corrector and its magnitude f_tot.
 """
@@ -53,26 +56,40 @@ class ForceCommandOut:
 class RateTransition:
     """The numerical core of the `rate_transition` node (no ROS)."""
 
-    def __init__(self, schedule: Schedule, froude: FroudeScaling, predictor_order: int):
+    def __init__(self, schedule: Schedule, froude: FroudeScaling, predictor_order: int,
+                 motion_lead: float = 0.0):
         self.schedule = schedule
         self.froude = froude
         self.order = predictor_order
+        self.motion_lead = motion_lead         # τ [s]
+        self._last_velocity: np.ndarray | None = None   # at the last exchange, lab [m/s]
         self.predictor: PredictorCorrector | None = None
         self.last_command: ForceCommandOut | None = None
 
     @classmethod
     def from_config(cls, config) -> 'RateTransition':
-        return cls(config.schedule(), config.froude(),
-                   config.node('rate_transition')['predictor_order'])
+        params = config.node('rate_transition')
+        return cls(config.schedule(), config.froude(), params['predictor_order'],
+                   params['motion_lead'])
 
     def fairlead_sample(self, step: int, measured_position: np.ndarray,
                         measured_velocity: np.ndarray) -> FairleadSample | None:
         """On exchange steps: the measured fairlead motion at full scale, else None."""
         if not self.schedule.is_exchange(step):
             return None
+        position = np.asarray(measured_position, dtype=float)
+        velocity = np.asarray(measured_velocity, dtype=float)
+        if self.motion_lead > 0.0:
+            lead = self.motion_lead
+            previous = velocity if self._last_velocity is None else self._last_velocity
+            self._last_velocity = velocity
+            acceleration = (velocity - previous) / (self.schedule.exchange_every
+                                                    * self.schedule.dt_con)
+            position = position + lead * velocity + 0.5 * lead * lead * acceleration
+            velocity = velocity + lead * acceleration
         return FairleadSample(step, self.schedule.exchange_index(step),
-                              self.froude.to_full(measured_position, 'length'),
-                              self.froude.to_full(measured_velocity, 'velocity'))
+                              self.froude.to_full(position, 'length'),
+                              self.froude.to_full(velocity, 'velocity'))
 
     def needed_answers(self, step: int) -> list[int]:
         """The target_steps of the host answers step k needs before it can command."""

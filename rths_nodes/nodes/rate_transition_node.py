@@ -19,8 +19,7 @@ from .common import RthsNode, spin_node
 class RateTransitionNode(RthsNode):
     def __init__(self, bus=None):
         super().__init__('rate_transition', bus)
-        self.core = RateTransition(self.schedule, self.config.froude(),
-                                   self.params['predictor_order'])
+        self.core = RateTransition.from_config(self.config)
         self.realtime = self.params['mode'] == 'realtime'
         self.late_host = self.params['late_host']
         self.late_steps = 0                  # real time: steps whose host answer was late
