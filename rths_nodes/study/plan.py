@@ -99,7 +99,7 @@ class Study:
     plots: dict = field(default_factory=dict)
     description: str = ''
     base: Any = field(default=None, repr=False)          # the RunConfig points start from
-    texts: dict = field(default_factory=dict, repr=False)  # file path -> text, read once
+    contents: dict = field(default_factory=dict, repr=False)  # file path -> bytes, read once
 
     @property
     def keys(self) -> list[str]:
@@ -338,7 +338,7 @@ def _merged(base, overrides: dict[str, dict[str, Any]], where: str):
 
 def point_config(study: Study, params: dict[str, Any]):
     """The merged configuration of one point and the files it reads: (RunConfig,
-    {file key: text}); ConfigError or ValueError when the point cannot run."""
+    {file key: contents (bytes)}); ConfigError or ValueError when the point cannot run."""
     if study.base is None:
         study.base = load_config(study.configs or None)
     where = f'{study.path} point {params}' if params else str(study.path)
@@ -361,19 +361,21 @@ def point_config(study: Study, params: dict[str, Any]):
     for node, keys in FILE_KEYS.items():
         for file_key in keys:
             source = config.resolve_path(config.sections[node][file_key])
-            if source not in study.texts:
-                study.texts[source] = source.read_text()
-            files[f'{node}.{file_key}'] = study.texts[source]
+            if source not in study.contents:
+                study.contents[source] = source.read_bytes()
+            files[f'{node}.{file_key}'] = study.contents[source]
     line = {k[len('line.'):]: v for k, v in values.items() if k.startswith('line.')}
     if line:
-        files['mooring.input_file'], _ = tether.regenerate(
-            files['mooring.input_file'], tether.design_pretension_full(config), **line)
+        text, _ = tether.regenerate(files['mooring.input_file'].decode(),
+                                    tether.design_pretension_full(config), **line)
+        files['mooring.input_file'] = text.encode()
     return config, files
 
 
-def point_key(sections: dict, files: dict[str, str], analysis: dict) -> str:
+def point_key(sections: dict, files: dict[str, bytes], analysis: dict) -> str:
     """The hash a point's result is stored under [hex, 16 characters]."""
-    blob = json.dumps({'version': ROW_VERSION, 'sections': sections, 'files': files,
+    digests = {name: hashlib.sha256(data).hexdigest() for name, data in files.items()}
+    blob = json.dumps({'version': ROW_VERSION, 'sections': sections, 'files': digests,
                        'analysis': analysis}, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 

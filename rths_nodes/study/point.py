@@ -1,7 +1,7 @@
 """One study point: one engine run, turned into one row of the study's table.
 
 A task (make_task) carries everything the run reads, by value: the merged configuration
-(written on the worker as one parameter file) and the text of every file it names (the
+(written on the worker as one parameter file) and the contents of every file it names (the
 MoorDyn input, regenerated for the point's line, and the excitation table).  run_point
 writes them into a temporary folder of whichever machine runs it, runs the engine without
 a recording (unless asked), and computes every figure from the engine's own outputs as they
@@ -50,7 +50,7 @@ TIMING = ('step_cost_mean [us]', 'step_cost_p99 [us]', 'realtime_margin [-]',
 POINT_YAML = 'point.yaml'
 
 
-def make_task(config, files: dict[str, str], analysis: dict, record: bool) -> dict:
+def make_task(config, files: dict[str, bytes], analysis: dict, record: bool) -> dict:
     """What a worker needs to run one point (plain data: picklable, no paths into this
     machine): the configuration with every file key pointing at a file of the task."""
     from .plan import point_key
@@ -62,7 +62,7 @@ def make_task(config, files: dict[str, str], analysis: dict, record: bool) -> di
             sections[node][key] = names[f'{node}.{key}']
     from .tether import design_pretension_full
     return {'key': point_key(sections, files, analysis), 'sections': sections,
-            'files': {names[k]: text for k, text in files.items()},
+            'files': {names[k]: data for k, data in files.items()},
             'analysis': dict(analysis), 'record': bool(record),
             'pretension_full': design_pretension_full(config)}
 
@@ -162,8 +162,8 @@ def run_point(task: dict) -> dict:
         from ..engine import Engine
         with tempfile.TemporaryDirectory(prefix='rths_study_') as directory:
             directory = Path(directory)
-            for name, text in task['files'].items():
-                (directory / name).write_text(text)
+            for name, data in task['files'].items():
+                (directory / name).write_bytes(data)
             (directory / POINT_YAML).write_text(RunConfig(task['sections'], []).to_yaml())
             config = load_config([directory / POINT_YAML])
             path = directory / 'run.mcap' if task['record'] else None
