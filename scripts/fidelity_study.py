@@ -7,8 +7,10 @@ default case, each against the same reference solution (rths reference), in one 
 Variants switch one element of the loop off (or change it) at a time: the motion tracker's
 sensor noise and its filter (moving average + low-pass, a delay of about 10 ms), the host
 latency, the exchange period N, the load-cell noise, the force controller's gain, and all of
-them at once, and the compensation the actuator offers (a higher force-feedback gain, the
-tracked velocity extrapolated over the tracker's delay). Columns: force tracking (true line
+them at once, and the compensation the loop offers (higher force-feedback gains, the tracked
+velocity extrapolated over the tracker's delay in the actuator and the tracked motion in what
+the host sees, feed-forward through the whole actuator model), alone and together as the lab
+settings of config/compensated.yaml. Columns: force tracking (true line
 force against the command, J1 [ms], J2 [%]) and the run against the reference (heave J2,
 tension J2 [%], and the difference of the tension's significant value 4σ [%]). Then the
 default and the compensated loop in a severe sea (Hs 2 m). About 1 s of CPU per 10 s of lab
@@ -23,7 +25,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from rths_nodes.config import load_config  # noqa: E402
+from rths_nodes.command_paths import PROJECT_ROOT  # noqa: E402
+from rths_nodes.config import load_config, read_parameter_file  # noqa: E402
 from rths_nodes.engine import Engine  # noqa: E402
 from rths_nodes.reference import ReferenceSolution  # noqa: E402
 from rths_nodes.run_metrics import accuracy  # noqa: E402
@@ -32,6 +35,17 @@ NO_SENSOR_NOISE = {f'sensor.{k}': 0.0 for k in ('position_noise', 'angle_noise',
                                                 'velocity_noise', 'angular_velocity_noise')}
 NO_FILTER = {'sensor.moving_average_window': 1, 'sensor.lowpass_cutoff': 1.0e4}
 IDEAL_HOST = {'host_latency_steps': 0, 'exchange_every': 1}
+LAB = read_parameter_file(PROJECT_ROOT / 'config' / 'compensated.yaml')   # what a lab picks
+
+
+def lab(**more):
+    """The lab settings (config/compensated.yaml) with more node sections layered on top."""
+    merged = {node: dict(keys) for node, keys in LAB.items()}
+    for node, keys in more.items():
+        merged.setdefault(node, {}).update(keys)
+    return merged
+
+
 VARIANTS = {
     'default': {},
     'no sensor noise': {'wec_body': NO_SENSOR_NOISE},
@@ -48,6 +62,16 @@ VARIANTS = {
     'velocity lead 10 ms': {'actuator': {'controller.velocity_lead': 0.010}},
     'gain 8 + lead 10 ms': {'actuator': {'controller.feedback_gain': 8.0,
                                          'controller.velocity_lead': 0.010}},
+    'integral gain 160': {'actuator': {'controller.integral_gain': 160.0}},
+    'motion lead 10 ms': {'rate_transition': {'motion_lead': 0.010}},
+    'model feed-forward': {'actuator': {'controller.model_feedforward': True}},
+    'lab settings': lab(),
+    'lab + model feed-forward': lab(actuator={'controller.model_feedforward': True}),
+    'lab, no load-cell noise': lab(actuator={'load_cell_noise': 0.0}),
+    'lab, ideal tracker, no leads': lab(wec_body={**NO_SENSOR_NOISE, **NO_FILTER},
+                                        actuator={'load_cell_noise': 0.0,
+                                                  'controller.velocity_lead': 0.0},
+                                        rate_transition={'motion_lead': 0.0}),
     'all of the above ideal': {'wec_body': {**NO_SENSOR_NOISE, **NO_FILTER}, '/**': IDEAL_HOST,
                                'actuator': {'load_cell_noise': 0.0,
                                             'controller.feedback_gain': 8.0}},
@@ -56,7 +80,7 @@ VARIANTS = {
 
 # the second sea: Hs 2 m, Tp 8 s at full scale (where this body pitches past 30 degrees)
 SEVERE_SEA = {'wec_body': {'waves.significant_height': 0.1667}}
-SEVERE_VARIANTS = ('default', 'feedback gain 8', 'gain 8 + lead 10 ms')
+SEVERE_VARIANTS = ('default', 'feedback gain 8', 'gain 8 + lead 10 ms', 'lab settings')
 
 
 def study(sea: dict, names, out: Path, duration: float, tag: str) -> None:
@@ -67,7 +91,7 @@ def study(sea: dict, names, out: Path, duration: float, tag: str) -> None:
     reference = out / f'reference{tag}.mcap'
     reference.unlink(missing_ok=True)
     ReferenceSolution(load_config(overrides=base), reference, 1, out / f'md_ref{tag}').run()
-    print(f'{"variant":<24} {"force J1 ms":>11} {"force J2 %":>10} {"heave J2 %":>10} '
+    print(f'{"variant":<30} {"force J1 ms":>11} {"force J2 %":>10} {"heave J2 %":>10} '
           f'{"tension J2 %":>12} {"tension 4σ %":>12}')
     for i, name in enumerate(names):
         overrides = {k: dict(v) for k, v in base.items()}
@@ -78,7 +102,7 @@ def study(sea: dict, names, out: Path, duration: float, tag: str) -> None:
         Engine(load_config(overrides=overrides), path, out / f'md{tag}{i}').run()
         r = accuracy(path, reference)
         force, ref = r['force_tracking']['true'], r['against_reference']
-        print(f'{name:<24} {force["j1_delay_ms"]:>11.2f} {force["j2_nrms_percent"]:>10.2f} '
+        print(f'{name:<30} {force["j1_delay_ms"]:>11.2f} {force["j2_nrms_percent"]:>10.2f} '
               f'{ref["heave"]["j2_nrms_percent"]:>10.2f} '
               f'{ref["tension_full"]["j2_nrms_percent"]:>12.2f} '
               f'{ref["tension_full"]["significant_difference_percent"]:>+12.2f}', flush=True)
