@@ -19,7 +19,8 @@ Figures (full scale where marked; lab time starts after analysis.discard):
                     figures of `rths metrics` (rths_nodes.run_metrics.force_tracking)
   cost and margin   wall time of the engine per control step (mean, 99th percentile) [µs],
                     real-time margin = Δt_con / mean step cost [-], MoorDyn per exchange
-                    [µs]: the only figures that differ between two runs of the same point.
+                    [µs], the engine's wall time and the point's (set-up, engine, figures)
+                    [s]: the only figures that differ between two runs of the same point.
 A run that does not complete (MoorDyn fault, interlock safe stop) or cannot start (a bad
 value) gives a row with `error` set and NaN figures.
 """
@@ -46,7 +47,7 @@ METRICS = (
     'design_pretension_full [N]', 'line_length_full [m]', 'steps [-]', 'lab_time [s]',
 )
 TIMING = ('step_cost_mean [us]', 'step_cost_p99 [us]', 'realtime_margin [-]',
-          'moordyn_per_exchange [us]', 'point_wall [s]')
+          'moordyn_per_exchange [us]', 'engine_wall [s]', 'point_wall [s]')
 POINT_YAML = 'point.yaml'
 
 
@@ -171,6 +172,7 @@ def run_point(task: dict) -> dict:
             probe = Probe(engine)
             result = engine.run()
             row['steps [-]'] = result.steps
+            row['engine_wall [s]'] = result.wall_time
             row['lab_time [s]'] = result.steps * config.schedule().dt_con_ns * 1e-9
             row['design_pretension_full [N]'] = task['pretension_full']
             row['line_length_full [m]'] = _line_length(directory, config)
