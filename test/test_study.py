@@ -252,3 +252,17 @@ def test_a_failing_point_is_recorded_with_its_error_and_the_others_run(tmp_path)
     assert all(math.isfinite(rows[i]['tension_max_full [N]']) for i in (0, 4))
     stored = {json.loads(p.read_text())['key'] for p in (out / runner.POINTS_DIR).glob('*.json')}
     assert len(stored) == 5                     # failures are results: not run again
+
+
+def test_a_study_runs_on_an_existing_cluster_given_its_scheduler_address(tmp_path, capsys):
+    from distributed import LocalCluster
+    study = write_study(tmp_path / 's.yaml', fixed={'clock.duration': 0.4},
+                        grid={'seed': [1, 2]})
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        assert main(['study', str(study), '--out', str(tmp_path / 'o'), '--scheduler',
+                     cluster.scheduler_address]) == 0
+    assert f'2 points to run on 1 worker at {cluster.scheduler_address}' in \
+        capsys.readouterr().err
+    rows = pq.read_table(tmp_path / 'o' / runner.TABLE).to_pylist()
+    assert [r['seed [-]'] for r in rows] == [1, 2] and not any(r['error'] for r in rows)

@@ -122,8 +122,9 @@ def run(args) -> int:
     tty = sys.stderr.isatty()
 
     def starting(to_run, stored):
+        n = 0 if serial else len(client.nthreads())
         where = 'in this process' if serial else \
-            f'on {len(client.nthreads())} workers at {client.scheduler.address}' + \
+            f'on {n} worker{"s" * (n != 1)} at {client.scheduler.address}' + \
             (f' (dashboard {client.dashboard_link})' if cluster is None or
              cluster.dashboard_link else '')
         print(f'{PROG}: {to_run} points to run {where}, {stored} already done', file=sys.stderr)

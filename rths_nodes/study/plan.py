@@ -99,7 +99,7 @@ class Study:
     plots: dict = field(default_factory=dict)
     description: str = ''
     base: Any = field(default=None, repr=False)          # the RunConfig points start from
-    contents: dict = field(default_factory=dict, repr=False)  # file path -> bytes, read once
+    contents: dict = field(default_factory=dict, repr=False)  # file -> bytes, made once
 
     @property
     def keys(self) -> list[str]:
@@ -366,9 +366,13 @@ def point_config(study: Study, params: dict[str, Any]):
             files[f'{node}.{file_key}'] = study.contents[source]
     line = {k[len('line.'):]: v for k, v in values.items() if k.startswith('line.')}
     if line:
-        text, _ = tether.regenerate(files['mooring.input_file'].decode(),
-                                    tether.design_pretension_full(config), **line)
-        files['mooring.input_file'] = text.encode()
+        pretension = tether.design_pretension_full(config)
+        cached = ('line', files['mooring.input_file'], pretension, tuple(sorted(line.items())))
+        if cached not in study.contents:      # regenerated once per distinct line
+            text, _ = tether.regenerate(files['mooring.input_file'].decode(), pretension,
+                                        **line)
+            study.contents[cached] = text.encode()
+        files['mooring.input_file'] = study.contents[cached]
     return config, files
 
 
