@@ -248,7 +248,7 @@ def test_a_failing_point_is_recorded_with_its_error_and_the_others_run(tmp_path)
     assert 'pretension' in errors[2]
     assert errors[3].startswith('safe_stop:')
     for r in rows[1:4]:
-        assert math.isnan(r['tension_max_full [N]'])
+        assert r['tension_max_full [N]'] is None and r['heave_std_full [m]'] is None
     assert all(math.isfinite(rows[i]['tension_max_full [N]']) for i in (0, 4))
     stored = {json.loads(p.read_text())['key'] for p in (out / runner.POINTS_DIR).glob('*.json')}
     assert len(stored) == 5                     # failures are results: not run again

@@ -30,7 +30,7 @@ def add_arguments(parser) -> None:
                         help='the study file: keys, values and plots (see docs/studies.md)')
     parser.add_argument('--out', metavar='DIR', required=True,
                         help='folder for the table (results.parquet), the per-point rows, '
-                        'the figures and report.html; a folder holding this study resumes it')
+                        'the figures and report.html; a folder that holds a study resumes it')
     parser.add_argument('--scheduler', metavar='ADDRESS',
                         help='the Dask scheduler of an existing cluster (tcp://host:8786); '
                         'default: a LocalCluster on this machine')
@@ -110,8 +110,10 @@ def run(args) -> int:
     except (StudyError, OutputPathError, FileNotFoundError) as exc:
         return _fail(str(exc))
     logging.basicConfig(level=logging.WARNING, format=f'{PROG}: %(message)s')
-    for name in ('distributed', 'bokeh', 'tornado'):     # Dask's own chatter, not ours
-        logging.getLogger(name).setLevel(logging.ERROR)
+    import distributed  # noqa: F401  (its loggers exist from here on)
+    for name in list(logging.root.manager.loggerDict):   # Dask's own chatter, not ours
+        if name.split('.')[0] in ('distributed', 'bokeh', 'tornado'):
+            logging.getLogger(name).setLevel(logging.ERROR)
     client = cluster = None
     serial = args.workers == 0
     if not serial:

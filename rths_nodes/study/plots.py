@@ -126,7 +126,7 @@ def heatmap(data: dict, metric: str, x: str, y: str):
         for j in range(len(uy)):
             for i in range(len(ux)):
                 if math.isfinite(grid[j, i]):
-                    ax.text(i, j, f'{grid[j, i]:.5g}', ha='center', va='center', fontsize=7,
+                    ax.text(i, j, f'{grid[j, i]:.6g}', ha='center', va='center', fontsize=7,
                             color='w')
         others = [k for k in data if k.endswith(']') and k not in (column(x), column(y))
                   and _is_parameter(k)]

@@ -22,7 +22,7 @@ Figures (full scale where marked; lab time starts after analysis.discard):
                     [µs], the engine's wall time and the point's (set-up, engine, figures)
                     [s]: the only figures that differ between two runs of the same point.
 A run that does not complete (MoorDyn fault, interlock safe stop) or cannot start (a bad
-value) gives a row with `error` set and NaN figures.
+value) gives a row with `error` set and no figures (None: null in the table).
 """
 from __future__ import annotations
 
@@ -157,7 +157,7 @@ def run_point(task: dict) -> dict:
     recording's bytes when the task asks for one, else None}.  Never raises: whatever stops
     the point is its row's error."""
     start = time.perf_counter()
-    row = {'key': task['key'], **{name: math.nan for name in METRICS + TIMING}, 'error': ''}
+    row = {'key': task['key'], **dict.fromkeys(METRICS + TIMING), 'error': ''}
     mcap = None
     try:
         from ..engine import Engine

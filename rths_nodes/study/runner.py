@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 import os
 import sys
 import time
@@ -81,7 +80,7 @@ class Outcome:
 
 def failed_row(point: Point, error: str) -> dict:
     """The row of a point that never ran."""
-    return {'key': point.key, **{name: math.nan for name in METRICS + TIMING}, 'error': error}
+    return {'key': point.key, **dict.fromkeys(METRICS + TIMING), 'error': error}
 
 
 def todo(points: list[Point], store: ResultStore, rerun: bool, retry_failed: bool,
