@@ -12,11 +12,13 @@ A folder that holds a study resumes it: the points already stored are not run ag
 
 Exit status: 0 when every point ran through; 1 when some failed (their rows hold the error;
 the study went on); 2 for a refused study file or option, or a cluster that cannot be
-reached; 130 when interrupted (what was done is kept: run the same command to go on).
+reached; 130 when interrupted by Ctrl-C or SIGTERM (what was done is kept: run the same
+command to go on).
 """
 from __future__ import annotations
 
 import logging
+import signal
 import sys
 from pathlib import Path
 
@@ -131,6 +133,9 @@ def run(args) -> int:
              cluster.dashboard_link else '')
         print(f'{PROG}: {to_run} points to run {where}, {stored} already done', file=sys.stderr)
 
+    def terminated(signum, frame):     # a batch system's SIGTERM: as Ctrl-C
+        raise KeyboardInterrupt
+    previous = signal.signal(signal.SIGTERM, terminated)
     try:
         outcome = runner.execute(study, points, out, client=client, serial=serial,
                                  rerun=args.force, retry_failed=args.retry_failed,
@@ -140,6 +145,7 @@ def run(args) -> int:
               'to go on', file=sys.stderr)
         return 130
     finally:
+        signal.signal(signal.SIGTERM, previous)
         if client is not None:
             client.close()
         if cluster is not None:
@@ -148,7 +154,9 @@ def run(args) -> int:
     text = summary_text(study, table, outcome)
     written = plots.write(study, table, out, text)
     print(text)
+    figures = len(written) - 1
     print(f'wrote {out / runner.TABLE} ({table.num_rows} rows x {table.num_columns} columns), '
-          f'{len(written) - 1} figures in {out / "plots"} and {out / "report.html"}')
+          f'{figures} figure{"s" * (figures != 1)} in {out / "plots"} and '
+          f'{out / "report.html"}')
     failed = sum(bool(e) for e in table.column('error').to_pylist())
     return 1 if failed or outcome.lost else 0
