@@ -112,6 +112,8 @@ BAD_STUDIES = [
     ({'grid': {'sea.hs': []}}, 'sea.hs must be a non-empty list'),
     ({'grid': {'sea.hs': ['big']}}, 'sea.hs'),
     ({'grid': {'rate_transition.predictor_order': [4]}}, 'rate_transition.predictor_order'),
+    ({'grid': {'sea.gamma': [0.5]}}, 'sea.gamma = 0.5 must be >= 1'),
+    ({'points': [{'seed': -1}]}, 'seed = -1 must be >= 0'),
     ({'grid': {'seed': [1]}, 'points': [{'seed': 1}]}, 'exactly one of grid, points, lhs'),
     ({'lhs': {'samples': 4, 'seed': 1, 'ranges': {'sea.hs': [2.0, 1.0]}}},
      'lhs.ranges.sea.hs'),

@@ -147,8 +147,8 @@ def _check_key(where: str, key: Any) -> str:
 def _check_value(where: str, key: str, value: Any) -> Any:
     """Type and range of one value, as the configuration checks them (StudyError)."""
     if key in DERIVED:
-        unit, body_key, _ = DERIVED[key]
-        if key == 'sea.spectrum':
+        unit, body_key, quantity = DERIVED[key]
+        if body_key and not quantity:           # not scaled: checked as its lab key
             node, name = 'wec_body', body_key
         else:
             if isinstance(value, bool) or not isinstance(value, (int, float)) \
@@ -159,8 +159,8 @@ def _check_value(where: str, key: str, value: Any) -> Any:
         node, name = split_key(key)
     try:
         return validate_section(node, {name: value}, where, partial=True)[name]
-    except ConfigError as exc:
-        raise StudyError(str(exc)) from None
+    except ConfigError as exc:                 # named as the study file names it
+        raise StudyError(str(exc).replace(f'{node}.{name} =', f'{key} =')) from None
 
 
 def _axis(where: str, key: str, values: Any) -> list:
