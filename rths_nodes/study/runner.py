@@ -117,8 +117,8 @@ def _record(point: Point, result: dict, store: ResultStore, outcome: Outcome, ba
         store.put_recording(point, result['mcap'])
     outcome.run += 1
     outcome.failed += bool(row['error'])
-    bar.update(1)
     bar.set_postfix(done=outcome.run, failed=outcome.failed, refresh=False)
+    bar.update(1)
 
 
 def run_serial(points: list[Point], store: ResultStore, outcome: Outcome,
@@ -158,6 +158,8 @@ def run_dask(points: list[Point], store: ResultStore, outcome: Outcome, client,
                     outcome.lost += 1
                     log.warning('point %d (%s) lost: %s: %s', point.index, point.key,
                                 type(exc).__name__, exc)
+                    bar.set_postfix(done=outcome.run, failed=outcome.failed,
+                                    lost=outcome.lost, refresh=False)
                     bar.update(1)
                 else:
                     _record(point, result, store, outcome, bar)
