@@ -37,7 +37,7 @@ def _mean(values) -> float:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=10.0, help='lab time per point [s]')
-    parser.add_argument('--workers', type=int, default=os.cpu_count() or 1,
+    parser.add_argument('--workers', type=int, default=runner.cores(),
                         help='LocalCluster worker processes (default: one per core)')
     parser.add_argument('--out', default='runs/bench_study', help='folder for both tables')
     args = parser.parse_args(argv)
@@ -49,7 +49,7 @@ def main(argv=None) -> int:
                                           'grid': GRID, 'seeds': SEEDS}, sort_keys=False))
     study = plan.load_study(study_file)
     points = plan.prepare(study)
-    print(f'{len(points)} points of {args.duration:g} s lab time, {os.cpu_count()} cores, '
+    print(f'{len(points)} points of {args.duration:g} s lab time, {runner.cores()} cores, '
           f'load average {os.getloadavg()[0]:.1f} before')
 
     serial = runner.execute(study, points, out / 'serial', serial=True)
@@ -89,7 +89,7 @@ def main(argv=None) -> int:
           f'({_mean(busy) / point_wall:.2f}x the serial point: cores shared), workers busy '
           f'{100 * sum(busy) / (args.workers * parallel.wall_time):.0f} % of the wall time')
     print(f'load average {os.getloadavg()[0]:.1f} after (1 min; this machine has '
-          f'{os.cpu_count()} cores)')
+          f'{runner.cores()} cores)')
     print(f'tables identical: {same}; failed points: {failed}')
     return 0 if same and not failed else 1
 

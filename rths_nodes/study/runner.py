@@ -170,10 +170,18 @@ def run_dask(points: list[Point], store: ResultStore, outcome: Outcome, client,
                 future.cancel()
 
 
+def cores() -> int:
+    """The cores this process may run on (its CPU affinity, else the machine's)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:           # not on Linux
+        return os.cpu_count() or 1
+
+
 def local_cluster(workers: int | None):
     """A LocalCluster of `workers` processes (default: one per core), one thread each."""
     from distributed import LocalCluster
-    n = workers or os.cpu_count() or 1
+    n = workers or cores()
     try:
         import bokeh  # noqa: F401   the dashboard needs it
         dashboard = ':0'
