@@ -17,7 +17,9 @@ Figures (full scale where marked; lab time starts after analysis.discard):
   force_*           force tracking of the applied line force against the command, J1 [ms],
                     J2 and J3 [%], measured (load cell) and true (line on the body); the
                     figures of `rths metrics` (rths_nodes.run_metrics.force_tracking)
-  cost and margin   wall time of the engine per control step (mean, 99th percentile) [µs],
+  cost and margin   wall time of the engine per control step after step 0 (which holds
+                    MoorDyn's initialisation; the kernels are compiled before the run),
+                    mean and 99th percentile [µs],
                     real-time margin = Δt_con / mean step cost [-], MoorDyn per exchange
                     [µs], the engine's wall time and the point's (set-up, engine, figures)
                     [s]: the only figures that differ between two runs of the same point.
@@ -161,12 +163,15 @@ def run_point(task: dict) -> dict:
     mcap = None
     try:
         from ..engine import Engine
+        from ..kernels import warm_up
         with tempfile.TemporaryDirectory(prefix='rths_study_') as directory:
             directory = Path(directory)
             for name, data in task['files'].items():
                 (directory / name).write_bytes(data)
             (directory / POINT_YAML).write_text(RunConfig(task['sections'], []).to_yaml())
             config = load_config([directory / POINT_YAML])
+            for node in ('wec_body', 'actuator'):   # compiled (or loaded) before the run
+                warm_up(config, node)
             path = directory / 'run.mcap' if task['record'] else None
             engine = Engine(config, path, directory / 'moordyn')
             probe = Probe(engine)
@@ -176,8 +181,8 @@ def run_point(task: dict) -> dict:
             row['lab_time [s]'] = result.steps * config.schedule().dt_con_ns * 1e-9
             row['design_pretension_full [N]'] = task['pretension_full']
             row['line_length_full [m]'] = _line_length(directory, config)
-            if result.steps:
-                costs = np.array(result.step_times) * 1e6
+            if result.steps > 1:       # step 0 holds MoorDyn's initialisation
+                costs = np.array(result.step_times[1:]) * 1e6
                 row['step_cost_mean [us]'] = float(costs.mean())
                 row['step_cost_p99 [us]'] = float(np.percentile(costs, 99))
                 dt_us = config.schedule().dt_con_ns * 1e-3
