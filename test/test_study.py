@@ -109,6 +109,8 @@ def test_a_line_that_cannot_hold_the_pretension_is_refused():
 
 BAD_STUDIES = [
     ({'grid': {'wec_body.waves.hs': [1.0]}}, "unknown key 'wec_body.waves.hs'"),
+    ({'grid': {'sea.hs': [1.0], 'actuator.controller.feedback_gian': [2.0]}},
+     'did you mean actuator.controller.feedback_gain?'),
     ({'grid': {'sea.hs': []}}, 'sea.hs must be a non-empty list'),
     ({'grid': {'sea.hs': ['big']}}, 'sea.hs'),
     ({'grid': {'rate_transition.predictor_order': [4]}}, 'rate_transition.predictor_order'),

@@ -30,6 +30,7 @@ settings; the same point in any study, in any order, has the same key.
 """
 from __future__ import annotations
 
+import difflib
 import hashlib
 import itertools
 import json
@@ -140,8 +141,13 @@ def _check_key(where: str, key: Any) -> str:
     node, name = split_key(key)
     if name in SCHEMA[node] or (node == 'actuator' and name.startswith('mechanisms.')):
         return key[len(GLOBAL) + 1:] if key.startswith(GLOBAL + '.') else key
-    raise StudyError(f'{where}: unknown key {key!r} (a configuration key such as '
-                     f'wec_body.waves.gamma or seed, or one of {", ".join(DERIVED)})')
+    known = [*DERIVED, *(name if node == GLOBAL else f'{node}.{name}'
+                         for node, names in SCHEMA.items() for name in names)]
+    close = difflib.get_close_matches(key, known, n=1)
+    raise StudyError(f'{where}: unknown key {key!r}'
+                     + (f' (did you mean {close[0]}?)' if close else
+                        f' (a configuration key such as wec_body.waves.gamma or seed, or one '
+                        f'of {", ".join(DERIVED)})'))
 
 
 def _check_value(where: str, key: str, value: Any) -> Any:
