@@ -205,6 +205,19 @@ def controller_model_from(params: dict) -> tuple[MotorCableParams, dict]:
     return motor_params_from(params, 'feedforward.motor.'), mechanisms_from(given)
 
 
+def feedforward_document(model: dict) -> dict | None:
+    """A parameter document that gives the controller `model` (an actuator parameter
+    document, as `rths diagnose` writes model.yaml) as the model its feed-forward inverts,
+    leaving the plant as it is; None when `model` has no actuator section."""
+    params = ((model or {}).get('actuator') or {}).get('ros__parameters')
+    if not params:
+        return None
+    given = {k: params[k] for k in ('motor', 'mechanisms') if params.get(k)}
+    return {'actuator': {'ros__parameters': {
+        'controller': {'model_feedforward': True, 'feedforward_model': 'given'},
+        'feedforward': given}}}
+
+
 class Actuator:
     """The numerical core of the `actuator` node (no ROS)."""
 

@@ -34,7 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     b = sub.add_parser('bench', help='make virtual-bench recordings (Eq. 3 plant)')
     b.add_argument('--out', required=True, help='output folder (new or empty)')
     b.add_argument('--protocol', choices=('ramp', 'multisine', 'all'), default='all')
-    b.add_argument('--model', default=DEFAULT_MODEL, help='true plant (actuator YAML)')
+    b.add_argument('--model', default=DEFAULT_MODEL,
+                   help='true plant: actuator YAML, with its mechanisms if it has any')
     b.add_argument('--sample-rate', type=float, default=1000.0, help='[Hz]')
     b.add_argument('--noise', type=float, default=0.27, help='load-cell noise std [N]')
     b.add_argument('--encoder-counts', type=int, default=2 ** 20,
@@ -124,8 +125,9 @@ def run(args: argparse.Namespace) -> int:
 def run_bench(args) -> int:
     from rths_nodes.sysid.bench import (MultisineDesign, SensorOptions, multisine_recordings,
                                         ramp_recording)
-    from rths_nodes.sysid.report import load_actuator_yaml
+    from rths_nodes.sysid.report import load_actuator_mechanisms, load_actuator_yaml
     params = load_actuator_yaml(args.model)
+    mechanisms = load_actuator_mechanisms(args.model)
     os.makedirs(args.out, exist_ok=True)
     rng = np.random.default_rng(args.seed)
     sensors = SensorOptions(args.noise, args.encoder_counts, args.encoder_offset,
@@ -134,13 +136,15 @@ def run_bench(args) -> int:
     if args.protocol in ('ramp', 'all'):
         recs.append(ramp_recording(params, args.sample_rate, rng, sensors, args.static_stiffness,
                                    args.toe_length, args.ramp_torque, args.ramp_duration,
-                                   args.substeps, path=os.path.join(args.out, 'ramp')))
+                                   args.substeps, path=os.path.join(args.out, 'ramp'),
+                                   mechanisms=mechanisms))
     if args.protocol in ('multisine', 'all'):
         design = MultisineDesign(args.f_min, args.f_max, args.f0, args.tau_min, args.tau_max,
                                  args.realizations, args.periods, args.phases)
         recs += multisine_recordings(params, args.sample_rate, rng, design, sensors,
                                      args.substeps, args.z_amplitude, args.z_frequency,
-                                     path=os.path.join(args.out, 'multisine'))
+                                     path=os.path.join(args.out, 'multisine'),
+                                     mechanisms=mechanisms)
     for rec in recs:
         if args.format in ('csv', 'both'):
             write_bench_recording_csv(rec, rec.path + '.csv')

@@ -9,6 +9,8 @@ import os
 import numpy as np
 import yaml
 
+from rths_nodes.actuator import feedforward_document
+
 logger = logging.getLogger(__name__)
 
 
@@ -45,6 +47,14 @@ def write_report(result: dict, out_dir: str, plots: bool = True) -> dict:
                  f'(verdict: {report["verdict"]}).\n')
         yaml.safe_dump(_clean(report['final_model']['document']), fh, sort_keys=False)
     report = dict(report, model_yaml=paths['model'])
+    feedforward = feedforward_document(_clean(report['final_model']['document']))
+    if feedforward is not None:
+        paths['feedforward'] = os.path.join(out_dir, 'feedforward.yaml')
+        with open(paths['feedforward'], 'w') as fh:
+            fh.write('# The improved model as the controller\'s feed-forward model, the plant '
+                     'unchanged: layer it over the run\'s configuration (`rths diagnose`).\n')
+            yaml.safe_dump(feedforward, fh, sort_keys=False)
+        report['feedforward_yaml'] = paths['feedforward']
     figures = _plots(result, out_dir) if plots else {}
     report['plots'] = figures
     with open(paths['json'], 'w') as fh:

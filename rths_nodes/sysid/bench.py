@@ -38,6 +38,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from rths_nodes.bench_io import BenchRecording
+from rths_nodes import actuator_mechanisms
 from rths_nodes.motor_model import MotorCableParams, simulate
 
 logger = logging.getLogger(__name__)
@@ -144,8 +145,13 @@ def toe_take_up(f: np.ndarray, static_stiffness: float, toe_length: float) -> np
 def run_bench(params: MotorCableParams, tau_in: np.ndarray, sample_rate: float,
               rng: np.random.Generator, sensors: SensorOptions = SensorOptions(),
               z: np.ndarray | None = None, substeps: int = 10, f_initial: float | None = None,
-              toe_length: float = 0.0, path: str = '<virtual bench>') -> BenchRecording:
+              toe_length: float = 0.0, path: str = '<virtual bench>',
+              mechanisms: dict | None = None) -> BenchRecording:
     """Simulate one bench recording of torque record tau_in [N m].
+
+    mechanisms: physics beyond Eq. 3 the bench's actuator has ({name: {parameter: value}},
+    rths_nodes.actuator_mechanisms), e.g. an actuator a diagnosis should find; None or {}:
+    Eq. 3 alone.
 
     z [m]: carriage displacement (None: fixed, z = 0, and no z column).  The motor starts at
     rest carrying f_initial [N] (default: static force of the first torque sample).
@@ -159,7 +165,14 @@ def run_bench(params: MotorCableParams, tau_in: np.ndarray, sample_rate: float,
     if f_initial is None:
         f_initial = max(float(tau_in[0]) / params.pulley_radius, 0.0)
     theta0 = params.equilibrium_angle(f_initial, float(z_sim[0]))
-    theta, _, f_true = simulate(tau_in, z_sim, dt, int(substeps), params.as_array(), theta0, 0.0)
+    if mechanisms:
+        z_dot = np.gradient(z_sim, dt) if z_sim.shape[0] > 1 else np.zeros_like(z_sim)
+        theta, _, f_true, _ = actuator_mechanisms.simulate(
+            tau_in, z_sim, z_dot, dt, int(substeps), params.as_array(),
+            actuator_mechanisms.mechanism_vector(mechanisms), theta0)
+    else:
+        theta, _, f_true = simulate(tau_in, z_sim, dt, int(substeps), params.as_array(),
+                                    theta0, 0.0)
     theta_enc = theta + toe_take_up(f_true, params.cable_stiffness, toe_length) \
         / params.pulley_radius + sensors.encoder_offset
     if sensors.encoder_counts:
@@ -176,20 +189,21 @@ def ramp_recording(params: MotorCableParams, sample_rate: float, rng: np.random.
                    sensors: SensorOptions = SensorOptions(),
                    static_stiffness: float = PAPER_STATIC_STIFFNESS, toe_length: float = 4e-3,
                    tau_end: float = 30.0, duration: float = 60.0, substeps: int = 10,
-                   path: str = 'ramp') -> BenchRecording:
+                   path: str = 'ramp', mechanisms: dict | None = None) -> BenchRecording:
     """The static stiffness test: torque ramp 0 → tau_end [N m] over duration [s], line with
     quasi-static stiffness static_stiffness [N/m] and a toe of toe_length [m]."""
     quasi_static = replace(params, cable_stiffness=static_stiffness)
     return run_bench(quasi_static, ramp_torque(sample_rate, tau_end, duration), sample_rate, rng,
                      sensors, substeps=substeps, f_initial=0.0, toe_length=toe_length,
-                     path=path)
+                     path=path, mechanisms=mechanisms)
 
 
 def multisine_recordings(params: MotorCableParams, sample_rate: float,
                          rng: np.random.Generator, design: MultisineDesign = MultisineDesign(),
                          sensors: SensorOptions = SensorOptions(), substeps: int = 10,
                          z_amplitude: float = 0.0, z_frequency: float = 0.5,
-                         path: str = 'multisine') -> list[BenchRecording]:
+                         path: str = 'multisine', mechanisms: dict | None = None
+                         ) -> list[BenchRecording]:
     """The dynamic tests: one recording per multisine phase realization.
 
     z_amplitude [m] > 0 drives the carriage sinusoidally at z_frequency [Hz] (the experiment that
@@ -202,5 +216,5 @@ def multisine_recordings(params: MotorCableParams, sample_rate: float,
             t = np.arange(tau.shape[0]) / sample_rate
             z = z_amplitude * np.sin(2.0 * np.pi * z_frequency * t)
         out.append(run_bench(params, tau, sample_rate, rng, sensors, z=z, substeps=substeps,
-                             path=f'{path}_r{j + 1}'))
+                             path=f'{path}_r{j + 1}', mechanisms=mechanisms))
     return out

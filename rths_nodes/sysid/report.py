@@ -51,6 +51,23 @@ def load_actuator_yaml(path: str) -> MotorCableParams:
         raise ValueError(f'{path}: {exc}') from exc
 
 
+def load_actuator_mechanisms(path: str) -> dict[str, dict[str, float]]:
+    """The `actuator.ros__parameters.mechanisms` section of an actuator parameter file
+    ({name: {parameter: value}}, as `rths diagnose` writes it; {} when there is none),
+    checked against the mechanism library."""
+    import yaml
+
+    from rths_nodes.actuator_mechanisms import mechanism_vector
+    with open(path, encoding='utf-8') as fh:
+        doc = yaml.safe_load(fh)
+    found = ((doc.get('actuator') or {}).get('ros__parameters') or {}).get('mechanisms') or {}
+    try:
+        mechanism_vector(found)
+    except (TypeError, ValueError, AttributeError) as exc:
+        raise ValueError(f'{path}: mechanisms: {exc}') from None
+    return found
+
+
 def write_actuator_yaml(params: MotorCableParams, path: str, status: dict,
                         source: str = '') -> None:
     """Write params as an actuator parameter file; status[name] is a short comment

@@ -1,0 +1,58 @@
+"""The diagnosis closes the loop (issue #10, point 6): the rig's actuator has friction its
+nominal model lacks (Stribeck, concealed from the controller); the bench protocol is run on
+that actuator, `rths diagnose` finds the missing physics, its feedforward.yaml gives the
+controller the improved model, and force tracking in the hybrid run improves measurably.
+The diagnosis is asked about friction laws only (`--candidates`), as a lab that suspects its
+winch's friction would, to keep the test short.
+
+Measured (20 s, default case, Stribeck τ_s 1.5 N m, v_s 0.3 rad/s in the plant): force J2
+8.71 % with a nominal plant; 17.79 % with the concealed friction and the nominal model in the
+feed-forward; 12.92 % with the diagnosed model (11.06 % with the true one)."""
+import subprocess
+import sys
+
+import yaml
+from conftest import ROOT
+
+from rths_nodes.config import load_config
+from rths_nodes.engine import Engine
+from rths_nodes.run_metrics import accuracy
+
+CONCEALED = {'stribeck_friction': {'tau_s': 1.5, 'v_s': 0.3}}
+FRICTION_LAWS = ('stribeck_friction', 'quadratic_friction', 'regularised_friction')
+PLANT_KEYS = {f'mechanisms.{m}.{k}': v for m, p in CONCEALED.items() for k, v in p.items()}
+
+
+def rths(*args):
+    done = subprocess.run([sys.executable, '-m', 'rths_nodes.cli', *map(str, args)],
+                          capture_output=True, text=True, timeout=1200)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return done.stdout
+
+
+def force_j2(tmp_path, name, layers=()):
+    run = tmp_path / f'{name}.mcap'
+    config = load_config([ROOT / 'config' / 'default.yaml', *layers],
+                         overrides={'clock': {'duration': 20.0},
+                                    'actuator': {**PLANT_KEYS,
+                                                 'controller.feedforward_model': 'given'}})
+    Engine(config, run, tmp_path / f'md_{name}').run()
+    return accuracy(run)['force_tracking']['true']['j2_nrms_percent']
+
+
+def test_a_diagnosed_model_in_the_feedforward_improves_force_tracking(tmp_path):
+    plant = yaml.safe_load((ROOT / 'config' / 'actuator.yaml').read_text())
+    plant['actuator']['ros__parameters']['mechanisms'] = CONCEALED
+    (tmp_path / 'plant.yaml').write_text(yaml.safe_dump(plant))
+    rths('sysid', 'bench', '--model', tmp_path / 'plant.yaml', '--protocol', 'multisine',
+         '--realizations', 2, '--periods', 2, '--sample-rate', 500, '--out', tmp_path / 'bench')
+    said = rths('diagnose', *sorted((tmp_path / 'bench').glob('multisine_r*.csv')),
+                '--model', ROOT / 'config' / 'actuator.yaml', '--out', tmp_path / 'diag',
+                '--candidates', *FRICTION_LAWS, '--no-plots')
+    assert 'stribeck_friction' in said or 'coulomb_friction' in said, said
+    feedforward = tmp_path / 'diag' / 'feedforward.yaml'
+    given = yaml.safe_load(feedforward.read_text())['actuator']['ros__parameters']
+    assert given['controller'] == {'model_feedforward': True, 'feedforward_model': 'given'}
+    before = force_j2(tmp_path, 'before')
+    after = force_j2(tmp_path, 'after', [feedforward])
+    assert after < 0.85 * before, (before, after)
