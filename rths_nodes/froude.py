@@ -5,6 +5,7 @@ Full-scale value = factor(quantity) × lab value.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -28,11 +29,11 @@ class FroudeScaling:
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f'Froude {name} must be a positive number, got {value}')
 
-    def factor(self, quantity: str) -> float:
-        """Full/lab ratio of a quantity (one of QUANTITIES)."""
+    @functools.cached_property
+    def _factors(self) -> dict[str, float]:
         lam = self.scale
         density = self.rho_full / self.rho_lab
-        factors = {
+        return {
             'length': lam,
             'time': math.sqrt(lam),
             'velocity': math.sqrt(lam),
@@ -44,8 +45,11 @@ class FroudeScaling:
             'mass': lam ** 3 * density,
             'stiffness': lam ** 2 * density,   # force / length
         }
+
+    def factor(self, quantity: str) -> float:
+        """Full/lab ratio of a quantity (one of QUANTITIES)."""
         try:
-            return factors[quantity]
+            return self._factors[quantity]
         except KeyError:
             raise ValueError(f'unknown Froude quantity {quantity!r}; known: {QUANTITIES}') from None
 

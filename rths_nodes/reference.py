@@ -103,8 +103,11 @@ class ReferenceSolution:
     def line_wrench(self, step: int, force_full: np.ndarray, angles: np.ndarray) -> LineWrench:
         """MoorDyn's full-scale force on the fairlead as a lab-scale wrench about G."""
         force = self.froude.to_lab(np.asarray(force_full, dtype=float), 'force')
-        arm = rotate(float(angles[0]), float(angles[1]), float(angles[2]), self.arm_g)
-        return LineWrench(step, np.concatenate([force, np.cross(arm, force)]))
+        a = rotate(float(angles[0]), float(angles[1]), float(angles[2]), self.arm_g)
+        return LineWrench(step, np.array([force[0], force[1], force[2],
+                                          a[1] * force[2] - a[2] * force[1],
+                                          a[2] * force[0] - a[0] * force[2],
+                                          a[0] * force[1] - a[1] * force[0]]))
 
     def run(self, progress=None) -> ReferenceResult:
         """Every step of the configured duration; `progress(step, total)` now and then."""
