@@ -1,0 +1,1 @@
+"""The body's hydrodynamics: the BEM database (Capytaine), the radiation memory (Cummins)."""
