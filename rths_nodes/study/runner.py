@@ -12,11 +12,14 @@ The output folder:
 Every worker runs one point at a time (one thread per worker process): numba's compiled
 kernels are called from one thread each and MoorDyn's C library is not thread-safe, so
 threads_per_worker=1 and processes=True.  A task holds its files' text, so a worker needs
-this package installed and nothing from the client's filesystem.  At most a few tasks per
-worker are in flight at once, so a 10,000-point study holds only those in the scheduler.
+this package installed and nothing from the client's filesystem; files shared by many
+points (the excitation table, a BEM database) are scattered to the cluster once and handed
+to each task by Dask.  At most a few tasks per worker are in flight at once, so a
+10,000-point study holds only those in the scheduler.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import os
@@ -34,6 +37,7 @@ log = logging.getLogger(__name__)
 POINTS_DIR, RECORDINGS_DIR, TABLE, MARKER = 'points', 'recordings', 'results.parquet', \
     'study.yaml'
 IN_FLIGHT_PER_WORKER = 2
+SHARED_FILE_BYTES = 16384        # files this large go to the cluster once, not in every task
 
 
 class ResultStore:
@@ -130,6 +134,23 @@ def run_serial(points: list[Point], store: ResultStore, outcome: Outcome,
             _record(point, run_point(point.task), store, outcome, bar)
 
 
+def _shipped(task: dict, client, shared: dict) -> dict:
+    """The task with each file of SHARED_FILE_BYTES or more replaced by a future of its
+    bytes, scattered to the cluster once per distinct content (Dask hands the bytes to the
+    worker in place of the future): a 0.5 MB database goes over the network once per
+    worker, not once per point."""
+    files = {}
+    for name, data in task['files'].items():
+        if len(data) < SHARED_FILE_BYTES:
+            files[name] = data
+            continue
+        digest = hashlib.sha256(data).hexdigest()
+        if digest not in shared:
+            shared[digest] = client.scatter(data, hash=False)
+        files[name] = shared[digest]
+    return {**task, 'files': files}
+
+
 def run_dask(points: list[Point], store: ResultStore, outcome: Outcome, client,
              progress: bool = False) -> None:
     """Every point on the cluster behind `client`, a bounded number in flight; a task whose
@@ -139,11 +160,12 @@ def run_dask(points: list[Point], store: ResultStore, outcome: Outcome, client,
     window = max(IN_FLIGHT_PER_WORKER * sum(client.nthreads().values()), 2)
     queue = list(reversed(points))
     by_future = {}
+    shared: dict[str, object] = {}      # sha-256 of a large file -> its future on the cluster
 
     def submit():
         point = queue.pop()
-        future = client.submit(run_point, point.task, key=f'rths-point-{point.key}',
-                               pure=False)
+        future = client.submit(run_point, _shipped(point.task, client, shared),
+                               key=f'rths-point-{point.key}', pure=False)
         by_future[future] = point
         return future
 
