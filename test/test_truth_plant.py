@@ -181,8 +181,8 @@ def test_bad_plant_refused():
 # --- the diagnosis, blind, on the independent plant's recordings --------------------------
 # Two 5 s periods on the fixed carriage (the last held out), Table-1 values moved ±15 %.
 # Goals (issue 9): a null ends `adequate` with the moved values as parameter changes; a strong
-# effect is named and modelled to the floor.  The one goal main does not meet yet is the
-# xfail test (RELAXED): the null read through the bare quantising encoder.
+# effect is named and modelled to the floor, also with the null read through the bare
+# quantising encoder.
 
 def _diagnose_independent(tmp_path, name, hidden, seed, jitter=2e-6):
     from rths_nodes.diagnosis.families import load_model
@@ -225,9 +225,8 @@ def test_bare_quantised_encoder_null_fits_to_the_floor(quantised_null):
     assert quantised_null[1] <= 1.1
 
 
-@pytest.mark.xfail(reason='RELAXED: with the bare quantising encoder this main names '
-                          'coulomb_friction and says unexplained (issue 9, point 6)',
-                   strict=False)
 def test_bare_quantised_encoder_null_is_adequate(quantised_null):
+    """Moved τ_c is re-estimated as a parameter (not a coulomb_friction mechanism), and θ at
+    its quantisation floor is at the floor although a quantiser's error is not white."""
     r = quantised_null[0]
     assert r['verdict'] == 'adequate' and r['findings'] == []

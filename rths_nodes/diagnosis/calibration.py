@@ -6,10 +6,13 @@ under `calibrate` are always re-estimated.  The others are re-estimated when the
 data determine them: from the Jacobian J of the normalised residual with respect to the
 relative parameter change x_i = p_i/|p_i,0| at the nominal, the covariance
 
-    C = s²·τ̄·(JᵀJ)⁻¹,   s² = max(1, RSS/(n − p)),   τ̄ = n / Σ_s n_s/τ_int,s
+    C = s²·τ̄·(JᵀJ)⁻¹,   s² = 1,   τ̄ = n / Σ_s n_s/τ_int,s
 
 (noise at the floor has unit variance in these units; τ̄ counts correlated samples once) gives
-the relative standard error RSE_i = √C_ii.  Parameters are dropped one at a time, the worst
+the relative standard error RSE_i = √C_ii the parameter would have if the model fitted to the
+floor.  (The standard errors reported after the fit use s² = max(1, RSS/(n − p)) at the fitted
+point instead; at the nominal, before re-estimation, the RSS is the very misfit that the
+re-estimation removes.)  Parameters are dropped one at a time, the worst
 first, until the rest are determined: a direction of JᵀJ with eigenvalue below
 COLLINEAR·λ_max drops the parameter that dominates it, else the parameter with the largest RSE
 if it exceeds RSE_MAX; reference quantities (a gain, a pulley radius) go first either way.
@@ -113,10 +116,12 @@ def jacobian(residual, x0: np.ndarray, steps: np.ndarray) -> tuple[np.ndarray, n
     return J, r0
 
 
-def covariance(J: np.ndarray, r: np.ndarray, tau: float) -> np.ndarray:
-    """s²·τ̄·(JᵀJ)⁻¹ (pseudo-inverse where singular) in the units of the columns of J."""
+def covariance(J: np.ndarray, r: np.ndarray | None, tau: float) -> np.ndarray:
+    """s²·τ̄·(JᵀJ)⁻¹ (pseudo-inverse where singular) in the units of the columns of J, with
+    s² = max(1, rᵀr/(n − p)) for residuals r normalised by the floor, or s² = 1 (the floor)
+    when r is None."""
     n, p = J.shape
-    s2 = max(1.0, float(r @ r) / max(n - p, 1))
+    s2 = 1.0 if r is None else max(1.0, float(r @ r) / max(n - p, 1))
     return s2 * tau * np.linalg.pinv(J.T @ J)
 
 
@@ -133,7 +138,11 @@ def select(J: np.ndarray, r: np.ndarray, names: list[str], tau: float,
         A = J[:, active].T @ J[:, active]
         d = 1.0 / np.sqrt(np.maximum(np.diag(A), 1e-300))
         w, V = np.linalg.eigh(A * d[:, None] * d[None, :])
-        C = covariance(J[:, active], r, tau)
+        # how well the data determine each parameter if the model fits to the floor: the
+        # residual at the nominal, before re-estimation, would count the very misfit the
+        # re-estimation removes (a moved τ_c looked unidentifiable and came back as a
+        # coulomb_friction "mechanism")
+        C = covariance(J[:, active], None, tau)
         rse = np.sqrt(np.maximum(np.diag(C), 0.0))
         drop, why = None, ''
         if w[0] < COLLINEAR * w[-1] and free:

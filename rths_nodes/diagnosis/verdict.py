@@ -14,6 +14,11 @@ Floor test, per output o over its held-out series (residual z = (measured − mo
   input        cross-correlation of z with the mean-removed input at lags −K … K, the largest
                |ρ̂| times √n_eff as a normal deviate, Bonferroni over the lags; passes if p ≥
                ALPHA_EACH or max |ρ̂| ≤ √TOLERANCE_SHARE.
+An output whose floor is its quantisation step (step/√12, an encoder read with no noise
+above its resolution) is at the floor when its level passes: the error of a quantiser that
+follows a slow signal is a sawtooth, correlated over many samples and with the input, so the
+whiteness and input tests have no noise model to compare with (they are reported, marked
+`quantisation_limited`).
 TOLERANCE_SHARE = 1 − 1/FLOOR_TOLERANCE²: a structured part that raises the RMS by no more
 than the level tolerance; both shares are taken against the floor's power (the residual's own
 share times its mean square), so a residual far below the floor passes.
@@ -95,9 +100,11 @@ def floor_test(series: dict, floors: dict, inputs: dict, outputs: list[str]) -> 
                  'passes': bool(p_white >= alpha or share * ms <= TOLERANCE_SHARE)}
         cross = {'max_abs_correlation': xmax, 'p': min(p_x, 1.0),
                  'passes': bool(p_x >= alpha or xmax * np.sqrt(ms) <= np.sqrt(TOLERANCE_SHARE))}
+        quantised = all(floors[k].method.startswith('quantisation') for k in keys)
+        structure = white['passes'] and cross['passes']
         result[out] = {'level': level, 'whiteness': white, 'input_correlation': cross,
-                       'at_floor': bool(level['passes'] and white['passes'] and
-                                        cross['passes'])}
+                       'quantisation_limited': quantised,
+                       'at_floor': bool(level['passes'] and (structure or quantised))}
     return {'outputs': result, 'alpha_each': alpha, 'floor_tolerance': FLOOR_TOLERANCE,
             'at_floor': bool(result) and all(r['at_floor'] for r in result.values())}
 
