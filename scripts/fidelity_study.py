@@ -2,7 +2,7 @@
 """What each part of the hybrid loop does to its accuracy: one engine run per variant of the
 default case, each against the same reference solution (rths reference), in one table.
 
-    .venv/bin/python scripts/fidelity_study.py [--duration 20] [--out runs/fidelity]
+    .venv/bin/python scripts/fidelity_study.py [--duration 20] [--out runs/fidelity] [--realtime]
 
 Variants switch one element of the loop off (or change it) at a time: the motion tracker's
 sensor noise and its filter (moving average + low-pass, a delay of about 10 ms), the host
@@ -14,11 +14,14 @@ settings of config/compensated.yaml. Columns: force tracking (true line
 force against the command, J1 [ms], J2 [%]) and the run against the reference (heave J2,
 tension J2 [%], and the difference of the tension's significant value 4σ [%]). Then the
 default and the compensated loop in a severe sea (Hs 2 m). About 1 s of CPU per 10 s of lab
-time per row.
+time per row.  With --realtime, the default and the lab settings again as the composed graph
+paced at 2 ms of wall time (`rths_launch.sh --composed --mode realtime`), where the host
+latency is what the machine gives, with the late steps and overruns it counted.
 """
 from __future__ import annotations
 
 import argparse
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -108,10 +111,36 @@ def study(sea: dict, names, out: Path, duration: float, tag: str) -> None:
               f'{ref["tension_full"]["significant_difference_percent"]:>+12.2f}', flush=True)
 
 
+def realtime(names, out: Path, duration: float) -> None:
+    """The variants `names` as the composed graph in real time, against the default sea's
+    reference (written by `study` first)."""
+    print(f'{"variant":<30} {"force J1 ms":>11} {"force J2 %":>10} {"heave J2 %":>10} '
+          f'{"tension J2 %":>12} {"late steps":>10} {"overruns":>8}')
+    for i, name in enumerate(names):
+        layer = out / f'realtime{i}.yaml'
+        overrides = {'clock': {'duration': duration}, **VARIANTS[name]}
+        layer.write_text(load_config(overrides=overrides).to_yaml())
+        path = out / f'realtime{i}.mcap'
+        done = subprocess.run(['bash', str(PROJECT_ROOT / 'scripts' / 'rths_launch.sh'),
+                               '--composed', '--mode', 'realtime', '--config', str(layer),
+                               '--out', str(path), '--force'], capture_output=True, text=True)
+        if done.returncode != 0:
+            print(f'{name:<30} failed: {done.stderr.strip().splitlines()[-1:]}', flush=True)
+            continue
+        r = accuracy(path, out / 'reference.mcap')
+        force, ref, host = r['force_tracking']['true'], r['against_reference'], r['host']
+        print(f'{name:<30} {force["j1_delay_ms"]:>11.2f} {force["j2_nrms_percent"]:>10.2f} '
+              f'{ref["heave"]["j2_nrms_percent"]:>10.2f} '
+              f'{ref["tension_full"]["j2_nrms_percent"]:>12.2f} '
+              f'{host.get("host_late_steps", 0):>10d} {host.get("overruns", 0):>8d}', flush=True)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=20.0, help='lab time per run [s]')
     parser.add_argument('--out', default='runs/fidelity', help='folder for the recordings')
+    parser.add_argument('--realtime', action='store_true',
+                        help='also run the default and the lab settings in real time')
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -120,6 +149,9 @@ def main(argv=None) -> int:
     study({}, list(VARIANTS), out, args.duration, '')
     print('\nSea Hs 2 m, Tp 8 s:')
     study(SEVERE_SEA, SEVERE_VARIANTS, out, args.duration, '_severe')
+    if args.realtime:
+        print('\nReal time (composed graph, 2 ms slots; Hs 1 m):')
+        realtime(('default', 'lab settings'), out, args.duration)
     print(f'({len(VARIANTS) + len(SEVERE_VARIANTS)} runs of {args.duration:g} s in '
           f'{time.perf_counter() - start:.0f} s)')
     return 0
