@@ -129,9 +129,12 @@ def select(J: np.ndarray, r: np.ndarray, names: list[str], tau: float,
            forced: list[str]) -> Identifiability:
     """Drop the parameters the data do not determine (see the module text).  J's columns are
     the derivatives with respect to the relative changes of `names`."""
-    active = [i for i, n in enumerate(names) if np.any(J[:, i]) or n in forced]
+    finite = np.all(np.isfinite(J), axis=0)
+    active = [i for i, n in enumerate(names)
+              if finite[i] and (np.any(J[:, i]) or n in forced)]
     table = {n: {'identifiable': False, 'relative_standard_error': float('inf'),
-                 'why': 'the recordings do not depend on it'}
+                 'why': ('the recordings do not depend on it' if finite[i] else
+                         'the model gives no finite output when it moves')}
              for i, n in enumerate(names) if i not in active}
     while active:
         free = [i for i in active if names[i] not in forced]
