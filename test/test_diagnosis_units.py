@@ -257,15 +257,18 @@ def test_cli_end_to_end_and_improved_model_is_adequate(tmp_path, capsys, monkeyp
 
 def test_a_parameter_whose_model_output_is_not_finite_is_not_re_estimated():
     """A perturbed parameter that makes the simulation blow up (NaN in its Jacobian column)
-    is reported as not identifiable, and the others are judged without it (no NaN warning)."""
+    (NaN, or entries whose JᵀJ overflows) is reported as not identifiable, and the others are
+    judged without it (no RuntimeWarning)."""
     import warnings
 
     from rths_nodes.diagnosis.calibration import select
     rng = np.random.default_rng(0)
     J = rng.standard_normal((400, 3)) * 10.0
     J[5, 1] = np.nan
+    J[7, 2] = 1e200                 # finite, but JᵀJ would overflow
     with warnings.catch_warnings():
         warnings.simplefilter('error')
         chosen = select(J, np.zeros(400), ['a', 'b', 'c'], 1.0, [])
-    assert chosen.chosen == ['a', 'c']
+    assert chosen.chosen == ['a']
     assert 'no finite output' in chosen.table['b']['why']
+    assert 'no finite output' in chosen.table['c']['why']

@@ -35,6 +35,7 @@ from rths_nodes.diagnosis.mechanisms import ParameterSpec
 logger = logging.getLogger(__name__)
 
 RSE_MAX = 0.1          # relative standard error above which a parameter is not re-estimated
+DIVERGED = 1e100      # a Jacobian entry beyond this: the perturbed model diverged
 COLLINEAR = 1e-8       # eigenvalue ratio of the scaled JᵀJ below which a direction is lost
 RANGE = 10.0           # re-estimated within p_0/RANGE … p_0·RANGE
 MOVED_SIGMAS = 3.0     # a change larger than this many standard errors is reported
@@ -129,7 +130,8 @@ def select(J: np.ndarray, r: np.ndarray, names: list[str], tau: float,
            forced: list[str]) -> Identifiability:
     """Drop the parameters the data do not determine (see the module text).  J's columns are
     the derivatives with respect to the relative changes of `names`."""
-    finite = np.all(np.isfinite(J), axis=0)
+    with np.errstate(invalid='ignore'):     # a diverged column: inf or beyond JᵀJ's range
+        finite = np.all(np.isfinite(J), axis=0) & (np.max(np.abs(J), axis=0) < DIVERGED)
     active = [i for i, n in enumerate(names)
               if finite[i] and (np.any(J[:, i]) or n in forced)]
     table = {n: {'identifiable': False, 'relative_standard_error': float('inf'),
