@@ -256,8 +256,8 @@ def test_cli_end_to_end_and_improved_model_is_adequate(tmp_path, capsys, monkeyp
 
 
 def test_a_parameter_whose_model_output_is_not_finite_is_not_re_estimated():
-    """A perturbed parameter that makes the simulation blow up (NaN in its Jacobian column)
-    (NaN, or entries whose JᵀJ overflows) is reported as not identifiable, and the others are
+    """A perturbed parameter that makes the simulation blow up (NaN in its Jacobian column,
+    or entries whose JᵀJ overflows) is reported as not identifiable, and the others are
     judged without it (no RuntimeWarning)."""
     import warnings
 
