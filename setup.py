@@ -12,7 +12,8 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config',
-         glob('config/*.yaml') + glob('config/*.txt') + glob('config/*.csv')),
+         glob('config/*.yaml') + glob('config/*.txt') + glob('config/*.csv')
+         + glob('config/*.nc')),
     ],
     package_data={package_name: ['diagnosis/models/*.yaml']},
     install_requires=['setuptools'],

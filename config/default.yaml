@@ -65,14 +65,39 @@ wec_body:
       -73.1107, 0.0, 0.0, 0.0, 17.5449, 0.0,
       0.0, 0.0, 0.0, 0.0, 0.0, 5.0]
     heave_drag_coefficient: 0.5  # quadratic heave drag, flat-bottomed cylinder [-]
+    # Radiation: constant = A, B above at reference_frequency (the default, as every recording
+    # so far); state_space / convolution = Cummins' equation with A_inf and the memory kernel
+    # K(t) = (2/pi) int B(w) cos(wt) dw from the BEM database (docs/body_hydrodynamics.md).
+    radiation: constant          # constant | state_space | convolution
+    hydro_database: cylinder.nc  # Capytaine NetCDF, scripts/hydro_database.py (6 DOF, A_inf)
+    radiation_kernel_length: 10.0  # K(t) kept up to this lag [s] (|K| < 0.15 % of its peak)
+    radiation_fit_tolerance: 0.01  # state space: normalised RMS kernel error per entry,
+                                 # and the passivity margin allowed [-]
+    viscous:                     # WEC-Sim's viscDrag and linearDamping, per DOF surge..yaw
+      drag_coefficient: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]     # C_d [-] (heave's flat bottom: above)
+      characteristic_area: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # A [m^2; m^5 for rotations]
+      linear_damping:              # 6x6, row by row [N s/m, N s, N m s]
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+      relative_velocity: false   # drag on body velocity minus the undisturbed flow's
+      flow_depth: -0.3141        # where the flow velocity is taken: centre of buoyancy [m]
     excitation_file: cylinder_excitation.csv  # Capytaine excitation per unit amplitude
     waves:
-      spectrum: jonswap          # jonswap | regular | calm
+      # jonswap | pierson_moskowitz (IEC TS 62600-2, from Hs and Tp) | regular (H = Hs, T = Tp)
+      # | elevation_file (a record t [s], eta [m], WEC-Sim's etaImport) | calm
+      spectrum: jonswap
+      discretisation: equal_spacing  # equal_spacing (jittered in each bin) | equal_energy
+      scale: lab                 # lab | full: the wave numbers below are full scale (Froude)
+      elevation_file: ''         # CSV with columns time, elevation; absolute or in config/
       significant_height: 0.0833 # Hs [m] (1.0 m full scale; at 2 m this body pitches > 30 deg)
       peak_period: 2.309         # Tp [s] (8.0 s full scale)
       gamma: 3.3                 # JONSWAP peak enhancement [-]
-      components: 200            # [-], equal-energy-free: equally spaced, random phases
-      min_frequency: 1.0         # [rad/s]
+      components: 200            # [-], random phases (seed), spaced as discretisation says
+      min_frequency: 1.0         # [rad/s] (full scale if scale: full)
       max_frequency: 10.0        # [rad/s]
       ramp_time: 5.0             # cosine ramp of the wave excitation [s]
     sensor:

@@ -1,10 +1,25 @@
 """WEC body proxy: the lab-scale Sub-WEC in the flume, with its motion tracking.
 
 Linear 6-DOF rigid body about the waterline reference point O (DOFs surge, sway, heave [m];
-roll, pitch, yaw [rad]), frequency-independent hydrodynamics (Cummins' equation with the
-radiation kernel replaced by A(ω_ref), B(ω_ref)):
+roll, pitch, yaw [rad]), Cummins' equation with the radiation as `wec_body.radiation` says:
 
-    (M_rb + A) ẍ = F_exc(t) − B ẋ − C x − F_drag(ż) + F_buoy + W_line
+    constant:     (M_rb + A(ω_ref)) ẍ = F_exc − B(ω_ref) ẋ − C x + F_visc + F_buoy + W_line
+    state_space,  (M_rb + A∞) ẍ = F_exc − ∫₀ᵗ K(t − τ) ẋ(τ) dτ − C x + F_visc + F_buoy + W_line
+    convolution:
+
+K(t) from the BEM database's B(ω) (rths_nodes/hydro/radiation.py): state_space integrates the
+fitted realisation ż = A_r z + B_r ẋ, F_rad = C_r z inside the same RK4 stages as the body
+(z is part of the RK4 state); convolution evaluates the integral directly at every RK4 stage
+by the trapezoidal rule over the velocity history at the steps and, over the part of the
+step the stage has advanced, the stage's own velocity (K tabulated at half steps).
+W_line, given about G, is moved to O with G where the body's attitude puts it (the memory
+models and any run with per-DOF drag; the `constant` default keeps the fixed G of every
+recording so far, which drops the pretension's pitch and roll stiffness T0·|z_G| = 115 N m/rad:
+docs/body_hydrodynamics.md).
+F_visc = −B_lin ẋ − ½ρ C_d A |u_r| u_r per DOF (WEC-Sim's linearDamping and viscDrag), u_r
+the body's velocity, or relative to the undisturbed flow at the body (deep-water orbital
+velocity at `viscous.flow_depth`) if `viscous.relative_velocity`; the heave drag of the flat
+bottom, ½ρ C_d,heave πR² |ż|ż, adds to heave as before.
 
 M_rb is the rigid-body mass matrix about O with the centre of gravity at z_G; C the
 hydrostatic and gravitational restoring matrix computed from the cylinder's geometry;
@@ -18,14 +33,19 @@ average and low-pass filter.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from numba import njit
 
+from .config import CONFIG_DIR
 from .filters import TrackingFilter, track
-from .rigid_body import point_kinematics
+from .froude import FroudeScaling
+from .hydro import database as hydro_database
+from .hydro import radiation
+from .rigid_body import point_kinematics, rotate
 from .timing import NS_PER_S, Schedule
-from .waves import ExcitationTable, WaveComponents, WaveExcitation
+from .waves import ExcitationTable, WaveExcitation, sea_from_params
 
 
 @dataclass(frozen=True)
@@ -148,6 +168,166 @@ def _rk4(dt, x, v, line_wrench_g, cg, f_start, f_mid, f_end, inv_mass, damping, 
             v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4))
 
 
+@njit(cache=True)
+def _flow_block(t0, dt_half, n, omega, phase, amplitude, decay, ramp_time):
+    """Undisturbed flow velocity at the body (n, 6) [m/s] at t0 + j·dt_half [s]: the
+    deep-water orbital velocity of η = Σ a cos(ωt + φ) (waves along +x) at the depth where
+    decay = e^{kz}: surge u = Σ aω e^{kz} cos(·), heave w = −Σ aω e^{kz} sin(·); zero in
+    the other DOFs."""
+    flow = np.zeros((n, 6))
+    for j in range(n):
+        t = t0 + j * dt_half
+        ramp = 1.0
+        if ramp_time > 0.0 and t < ramp_time:
+            ramp = 0.5 * (1.0 - np.cos(np.pi * t / ramp_time))
+        for i in range(omega.shape[0]):
+            arg = omega[i] * t + phase[i]
+            speed = amplitude[i] * omega[i] * decay[i] * ramp
+            flow[j, 0] += speed * np.cos(arg)
+            flow[j, 2] -= speed * np.sin(arg)
+    return flow
+
+
+@njit(cache=True)
+def _memory_acceleration(f_exc, x, v, f_rad, u_flow, w_o, inv_mass, damping, stiffness,
+                         net_buoyancy, quadratic):
+    """(M + A∞)⁻¹ [F_exc − F_rad − B_lin v − C x + W − quadratic |v − u|(v − u)] + buoyancy."""
+    force = f_exc - f_rad - damping @ v - stiffness @ x + w_o
+    force[2] += net_buoyancy
+    for d in range(6):
+        u = v[d] - u_flow[d]
+        force[d] -= quadratic[d] * abs(u) * u
+    return inv_mass @ force
+
+
+@njit(cache=True)
+def _line_about_o(w, cg, x):
+    """The line wrench about G moved to O with G where the body's attitude x[3:6] puts it
+    (the actuator's moment arm rotates with the body, so must G's: with a fixed G the
+    pretension's pitch stiffness T0·|z_G| = 115 N m/rad is lost)."""
+    return _wrench_about_o(w, rotate(x[3], x[4], x[5], cg))
+
+
+@njit(cache=True)
+def _rk4_state_space(dt, x, v, z, line_wrench_g, cg, f_start, f_mid, f_end, u_start, u_mid,
+                     u_end, inv_mass, damping, stiffness, net_buoyancy, quadratic, a_r, b_r,
+                     c_r):
+    """One RK4 step of body and radiation states together (ż = A_r z + B_r v)."""
+    a1 = _memory_acceleration(f_start, x, v, c_r @ z, u_start, _line_about_o(line_wrench_g, cg, x),
+                              inv_mass, damping, stiffness, net_buoyancy, quadratic)
+    k1 = a_r @ z + b_r @ v
+    x2, v2, z2 = x + 0.5 * dt * v, v + 0.5 * dt * a1, z + 0.5 * dt * k1
+    a2 = _memory_acceleration(f_mid, x2, v2, c_r @ z2, u_mid, _line_about_o(line_wrench_g, cg, x2),
+                              inv_mass, damping, stiffness, net_buoyancy, quadratic)
+    k2 = a_r @ z2 + b_r @ v2
+    x3, v3, z3 = x + 0.5 * dt * v2, v + 0.5 * dt * a2, z + 0.5 * dt * k2
+    a3 = _memory_acceleration(f_mid, x3, v3, c_r @ z3, u_mid, _line_about_o(line_wrench_g, cg, x3),
+                              inv_mass, damping, stiffness, net_buoyancy, quadratic)
+    k3 = a_r @ z3 + b_r @ v3
+    x4, v4, z4 = x + dt * v3, v + dt * a3, z + dt * k3
+    a4 = _memory_acceleration(f_end, x4, v4, c_r @ z4, u_end, _line_about_o(line_wrench_g, cg, x4),
+                              inv_mass, damping, stiffness, net_buoyancy, quadratic)
+    k4 = a_r @ z4 + b_r @ v4
+    return (x + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4),
+            v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+            z + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+
+
+@njit(cache=True)
+def _convolution_past(dt, history, head, count, kvals, pi, pj, length, c):
+    """dt · trapezoid of K(t_n + c·dt/2 − t_m) v_m over the stored steps m ≤ n
+    (history[:, head] = v_n, older ones behind it in the ring; count samples stored, at most
+    length + 1).  The oldest sample's weight is ½ only if it is the start of the run."""
+    f = np.zeros(6)
+    if count < 2:
+        return f
+    size = history.shape[1]
+    oldest = head - count + 1
+    if oldest < 0:
+        oldest += size
+    for p in range(pi.shape[0]):
+        k = kvals[c, p]
+        v = history[pj[p]]
+        acc = 0.0
+        first = min(count, head + 1)           # lags 0 .. head without wrapping
+        for lag in range(first):
+            acc += k[lag] * v[head - lag]
+        for lag in range(first, count):
+            acc += k[lag] * v[head - lag + size]
+        acc -= 0.5 * k[0] * v[head]
+        if count <= length:
+            acc -= 0.5 * k[count - 1] * v[oldest]
+        f[pi[p]] += acc
+    return f * dt
+
+
+@njit(cache=True)
+def _convolution_stage(dt, past, v_n, v_stage, kvals, pi, pj, c):
+    """The radiation force at t_n + c·dt/2 with the stage velocity v_stage: the past plus
+    the trapezoid over [t_n, t_n + c·dt/2]."""
+    f = past.copy()
+    if c > 0:
+        width = 0.25 * c * dt
+        for p in range(pi.shape[0]):
+            f[pi[p]] += width * (kvals[c, p, 0] * v_n[pj[p]] + kvals[0, p, 0] * v_stage[pj[p]])
+    return f
+
+
+@njit(cache=True)
+def _rk4_convolution(dt, x, v, line_wrench_g, cg, f_start, f_mid, f_end, u_start, u_mid,
+                     u_end, inv_mass, damping, stiffness, net_buoyancy, quadratic, history,
+                     head, count, kvals, pi, pj, length):
+    """One RK4 step with the radiation force as the direct convolution at every stage."""
+    p0 = _convolution_past(dt, history, head, count, kvals, pi, pj, length, 0)
+    p1 = _convolution_past(dt, history, head, count, kvals, pi, pj, length, 1)
+    p2 = _convolution_past(dt, history, head, count, kvals, pi, pj, length, 2)
+    a1 = _memory_acceleration(f_start, x, v, p0, u_start, _line_about_o(line_wrench_g, cg, x),
+                              inv_mass, damping, stiffness, net_buoyancy, quadratic)
+    x2, v2 = x + 0.5 * dt * v, v + 0.5 * dt * a1
+    a2 = _memory_acceleration(f_mid, x2, v2, _convolution_stage(dt, p1, v, v2, kvals, pi, pj, 1),
+                              u_mid, _line_about_o(line_wrench_g, cg, x2), inv_mass, damping,
+                              stiffness, net_buoyancy, quadratic)
+    x3, v3 = x + 0.5 * dt * v2, v + 0.5 * dt * a2
+    a3 = _memory_acceleration(f_mid, x3, v3, _convolution_stage(dt, p1, v, v3, kvals, pi, pj, 1),
+                              u_mid, _line_about_o(line_wrench_g, cg, x3), inv_mass, damping,
+                              stiffness, net_buoyancy, quadratic)
+    x4, v4 = x + dt * v3, v + dt * a3
+    a4 = _memory_acceleration(f_end, x4, v4, _convolution_stage(dt, p2, v, v4, kvals, pi, pj, 2),
+                              u_end, _line_about_o(line_wrench_g, cg, x4), inv_mass, damping,
+                              stiffness, net_buoyancy, quadratic)
+    return (x + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4),
+            v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4))
+
+
+_FITS: dict = {}
+
+
+def _config_file(value: str) -> Path:
+    """A file a body parameter names: absolute, or relative to config/."""
+    path = Path(value)
+    return path if path.is_absolute() else CONFIG_DIR / path
+
+
+def radiation_model(path, mode: str, dt: float, kernel_length: float, tolerance: float):
+    """(database, state-space realisation or convolution kernel) for a database file, cached
+    per process (a node's warm-up and its run fit once)."""
+    path = Path(path)
+    key = (str(path.resolve()), path.stat().st_mtime_ns, mode, dt, kernel_length, tolerance)
+    if key not in _FITS:
+        db = hydro_database.read(path)
+        if db.added_mass_inf is None:
+            raise ValueError(f'{path}: no infinite-frequency added mass (added_mass_inf); '
+                             'regenerate it with scripts/hydro_database.py')
+        if mode == 'state_space':
+            memory = radiation.fit_state_space(db.omega, db.radiation_damping,
+                                               tolerance=tolerance, t_end=kernel_length, dt=dt)
+        else:
+            memory = radiation.convolution_kernel(db.omega, db.radiation_damping, dt,
+                                                  kernel_length)
+        _FITS[key] = (db, memory)
+    return _FITS[key]
+
+
 class WecBody:
     """The numerical core of the `wec_body` node (no ROS)."""
 
@@ -160,30 +340,48 @@ class WecBody:
         self.centre_of_gravity = np.array([0.0, 0.0, self.z_g])
         self.fairlead = np.array(params['fairlead'])
         inertia = np.array(params['inertia'])
-        added = np.array(params['added_mass']).reshape(6, 6)
-        damping = np.array(params['radiation_damping']).reshape(6, 6)
-        self.total_mass = rigid_body_mass(self.mass, self.z_g, inertia) + 0.5 * (added + added.T)
-        self.inverse_mass = np.linalg.inv(self.total_mass)
-        self.damping = 0.5 * (damping + damping.T)
+        self.rigid_mass = rigid_body_mass(self.mass, self.z_g, inertia)
+        self.radiation = params['radiation']
         self.stiffness = hydrostatic_stiffness(rho, g, params['radius'], params['draft'],
                                                params['displaced_volume'], self.mass, self.z_g)
         self.net_buoyancy = rho * g * params['displaced_volume'] - self.mass * g   # [N]
         self.drag = 0.5 * rho * params['heave_drag_coefficient'] * np.pi * params['radius'] ** 2
+        # WEC-Sim's viscDrag (½ρ C_d A per DOF) and linearDamping (6×6)
+        self.quadratic = 0.5 * rho * np.array(params['viscous.drag_coefficient']) \
+            * np.array(params['viscous.characteristic_area'])
+        self.quadratic[2] += self.drag
+        self.linear_damping = np.array(params['viscous.linear_damping']).reshape(6, 6)
+        self.relative_velocity = params['viscous.relative_velocity']
+        self.database = None
+        if self.radiation == 'constant':
+            added = np.array(params['added_mass']).reshape(6, 6)
+            damping = np.array(params['radiation_damping']).reshape(6, 6)
+            self.total_mass = self.rigid_mass + 0.5 * (added + added.T)
+            self.damping = 0.5 * (damping + damping.T) + self.linear_damping
+        else:
+            path = _config_file(params['hydro_database'])
+            self.database, self.memory = radiation_model(
+                path, self.radiation, self.dt, params['radiation_kernel_length'],
+                params['radiation_fit_tolerance'])
+            a_inf = self.database.added_mass_inf
+            self.total_mass = self.rigid_mass + 0.5 * (a_inf + a_inf.T)
+            self.damping = self.linear_damping.copy()
+        self.inverse_mass = np.linalg.inv(self.total_mass)
+        # the original kernel (today's behaviour, bit for bit) unless something needs more
+        self._legacy = (self.radiation == 'constant' and not self.relative_velocity
+                        and not np.any(np.array(params['viscous.drag_coefficient'])
+                                       * np.array(params['viscous.characteristic_area'])))
 
         seeds = np.random.SeedSequence(params['seed']).spawn(2)
         wave_rng, self.noise_rng = (np.random.Generator(np.random.PCG64(s)) for s in seeds)
-        spectrum = params['waves.spectrum']
-        if spectrum == 'jonswap':
-            sea = WaveComponents.irregular(
-                params['waves.significant_height'], params['waves.peak_period'],
-                params['waves.gamma'], params['waves.components'],
-                params['waves.min_frequency'], params['waves.max_frequency'], wave_rng)
-        elif spectrum == 'regular':
-            sea = WaveComponents.regular(params['waves.significant_height'],
-                                         params['waves.peak_period'])
-        else:
-            sea = WaveComponents.calm()
+        if params['waves.spectrum'] == 'elevation_file':
+            params = {**params,
+                      'waves.elevation_file': str(_config_file(params['waves.elevation_file']))}
+        sea = sea_from_params(params, wave_rng, FroudeScaling(params['scale'], params['rho_full'],
+                                                              params['rho_lab']))
         self.excitation = WaveExcitation(sea, excitation_table, params['waves.ramp_time'])
+        k = sea.omega ** 2 / g                              # deep water
+        self._flow_decay = np.exp(k * params['viscous.flow_depth'])
         self.noise_sigma = np.array([params['sensor.position_noise']] * 3
                                     + [params['sensor.angle_noise']] * 3
                                     + [params['sensor.velocity_noise']] * 3
@@ -192,16 +390,26 @@ class WecBody:
         self.x = np.zeros(6)
         self.x[2] = params['initial_heave']
         self.v = np.zeros(6)
+        if self.radiation == 'state_space':
+            self.z = np.zeros(self.memory.order)
+        elif self.radiation == 'convolution':
+            self.history = np.zeros((6, self.memory.length + 1))   # ring of ẋ at the steps
+            self._head = 0
+            self._count = 1                   # v_0 stored
+            self.history[:, 0] = self.v
         self.filter = TrackingFilter(params['sensor.moving_average_window'],
                                      params['sensor.lowpass_cutoff'], self.dt,
                                      np.concatenate([self.x, self.v]))
         self.last_step: int | None = None
         self._block_index = -1                  # which block of wave excitation is cached
-        self._wave_force = self._wave_elevation = None
+        self._wave_force = self._wave_elevation = self._flow = None
 
     @classmethod
     def from_config(cls, config) -> 'WecBody':
         params = config.node('wec_body')
+        for key in ('hydro_database', 'waves.elevation_file'):
+            if params[key]:
+                params[key] = str(config.resolve_path(params[key]))
         table = ExcitationTable.from_csv(config.resolve_path(params['excitation_file']))
         return cls(params, config.schedule(), table)
 
@@ -218,10 +426,17 @@ class WecBody:
         if block != self._block_index:
             e = self.excitation
             first = block * EXCITATION_BLOCK
+            t0 = (first * self.schedule.dt_con_ns) / (2 * NS_PER_S)
+            dt_half = self.schedule.dt_con_ns / (2 * NS_PER_S)
             self._wave_force, self._wave_elevation = _wave_block(
-                (first * self.schedule.dt_con_ns) / (2 * NS_PER_S),
-                self.schedule.dt_con_ns / (2 * NS_PER_S), EXCITATION_BLOCK + 3, e.sea.omega,
-                e.sea.phase, e.sea.amplitude, e.re, e.im, e.ramp_time)
+                t0, dt_half, EXCITATION_BLOCK + 3, e.sea.omega, e.sea.phase, e.sea.amplitude,
+                e.re, e.im, e.ramp_time)
+            if self.relative_velocity:
+                self._flow = _flow_block(t0, dt_half, EXCITATION_BLOCK + 3, e.sea.omega,
+                                         e.sea.phase, e.sea.amplitude, self._flow_decay,
+                                         e.ramp_time)
+            else:
+                self._flow = np.zeros((EXCITATION_BLOCK + 3, 6))
             self._block_index = block
         return half_step - block * EXCITATION_BLOCK
 
@@ -229,10 +444,44 @@ class WecBody:
         """Integrate one Δt_con from step k−1 to step k with the line wrench about G held."""
         row = self._wave(2 * (step - 1))
         f = self._wave_force
-        self.x, self.v = _rk4(self.dt, self.x, self.v, np.asarray(line_wrench_g, dtype=float),
-                              self.centre_of_gravity, f[row], f[row + 1], f[row + 2],
-                              self.inverse_mass, self.damping, self.stiffness,
-                              self.net_buoyancy, self.drag)
+        w = np.asarray(line_wrench_g, dtype=float)
+        if self._legacy:
+            self.x, self.v = _rk4(self.dt, self.x, self.v, w, self.centre_of_gravity, f[row],
+                                  f[row + 1], f[row + 2], self.inverse_mass, self.damping,
+                                  self.stiffness, self.net_buoyancy, self.drag)
+            return
+        u = self._flow
+        common = (w, self.centre_of_gravity, f[row], f[row + 1], f[row + 2], u[row], u[row + 1],
+                  u[row + 2], self.inverse_mass, self.damping, self.stiffness,
+                  self.net_buoyancy, self.quadratic)
+        if self.radiation == 'state_space':
+            m = self.memory
+            self.x, self.v, self.z = _rk4_state_space(self.dt, self.x, self.v, self.z, *common,
+                                                      m.a, m.b, m.c)
+        elif self.radiation == 'convolution':
+            k = self.memory
+            self.x, self.v = _rk4_convolution(self.dt, self.x, self.v, *common, self.history,
+                                              self._head, self._count, k.values, k.i, k.j,
+                                              k.length)
+            self._head = (self._head + 1) % self.history.shape[1]
+            self.history[:, self._head] = self.v
+            self._count = min(self._count + 1, self.history.shape[1])
+        else:
+            z = np.zeros(0)
+            self.x, self.v, _ = _rk4_state_space(self.dt, self.x, self.v, z, *common,
+                                                 np.zeros((0, 0)), np.zeros((0, 6)),
+                                                 np.zeros((6, 0)))
+
+    def radiation_force(self) -> np.ndarray:
+        """The radiation memory force ∫K(t − τ)ẋ(τ)dτ at the current state [N, N m] (for
+        constant coefficients B(ω_ref) ẋ), the force the body's equation subtracts."""
+        if self.radiation == 'state_space':
+            return self.memory.c @ self.z
+        if self.radiation == 'convolution':
+            k = self.memory
+            return _convolution_past(self.dt, self.history, self._head, self._count, k.values,
+                                     k.i, k.j, k.length, 0)
+        return (self.damping - self.linear_damping) @ self.v
 
     def step(self, step: int, line_wrench_g: np.ndarray | None) -> BodyOutput:
         """Produce the state of step k.  For k > 0 the body first advances from t_{k−1} with

@@ -25,6 +25,8 @@ import yaml
 
 from .froude import FroudeScaling
 from .timing import Schedule
+from .waves import DISCRETISATIONS as WAVE_DISCRETISATIONS
+from .waves import SPECTRA as WAVE_SPECTRA
 
 GLOBAL = '/**'
 NODES = ('clock', 'wec_body', 'rate_transition', 'mooring', 'actuator', 'recorder')
@@ -83,6 +85,9 @@ def _int(unit, check=None, requirement=''):
     return Spec('int', unit, check, requirement)
 
 
+# how the body radiates (body.py): Cummins' memory as a fitted state space or the direct
+# convolution, or the coefficients at one frequency
+RADIATION_MODELS = ('constant', 'state_space', 'convolution')
 # real time: what the force command does while the host's answer is late (rate_transition)
 LATE_HOST_POLICIES = ('predict', 'hold', 'wait')
 
@@ -122,9 +127,27 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'radiation_damping': Spec('matrix', 'N s/m, N s, N m s', None, '', (6, 6)),
         'reference_frequency': _pos('rad/s'),
         'heave_drag_coefficient': _nonneg('-'),
+        'radiation': Spec('str', '-', lambda v: v in RADIATION_MODELS,
+                          'must be ' + ', '.join(repr(m) for m in RADIATION_MODELS)),
+        'hydro_database': Spec('str', '-', None, ''),
+        'radiation_kernel_length': _pos('s'),
+        'radiation_fit_tolerance': Spec('float', '-', lambda v: 0 < v < 0.5,
+                                        'must be between 0 and 0.5'),
+        'viscous.drag_coefficient': Spec('vector', '-', lambda v: all(x >= 0 for x in v),
+                                         'all six must be >= 0', (6,)),
+        'viscous.characteristic_area': Spec('vector', 'm^2, m^2, m^2, m^5, m^5, m^5',
+                                            lambda v: all(x >= 0 for x in v),
+                                            'all six must be >= 0', (6,)),
+        'viscous.linear_damping': Spec('matrix', 'N s/m, N s, N m s', None, '', (6, 6)),
+        'viscous.relative_velocity': Spec('bool', '-'),
+        'viscous.flow_depth': _f('m', lambda v: v <= 0, 'must be at or below the waterline (<= 0)'),
         'excitation_file': Spec('str', '-', None, ''),
-        'waves.spectrum': Spec('str', '-', lambda v: v in ('jonswap', 'regular', 'calm'),
-                               "must be 'jonswap', 'regular' or 'calm'"),
+        'waves.spectrum': Spec('str', '-', lambda v: v in WAVE_SPECTRA,
+                               'must be ' + ', '.join(repr(m) for m in WAVE_SPECTRA)),
+        'waves.discretisation': Spec('str', '-', lambda v: v in WAVE_DISCRETISATIONS,
+                                     'must be ' + ', '.join(repr(m) for m in WAVE_DISCRETISATIONS)),
+        'waves.scale': Spec('str', '-', lambda v: v in ('lab', 'full'), "must be 'lab' or 'full'"),
+        'waves.elevation_file': Spec('str', 'path'),
         'waves.significant_height': _nonneg('m'),
         'waves.peak_period': _pos('s'),
         'waves.gamma': Spec('float', '-', lambda v: v >= 1.0, 'must be >= 1'),
@@ -389,7 +412,7 @@ def load_config(paths: list[str | os.PathLike] | None = None,
     return config
 
 
-FILE_KEYS = {'wec_body': ('excitation_file',), 'mooring': ('input_file',)}
+FILE_KEYS = {'wec_body': ('excitation_file', 'hydro_database'), 'mooring': ('input_file',)}
 
 
 def check_node_files(config: RunConfig, node: str, where: str) -> None:
@@ -417,6 +440,12 @@ def check_consistency(config: RunConfig, where: str) -> None:
     if body['waves.min_frequency'] >= body['waves.max_frequency']:
         raise ConfigError(f'{where}: wec_body.waves.min_frequency must be below '
                           'wec_body.waves.max_frequency')
+    if body['waves.spectrum'] == 'elevation_file' and not (
+            config.resolve_path(body['waves.elevation_file']).is_file()
+            and body['waves.elevation_file']):
+        raise ConfigError(f'{where}: wec_body.waves.elevation_file = '
+                          f'{body["waves.elevation_file"]!r}: no such file (waves.spectrum is '
+                          "'elevation_file')")
     for node in ('wec_body', 'mooring'):
         check_node_files(config, node, where)
     participants = g['participants']

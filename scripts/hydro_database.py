@@ -4,8 +4,10 @@
 Solves radiation (6 DOFs) and diffraction (heading 0) on the body's mesh over an equally
 spaced frequency grid wide enough for the radiation memory kernel (default 0.04-21 rad/s by
 0.04, WEC-Sim's grid for this cylinder: K(t) is resolved to 0.15 s and aliases after
-π/Δω = 78 s), plus the infinite-frequency added mass, with a lid on the waterplane that
-removes the irregular frequencies (8.2, 10.4, 14.0 rad/s for this cylinder).  Writes config/cylinder.nc (Capytaine
+π/Δω = 78 s), plus the infinite-frequency added mass.  The frequencies within ±0.25 rad/s
+of the cylinder's irregular frequencies (closed form: 8.21, 10.36, 12.44, 14.02 ... rad/s),
+where the BEM answer is spurious (B11 off by 25 % of its peak at 10.36), are left out; the
+kernel interpolates across them.  Writes config/cylinder.nc (Capytaine
 NetCDF, complex values split re/im) and derives config/cylinder_excitation.csv from it (the
 body's excitation table, up to 12 rad/s).  A progress bar shows the solve on a terminal.
 About 20 min on these 2-core machines (21 min measured under load).
@@ -37,9 +39,13 @@ def main(argv=None) -> int:
                         help='[m] (WEC-Sim\'s 50 m: deep water for this body above 0.9 rad/s)')
     parser.add_argument('--rho', type=float, default=1000.0, help='[kg/m^3]')
     parser.add_argument('--gravity', type=float, default=9.81, help='[m/s^2]')
-    parser.add_argument('--no-lid', dest='lid', action='store_false',
-                        help='no waterplane lid (the irregular frequencies stay in, as in '
-                        'WEC-Sim\'s stored run)')
+    parser.add_argument('--lid', action='store_true',
+                        help='close the waterplane with a lid (Capytaine\'s generate_lid) '
+                        'instead of leaving the irregular frequencies out; on this mesh it '
+                        'leaves spurious B above 13 rad/s')
+    parser.add_argument('--irregular-width', type=float, default=0.25,
+                        help='[rad/s] frequencies this close to a closed-form irregular '
+                        'frequency of the cylinder are left out (0 keeps them)')
     parser.add_argument('--out', default=str(ROOT / 'config' / 'cylinder.nc'))
     parser.add_argument('--csv', default=str(ROOT / 'config' / 'cylinder_excitation.csv'),
                         help="excitation table derived from the database ('' = none)")
@@ -53,12 +59,22 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     ds = capytaine_step.solve(body, omega, water_depth=args.water_depth, rho=args.rho,
                               g=args.gravity)
+    if args.irregular_width > 0 and not args.lid:
+        radius, draft = capytaine_step.mesh_radius_and_draft(body)
+        irregular = capytaine_step.irregular_frequencies(radius, draft, omega[-1], args.gravity)
+        ds = capytaine_step.drop_near(ds, irregular, args.irregular_width)
+        if ds.sizes['omega'] == 0:
+            parser.error('every frequency asked is within --irregular-width of an irregular '
+                         'frequency')
+        ds.attrs['irregular_frequencies_left_out'] = ' '.join(f'{w:.3f}' for w in irregular)
+        ds.attrs['irregular_width'] = args.irregular_width
     ds.attrs['mesh'] = str(Path(args.mesh).name)
     ds.attrs['lid'] = int(args.lid)
     ds.attrs['written_by'] = 'scripts/hydro_database.py'
     database.write(ds, args.out)
     db = database.read(args.out)
-    print(f'wrote {args.out}: {n} frequencies {omega[0]:g}-{omega[-1]:g} rad/s + A_inf, '
+    print(f'wrote {args.out}: {len(db.omega)} frequencies {omega[0]:g}-{omega[-1]:g} rad/s '
+          '+ A_inf, '
           f'{time.perf_counter() - start:.0f} s')
     if args.csv:
         rows = database.write_excitation_csv(db, args.csv, args.csv_omega_max)

@@ -36,9 +36,10 @@ def load_body(mesh_path: str | Path, rotation_center=(0.0, 0.0, 0.0),
 
 def solve(body, omega, *, water_depth: float = np.inf, rho: float = 1000.0,
           g: float = 9.81, wave_direction: float = 0.0, infinite_frequency: bool = True,
-          progress: bool | None = None) -> xr.Dataset:
+          diffraction: bool = True, progress: bool | None = None) -> xr.Dataset:
     """Radiation and diffraction at the wave frequencies `omega` [rad/s] (one heading
-    [rad]), plus the infinite-frequency added mass A∞ as variable `added_mass_inf`.
+    [rad]; none if not `diffraction`), plus the infinite-frequency added mass A∞ as variable
+    `added_mass_inf`.
 
     A∞ is Capytaine's ω = ∞ radiation solve (free surface φ = 0); Capytaine solves it in
     infinite depth only, which at ω = ∞ is the same problem up to the sea bed's image, of
@@ -54,9 +55,10 @@ def solve(body, omega, *, water_depth: float = np.inf, rho: float = 1000.0,
     problems = [cpt.RadiationProblem(body=body, radiating_dof=dof, omega=w,
                                      water_depth=water_depth, rho=rho, g=g)
                 for w in omega for dof in body.dofs]
-    problems += [cpt.DiffractionProblem(body=body, wave_direction=wave_direction, omega=w,
-                                        water_depth=water_depth, rho=rho, g=g)
-                 for w in omega]
+    if diffraction:
+        problems += [cpt.DiffractionProblem(body=body, wave_direction=wave_direction,
+                                            omega=w, water_depth=water_depth, rho=rho, g=g)
+                     for w in omega]
     results = _solve_all(solver, problems, progress)
     ds = cpt.assemble_dataset(results)
     if infinite_frequency:
@@ -69,6 +71,38 @@ def solve(body, omega, *, water_depth: float = np.inf, rho: float = 1000.0,
     ds = ds.merge(cpt.compute_hydrostatics_dataset(body) if _has_mass(body) else xr.Dataset(),
                   compat='override')
     return ds
+
+
+def irregular_frequencies(radius: float, draft: float, omega_max: float,
+                          g: float = 9.81) -> np.ndarray:
+    """Irregular frequencies [rad/s] of a truncated vertical cylinder below omega_max: the
+    interior Dirichlet eigenvalues k = j_mn/R with ω² = g k coth(k T), for the azimuthal
+    orders m = 0 (heave, yaw) and 1 (surge, sway, roll, pitch) that rigid-body motions
+    radiate (8.21, 10.36, 12.44, 14.02 ... rad/s for R 0.35 m, T 0.63 m)."""
+    from scipy.special import jn_zeros
+    out = []
+    for m in (0, 1):
+        for j in jn_zeros(m, 40):
+            k = j / radius
+            w = np.sqrt(g * k / np.tanh(k * draft))
+            if w <= omega_max:
+                out.append(w)
+    return np.sort(np.array(out))
+
+
+def drop_near(ds: xr.Dataset, frequencies: np.ndarray, width: float) -> xr.Dataset:
+    """ds without the frequencies within ±width [rad/s] of any of `frequencies`."""
+    omega = ds['omega'].values
+    keep = np.ones(len(omega), dtype=bool)
+    for w in frequencies:
+        keep &= np.abs(omega - w) > width
+    return ds.isel(omega=np.flatnonzero(keep))
+
+
+def mesh_radius_and_draft(body) -> tuple[float, float]:
+    """Largest horizontal radius and depth of a body's mesh [m]."""
+    v = np.asarray(body.mesh.vertices)
+    return float(np.hypot(v[:, 0], v[:, 1]).max()), float(-v[:, 2].min())
 
 
 def _has_mass(body) -> bool:

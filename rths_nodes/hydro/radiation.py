@@ -35,19 +35,22 @@ RK4_STABLE = 2.5          # |λ| Δt below which RK4 is stable for every stable 
 
 
 def impulse_response(omega: np.ndarray, damping: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """K(t) (nt, 6, 6) from B(ω) (nω, 6, 6) on the grid ω [rad/s] by the trapezoidal cosine
-    transform, B taken as 0 at ω = 0 and beyond the grid's top."""
+    """K(t) (nt, 6, 6) from B(ω) (nω, 6, 6) on the grid ω [rad/s]: B taken as 0 at ω = 0 and
+    beyond the grid's top, linearly interpolated onto a uniform grid of half the grid's
+    smallest spacing (so gaps, e.g. irregular frequencies left out, do not alias), and the
+    cosine transform by the trapezoidal rule."""
     omega = np.asarray(omega, dtype=float)
     if omega[0] > 0:
         omega = np.concatenate([[0.0], omega])
         damping = np.concatenate([np.zeros((1,) + damping.shape[1:]), damping])
-    weights = np.empty_like(omega)
-    d = np.diff(omega)
-    weights[0] = d[0] / 2
-    weights[-1] = d[-1] / 2
-    weights[1:-1] = (d[:-1] + d[1:]) / 2
-    cos = np.cos(np.outer(t, omega)) * weights              # (nt, nω)
-    return (2.0 / np.pi) * np.einsum('tw,wij->tij', cos, damping)
+    step = np.min(np.diff(omega)) / 2
+    fine = np.linspace(0.0, omega[-1], int(np.ceil(omega[-1] / step)) + 1)
+    flat = damping.reshape(len(omega), -1)
+    b = np.stack([np.interp(fine, omega, flat[:, k]) for k in range(flat.shape[1])], axis=1)
+    weights = np.full(len(fine), fine[1] - fine[0])
+    weights[0] = weights[-1] = (fine[1] - fine[0]) / 2
+    cos = np.cos(np.outer(t, fine)) * weights              # (nt, nω)
+    return ((2.0 / np.pi) * (cos @ b)).reshape((len(t),) + damping.shape[1:])
 
 
 def frequency_response(t: np.ndarray, kernel: np.ndarray, omega: np.ndarray) -> np.ndarray:
