@@ -96,7 +96,7 @@ def _decay(model, seconds, x0):
     xs, vs, fs = np.empty((n + 1, 6)), np.empty((n + 1, 6)), np.empty((n + 1, 6))
     xs[0], vs[0], fs[0] = body.x, body.v, body.radiation_force()
     for k in range(1, n + 1):
-        body.advance(about_g(body, wrench), k)       # the net buoyancy held at O
+        body.advance(wrench, k)              # the net buoyancy held by a vertical force at G
         xs[k], vs[k], fs[k] = body.x, body.v, body.radiation_force()
     return body, np.arange(n + 1) * cfg.schedule().dt_con, xs, vs, fs
 
@@ -106,8 +106,13 @@ def test_decay_energy_lost_equals_energy_radiated(model):
     x0 = np.array([0.0, 0.0, 0.02, 0.0, 0.05, 0.0])      # 2 cm heave, 3 deg pitch
     body, t, xs, vs, fs = _decay(model, 12.0, x0)
 
+    t0 = body.net_buoyancy
+
     def energy(x, v):
-        return 0.5 * v @ body.total_mass @ v + 0.5 * x @ body.stiffness @ x
+        """Kinetic + hydrostatic + the potential of the holding force −T0 ẑ at G (as G
+        rotates: the pendulum stiffness T0 |z_G| in roll and pitch)."""
+        g = rotate(x[3], x[4], x[5], body.centre_of_gravity)
+        return 0.5 * v @ body.total_mass @ v + 0.5 * x @ body.stiffness @ x + t0 * g[2]
     lost = energy(xs[0], vs[0]) - energy(xs[-1], vs[-1])
     power = np.einsum('ij,ij->i', vs, fs)
     radiated = np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t))
