@@ -91,7 +91,7 @@ wec_body:
       # | elevation_file (a record t [s], eta [m], WEC-Sim's etaImport) | calm
       spectrum: jonswap
       discretisation: equal_spacing  # equal_spacing (jittered in each bin) | equal_energy
-      scale: lab                 # lab | full: the wave numbers below are full scale (Froude)
+      scale: lab                 # lab | full: every wave number below is full scale (Froude)
       elevation_file: ''         # CSV with columns time, elevation; absolute or in config/
       significant_height: 0.0833 # Hs [m] (1.0 m full scale; at 2 m this body pitches > 30 deg)
       peak_period: 2.309         # Tp [s] (8.0 s full scale)

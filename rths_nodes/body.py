@@ -377,9 +377,11 @@ class WecBody:
         if params['waves.spectrum'] == 'elevation_file':
             params = {**params,
                       'waves.elevation_file': str(_config_file(params['waves.elevation_file']))}
-        sea = sea_from_params(params, wave_rng, FroudeScaling(params['scale'], params['rho_full'],
-                                                              params['rho_lab']))
-        self.excitation = WaveExcitation(sea, excitation_table, params['waves.ramp_time'])
+        froude = FroudeScaling(params['scale'], params['rho_full'], params['rho_lab'])
+        sea = sea_from_params(params, wave_rng, froude)
+        ramp = params['waves.ramp_time'] / (froude.factor('time')
+                                            if params['waves.scale'] == 'full' else 1.0)
+        self.excitation = WaveExcitation(sea, excitation_table, ramp)
         k = sea.omega ** 2 / g                              # deep water
         self._flow_decay = np.exp(k * params['viscous.flow_depth'])
         self.noise_sigma = np.array([params['sensor.position_noise']] * 3

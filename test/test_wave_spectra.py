@@ -89,14 +89,16 @@ def test_elevation_record_is_reproduced_at_its_samples():
 
 
 def test_full_scale_sea_is_converted_by_froude(tmp_path):
-    """Hs 1 m, Tp 8 s at full scale is the default lab sea (0.0833 m, 2.309 s) at 1:12; an
-    elevation record at full scale likewise."""
+    """Hs 1 m, Tp 8 s at full scale is the default lab sea (0.0833 m, 2.309 s) at 1:12, the
+    ramp time too; an elevation record at full scale likewise."""
     full = config_with(wec_body={'waves.scale': 'full', 'waves.significant_height': 1.0,
                                  'waves.peak_period': 8.0, 'waves.min_frequency': 1.0 / 12 ** .5,
                                  'waves.max_frequency': 10.0 / 12 ** .5})
     lab = config_with(wec_body={'waves.significant_height': 1.0 / 12,
                                 'waves.peak_period': 8.0 / 12 ** .5})
-    a, b = WecBody.from_config(full).excitation.sea, WecBody.from_config(lab).excitation.sea
+    a, b = WecBody.from_config(full).excitation, WecBody.from_config(lab).excitation
+    assert a.ramp_time == pytest.approx(b.ramp_time / 12 ** .5)     # 5 s full = 1.44 s lab
+    a, b = a.sea, b.sea
     assert np.allclose(a.omega, b.omega, rtol=1e-12) and np.allclose(a.amplitude, b.amplitude)
     t = np.arange(0.0, 60.0, 0.5)                                  # full scale
     record = tmp_path / 'eta.csv'
