@@ -1,8 +1,8 @@
 # The compensated hybrid loop (docs/fidelity_study.md): layer it over config/default.yaml.
 #   scripts/rths_launch.sh --config config/default.yaml --config config/compensated.yaml
 # On the default case (20 s, seed 1) it takes the run against the reference solution from
-# heave J2 15.5 % / tension J2 17.0 % to 0.6 % / 2.0 %, and force tracking (true line force
-# against the command) from J2 8.7 % to 2.9 %.
+# heave J2 15.5 % / tension J2 17.0 % to 0.6 % / 2.7 %, and force tracking (true line force
+# against the command) from J2 9.9 % to 2.9 %.
 rate_transition:
   ros__parameters:
     motion_lead: 0.010           # the motion tracker's delay, led over in what the host sees [s]

@@ -12,10 +12,9 @@ fitted realisation ż = A_r z + B_r ẋ, F_rad = C_r z inside the same RK4 stage
 (z is part of the RK4 state); convolution evaluates the integral directly at every RK4 stage
 by the trapezoidal rule over the velocity history at the steps and, over the part of the
 step the stage has advanced, the stage's own velocity (K tabulated at half steps).
-W_line, given about G, is moved to O with G where the body's attitude puts it (the memory
-models and any run with per-DOF drag; the `constant` default keeps the fixed G of every
-recording so far, which drops the pretension's pitch and roll stiffness T0·|z_G| = 115 N m/rad:
-docs/body_hydrodynamics.md).
+W_line, given about G, is moved to O with G where the body's attitude puts it (recordings made
+before 2026-12-15 kept G fixed, which dropped the pretension's pitch and roll stiffness
+T0·|z_G| = 115 N m/rad: docs/body_hydrodynamics.md).
 F_visc = −B_lin ẋ − ½ρ C_d A |u_r| u_r per DOF (WEC-Sim's linearDamping and viscDrag), u_r
 the body's velocity, or relative to the undisturbed flow at the body (deep-water orbital
 velocity at `viscous.flow_depth`) if `viscous.relative_velocity`; the heave drag of the flat
@@ -142,30 +141,6 @@ def _wrench_about_o(w, cg):
     """A wrench about G [N, N m] moved to the waterline origin O (G at cg from O)."""
     return np.array([w[0], w[1], w[2], w[3] + cg[1] * w[2] - cg[2] * w[1],
                      w[4] + cg[2] * w[0] - cg[0] * w[2], w[5] + cg[0] * w[1] - cg[1] * w[0]])
-
-
-@njit(cache=True)
-def _acceleration(f_exc, x, v, w_o, inv_mass, damping, stiffness, net_buoyancy, drag):
-    force = f_exc - damping @ v - stiffness @ x + w_o
-    force[2] += net_buoyancy - drag * abs(v[2]) * v[2]
-    return inv_mass @ force
-
-
-@njit(cache=True)
-def _rk4(dt, x, v, line_wrench_g, cg, f_start, f_mid, f_end, inv_mass, damping, stiffness,
-         net_buoyancy, drag):
-    """One classical Runge-Kutta step of the body with the line wrench about G held and the
-    wave excitation at the start, middle and end of the step."""
-    w_o = _wrench_about_o(line_wrench_g, cg)
-    a1 = _acceleration(f_start, x, v, w_o, inv_mass, damping, stiffness, net_buoyancy, drag)
-    x2, v2 = x + 0.5 * dt * v, v + 0.5 * dt * a1
-    a2 = _acceleration(f_mid, x2, v2, w_o, inv_mass, damping, stiffness, net_buoyancy, drag)
-    x3, v3 = x + 0.5 * dt * v2, v + 0.5 * dt * a2
-    a3 = _acceleration(f_mid, x3, v3, w_o, inv_mass, damping, stiffness, net_buoyancy, drag)
-    x4, v4 = x + dt * v3, v + dt * a3
-    a4 = _acceleration(f_end, x4, v4, w_o, inv_mass, damping, stiffness, net_buoyancy, drag)
-    return (x + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4),
-            v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4))
 
 
 @njit(cache=True)
@@ -367,10 +342,6 @@ class WecBody:
             self.total_mass = self.rigid_mass + 0.5 * (a_inf + a_inf.T)
             self.damping = self.linear_damping.copy()
         self.inverse_mass = np.linalg.inv(self.total_mass)
-        # the original kernel (today's behaviour, bit for bit) unless something needs more
-        self._legacy = (self.radiation == 'constant' and not self.relative_velocity
-                        and not np.any(np.array(params['viscous.drag_coefficient'])
-                                       * np.array(params['viscous.characteristic_area'])))
 
         seeds = np.random.SeedSequence(params['seed']).spawn(2)
         wave_rng, self.noise_rng = (np.random.Generator(np.random.PCG64(s)) for s in seeds)
@@ -447,11 +418,6 @@ class WecBody:
         row = self._wave(2 * (step - 1))
         f = self._wave_force
         w = np.asarray(line_wrench_g, dtype=float)
-        if self._legacy:
-            self.x, self.v = _rk4(self.dt, self.x, self.v, w, self.centre_of_gravity, f[row],
-                                  f[row + 1], f[row + 2], self.inverse_mass, self.damping,
-                                  self.stiffness, self.net_buoyancy, self.drag)
-            return
         u = self._flow
         common = (w, self.centre_of_gravity, f[row], f[row + 1], f[row + 2], u[row], u[row + 1],
                   u[row + 2], self.inverse_mass, self.damping, self.stiffness,

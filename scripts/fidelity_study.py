@@ -71,6 +71,7 @@ VARIANTS = {
     'lab settings': lab(),
     'lab + model feed-forward': lab(actuator={'controller.model_feedforward': True}),
     'lab, no load-cell noise': lab(actuator={'load_cell_noise': 0.0}),
+    'lab, pulley 17.3 m deep': lab(actuator={'pulley_position': [0.0, 0.0, -17.3]}),
     'lab, ideal tracker, no leads': lab(wec_body={**NO_SENSOR_NOISE, **NO_FILTER},
                                         actuator={'load_cell_noise': 0.0,
                                                   'controller.velocity_lead': 0.0},

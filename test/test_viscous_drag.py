@@ -144,9 +144,9 @@ def test_bad_viscous_keys_are_named(key, value):
         config_with(wec_body={key: value})
 
 
-def test_defaults_leave_todays_body(default_config):
+def test_defaults_add_no_viscous_terms_but_the_heave_drag(default_config):
     body = WecBody.from_config(default_config)
-    assert body._legacy and np.all(body.linear_damping == 0.0)
+    assert np.all(body.linear_damping == 0.0)
     assert np.array_equal(body.quadratic, [0, 0, body.drag, 0, 0, 0])
 
 
