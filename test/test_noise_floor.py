@@ -3,6 +3,7 @@ they disagree, never the second difference alone."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy import signal
 
 from rths_nodes.diagnosis import locate
@@ -82,3 +83,16 @@ def test_disagreeing_estimates_are_reported_with_a_warning():
     values = sorted(floor.estimates.values())
     assert values[-1] > 2.0 * values[0]
     assert 'disagree' in floor.warning and floor.method in floor.warning
+
+
+def test_a_wide_ranging_encoder_is_still_seen_as_quantised():
+    """A moving carriage sweeps θ over more distinct encoder counts than there are samples
+    (here 0.25 rad at 2^20 counts per revolution in 10 000 samples): still a grid, so its
+    floor is step/√12, never the zero spread of exactly repeating counts (which gave a floor
+    of 1e-300 and an overflowing residual on every moving-carriage recording)."""
+    step = 2 * np.pi / 2 ** 20
+    t = np.arange(10_000) * 1e-3
+    theta = np.round(0.125 * np.sin(2 * np.pi * 0.2 * t) / step) * step
+    assert locate.quantisation_step(theta) == pytest.approx(step, rel=1e-6)
+    assert locate.quantisation_step(theta + 1e-9 * np.random.default_rng(0).standard_normal(
+        t.size)) == 0.0

@@ -197,12 +197,14 @@ def quantisation_step(y: np.ndarray) -> float:
     values are not on a grid: the smallest gap between distinct values, if every gap is a
     whole multiple of it (to 1 %)."""
     values = np.unique(y[np.isfinite(y)])
-    if values.size < 3 or values.size > y.size // 4:     # continuous values: all distinct
+    if values.size < 3:
         return 0.0
     gaps = np.diff(values)
     step = float(gaps.min())
     if step <= 0:
         return 0.0
+    # a wide-ranging encoder has many distinct counts (a moving carriage sweeps θ over 40 000
+    # of them in 10 000 samples), so the test is the grid, not how many values there are
     multiples = gaps / step
     return step if np.all(np.abs(multiples - np.round(multiples)) < 0.01) else 0.0
 
