@@ -14,6 +14,7 @@ setup(
         ('share/' + package_name + '/config',
          glob('config/*.yaml') + glob('config/*.txt') + glob('config/*.csv')
          + glob('config/*.nc')),
+        ('share/' + package_name + '/config/studies', glob('config/studies/*.yaml')),
     ],
     package_data={package_name: ['diagnosis/models/*.yaml']},
     install_requires=['setuptools'],
