@@ -16,13 +16,17 @@ p50/p99, and MoorDyn's cost per exchange; the engine's step 0 (MoorDyn's initial
 solve, numba's cached-code load) is listed apart.  Targets on 2 cores: separate >= 1x,
 composed >= 10x, engine >= 50x.  Then the graphs in real-time mode: overruns of the 2 ms
 slots, p99 and longest step, and the host latency the rate transition measured; six
-processes also under SCHED_FIFO (--rt-priority 10) where that is permitted.
+processes also under SCHED_FIFO (--rt-priority 10) where that is permitted.  The body's cost
+per control step for each radiation model (constant coefficients, the state-space memory, the
+direct convolution), and the engine and the one-process graph again with the state-space
+memory on (targets >= 50x and >= 10x).
 """
 import argparse
 import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -37,8 +41,11 @@ from rths_nodes.recording.reader import read_messages  # noqa: E402
 LAUNCH = ['bash', str(ROOT / 'scripts' / 'rths_launch.sh')]
 
 
-def engine_row(duration, record, workdir):
-    config = load_config(overrides={'clock': {'duration': duration}})
+MEMORY = {'wec_body': {'radiation': 'state_space'}}
+
+
+def engine_row(duration, record, workdir, overrides=None):
+    config = load_config(overrides={'clock': {'duration': duration}, **(overrides or {})})
     out = Path(workdir) / 'engine.mcap' if record else None
     result = Engine(config, out, workdir).run()
     times = np.array(result.step_times) * 1e3
@@ -47,6 +54,21 @@ def engine_row(duration, record, workdir):
             'start': times[0],
             'p50': np.percentile(times, 50), 'p99': np.percentile(times, 99),
             'moordyn': result.mooring_time / max(result.exchanges, 1) * 1e6}
+
+
+def body_cost(radiation, steps=5000):
+    """The body's wall time per control step [µs] with `radiation`, the line's static wrench
+    held (wave excitation, RK4, memory, tracking: what wec_body does each step)."""
+    from rths_nodes.body import WecBody
+    body = WecBody.from_config(load_config(overrides={'wec_body': {'radiation': radiation}}))
+    wrench = body.static_line_wrench()
+    body.step(0, None)
+    for k in range(1, 200):                 # compiled, cached wave block, memory filled
+        body.step(k, wrench)
+    start = time.perf_counter()
+    for k in range(200, 200 + steps):
+        body.step(k, wrench)
+    return (time.perf_counter() - start) / steps * 1e6
 
 
 def timing_events(path):
@@ -67,7 +89,8 @@ def _launch(argv, env, what):
 
 
 def graph_row(duration, workdir, *launch_args):
-    out = Path(workdir) / f'graph{"".join(launch_args)}.mcap'
+    name = ''.join(c if c.isalnum() or c in '-_' else '_' for c in ''.join(launch_args))
+    out = Path(workdir) / f'graph{name}.mcap'
     _launch([*LAUNCH, '--duration', str(duration), '--out', str(out), *launch_args],
             dict(os.environ, RTHS_SKIP_SETUP='1'), ' '.join(launch_args) or 'six processes')
     return timing_row(out)
@@ -135,9 +158,19 @@ def main():
         engine_row(0.1, False, workdir)    # compiles numba's cache if a change emptied it
         rows.append(('engine (no recording)', 50, engine_row(args.duration, False, workdir)))
         rows.append(('engine (MCAP)', 0, engine_row(args.duration, True, workdir)))
+        rows.append(('engine, state_space', 50,
+                     engine_row(args.duration, False, workdir, MEMORY)))
+        costs = {radiation: body_cost(radiation)
+                 for radiation in ('constant', 'state_space', 'convolution')}
         if not args.skip_graph:
             rows.append(('graph, one process', 10,
                          graph_row(args.duration, workdir, '--composed')))
+            memory = Path(workdir) / 'state_space.yaml'
+            memory.write_text('wec_body:\n  ros__parameters:\n    radiation: state_space\n')
+            rows.append(('  same, state_space', 10,
+                         graph_row(args.duration, workdir, '--composed', '--config',
+                                   str(ROOT / 'config' / 'default.yaml'), '--config',
+                                   str(memory))))
             rows.append(('  same, DDS inside', 0,
                          graph_row(args.duration, workdir, '--composed', '--dds')))
             rows.append(('graph, host + target', 0,
@@ -169,6 +202,8 @@ def main():
               f'{r["moordyn"]:16.1f} {r["start"]:10.1f}')
     print('RTF = lab time / wall time of the stepping (engine: sum of step times; graph: the '
           "clock's wall time from releasing step 0 to the end); p50/p99: wall time per step.")
+    print('body per control step: ' + ', '.join(f'{name} {us:.1f} us'
+                                                 for name, us in costs.items()))
     if paced:
         print(f'\nreal-time mode, {args.realtime:g} s lab time, slots of 2 ms')
         print(f'{"configuration":24s} {"overruns":>14s} {"p99 ms":>8s} {"max ms":>8s} '
