@@ -19,9 +19,9 @@ With `controller.model_feedforward` the feed-forward inverts the whole model ins
 the inertia I·θ̈_ref (θ̈_ref = −z̈_meas / r, the tracked acceleration), takes the friction at
 θ̇_ref from every friction mechanism of the model (extra Coulomb level, Stribeck, quadratic,
 extra viscous), takes the model's load-cell offset off the feedback, and leads the command
-and the tracked velocity over the model's time delay.  Without it the rotor's mechanical
-time constant I/b (2 ms with Table 1) lags the reeling behind the fairlead, and because the
-line is stiff (k_cable·ż·2 ms) that lag is most of the tracking error left with a fast loop.
+and the tracked velocity over the model's time delay.  On the nominal plant it changes
+little (Eq. 3's inertia term is small, the tracked acceleration a noisy difference:
+docs/fidelity_study.md); it pays when the model knows friction the nominal lacks.
 The model is the actuator's own (`motor.*`, `mechanisms.*`) unless
 `controller.feedforward_model: given`; then it is `feedforward.motor.*` (each defaulting to
 `motor.*`) with `feedforward.mechanisms.*`, as `rths diagnose` writes them in
