@@ -8,7 +8,8 @@ first command on an empty numba cache).  The README's placeholders get real file
 a 2 s engine recording made here, `my_actuator.yaml` and `other_gains.yaml` small parameter files,
 `runs/rths_<date>_<time>.mcap` the recording the first command wrote.  Synopsis lines
 (`DATA...`, `[--validate FILE...]`) are skipped.  The one command the README shows finding a
-difference (`--verify … --config other_gains.yaml`) must exit 1 and name it."""
+difference (`--verify … --config other_gains.yaml`) must exit 1 and name it, and the example
+study must exit 1 naming the point that trips the winch's torque limit."""
 import os
 import re
 import shlex
@@ -33,7 +34,10 @@ OTHER_GAINS = """actuator:
     controller:
       feedback_gain: 4.0
 """
-EXIT_STATUS = {'other_gains.yaml': 1}      # a README command meant to find a difference
+# README commands that end non-zero by design, with what they must say: verify finding the
+# difference another configuration makes; the example study recording the point of its
+# grid that trips the winch's torque limit
+EXIT_STATUS = {'other_gains.yaml': (1, 'differ'), 'sea_states.yaml': (1, 'torque command')}
 OUTPUT_OPTIONS = ('--out', '--plots', '--html', '--export')
 
 
@@ -118,11 +122,10 @@ def test_the_readme_has_its_examples():
 @pytest.mark.parametrize('line', LINES)
 def test_readme_example_runs_as_written(line, scratch, ros_domain):
     done, wall = run_line(line, scratch, ros_domain)
-    want = next((status for key, status in EXIT_STATUS.items() if key in line), 0)
+    want, says = next((v for key, v in EXIT_STATUS.items() if key in line), (0, ''))
     said = (done.stdout + done.stderr)[-3000:]
     assert done.returncode == want, f'{line}\n(exit {done.returncode}, {wall:.0f} s)\n{said}'
-    if want:
-        assert 'differ' in said or 'first difference' in said, said
+    assert says in said, said
     words = shlex.split(line)
     for path in outputs_of(words):
         written = scratch / path
