@@ -89,6 +89,7 @@ def hydrostatic_stiffness(rho: float, g: float, radius: float, draft: float, vol
     return c
 
 
+NO_MEMORY = (np.zeros(0), np.zeros((0, 0)), np.zeros((0, 6)), np.zeros((6, 0)))  # z, A, B, C
 EXCITATION_BLOCK = 256       # half steps of wave excitation computed at a time: ~0.3 ms
 #                             of work every 128 steps, inside a 2 ms real-time slot
 
@@ -434,11 +435,9 @@ class WecBody:
             self._head = (self._head + 1) % self.history.shape[1]
             self.history[:, self._head] = self.v
             self._count = min(self._count + 1, self.history.shape[1])
-        else:
-            z = np.zeros(0)
-            self.x, self.v, _ = _rk4_state_space(self.dt, self.x, self.v, z, *common,
-                                                 np.zeros((0, 0)), np.zeros((0, 6)),
-                                                 np.zeros((6, 0)))
+        else:                                   # constant: a memory of order 0
+            self.x, self.v, _ = _rk4_state_space(self.dt, self.x, self.v,
+                                                 NO_MEMORY[0], *common, *NO_MEMORY[1:])
 
     def radiation_force(self) -> np.ndarray:
         """The radiation memory force ∫K(t − τ)ẋ(τ)dτ at the current state [N, N m] (for
