@@ -58,6 +58,7 @@ from .timing import Schedule
 
 FRICTION_COMPENSATION_SPEED = 0.05   # ω_f, smoothing of the compensation's sign [rad/s]
 MAX_RECORDED_SUBSTEPS = 16           # substep torques ActuatorState holds (tau_substeps)
+NO_ACCELERATION = np.zeros(3)        # what the feed-forward gets without lead or model [m/s²]
 VELOCITY_LEAD_BASE = 5               # steps over which the lead's acceleration is taken [-]
 
 
@@ -309,7 +310,7 @@ class Actuator:
         m = self.motor
         disp = np.asarray(fairlead_displacement, dtype=float)
         tracked = np.asarray(measured_fairlead_velocity, dtype=float)
-        acceleration = np.zeros(3)
+        acceleration = NO_ACCELERATION
         if self.velocity_lead > 0 or self.model_feedforward:
             acceleration = self._tracked_acceleration(tracked)
             tracked = tracked + self.velocity_lead * acceleration
