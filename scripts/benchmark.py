@@ -13,10 +13,13 @@
 4. separate: the six nodes as six processes (scripts/rths_launch.sh).
 For each: real-time factor (lab time / wall time of the stepping), per-step wall time
 p50/p99, and MoorDyn's cost per exchange; the engine's step 0 (MoorDyn's initial static
-solve, numba's cached-code load) is listed apart.  Targets on 2 cores: separate >= 1x,
-composed >= 10x, engine >= 50x.  Then the graphs in real-time mode: overruns of the 2 ms
-slots, p99 and longest step, and the host latency the rate transition measured; six
-processes also under SCHED_FIFO (--rt-priority 10) where that is permitted.  The body's cost
+solve, numba's cached-code load) is listed apart.  Targets on an idle 2-core machine:
+separate >= 2x (>= 1x on a busy one), composed >= 20x, engine >= 50x.  Then the graphs in
+real-time mode: overruns of the 2 ms slots, p99 and longest step, and the host latency the
+rate transition measured; six processes also under SCHED_FIFO (--rt-priority 10) where that
+is permitted; and, in the same run, a bare Python loop paced like the clock with 0.2 ms of
+work per slot, the machine's own jitter, with the graphs' overruns as ratios to it (targets:
+one process <= 2x, host + target <= 3x).  The body's cost
 per control step for each radiation model (constant coefficients, the state-space memory, the
 direct convolution), and the engine and the one-process graph again with the state-space
 memory on (targets >= 50x and >= 10x).
@@ -132,6 +135,31 @@ def _fifo_allowed():
         return False
 
 
+def bare_loop(seconds, work_s=2e-4, dt=0.002):
+    """The machine's own jitter: a Python loop paced like the clock node (wait for the slot's
+    release, do `work_s` [s] of busy work, an overrun when it ends after the slot's 2 ms
+    deadline, paced on from there).  Returns the overruns, the slots and the p99 lateness of
+    the wake-ups [ms]."""
+    steps = int(round(seconds / dt))
+    late = np.empty(steps)
+    overruns = 0
+    origin = time.monotonic()
+    for k in range(steps):
+        release = origin + k * dt
+        wait = release - time.monotonic()
+        if wait > 0:
+            time.sleep(wait)
+        woke = time.monotonic()
+        late[k] = woke - release
+        while time.monotonic() - woke < work_s:
+            pass
+        end = time.monotonic()
+        if end > release + dt:
+            overruns += 1
+            origin = end - (k + 1) * dt
+    return {'overruns': overruns, 'steps': steps, 'p99': float(np.percentile(late, 99)) * 1e3}
+
+
 def timing_row(out):
     f = timing_events(out)
     steps = int(f['steps'])
@@ -163,7 +191,7 @@ def main():
         costs = {radiation: body_cost(radiation)
                  for radiation in ('constant', 'state_space', 'convolution')}
         if not args.skip_graph:
-            rows.append(('graph, one process', 10,
+            rows.append(('graph, one process', 20,
                          graph_row(args.duration, workdir, '--composed')))
             memory = Path(workdir) / 'state_space.yaml'
             memory.write_text('wec_body:\n  ros__parameters:\n    radiation: state_space\n')
@@ -177,9 +205,10 @@ def main():
                          graph_row(args.duration, workdir, '--host-target')))
             rows.append(('  same, over UDP (netns)', 0,
                          two_hosts_row(args.duration, workdir)))
-            rows.append(('graph, six processes', 1, graph_row(args.duration, workdir)))
+            rows.append(('graph, six processes', 2, graph_row(args.duration, workdir)))
             if args.realtime > 0:
                 rt = ('--mode', 'realtime')
+                baseline = bare_loop(args.realtime)
                 paced.append(('graph, one process',
                               graph_row(args.realtime, workdir, '--composed', *rt)))
                 paced.append(('graph, host + target',
@@ -213,8 +242,18 @@ def main():
                 continue
             print(f'{name:24s} {r["overruns"]:6d} / {r["steps"]:5d} {r["p99"]:8.3f} '
                   f'{r["max"]:8.1f} {r["latency"][0]:>16s} - {r["latency"][1]}')
+        print(f'{"bare Python loop":24s} {baseline["overruns"]:6d} / {baseline["steps"]:5d} '
+              f'{baseline["p99"]:8.3f}   (0.2 ms of work per slot, paced as the clock is; '
+              'p99: lateness of its wake-ups)')
         print('overruns include step 1, which follows the start-up; max: the longest step, '
               'step 0 (MoorDyn\'s static solve) included.')
+        base = max(baseline['overruns'], 1)
+        against = '' if baseline['overruns'] else '; the bare loop had none: ratio against 1'
+        for name, goal in (('graph, one process', 2), ('graph, host + target', 3)):
+            r = dict(paced).get(name)
+            if r is not None:
+                print(f'{name}: overruns {r["overruns"] / base:.1f}x the bare loop\'s '
+                      f'(target <= {goal}x{against})')
 
 
 if __name__ == '__main__':
