@@ -101,18 +101,21 @@ def substeps_from_rate(rate: float, dt: float, floor: int) -> int:
 
 
 def smooth_friction_rate(p: np.ndarray, m: np.ndarray, speed: float = 0.0) -> float:
-    """Fastest rate [1/s] of the smooth friction laws on Eq. 3's drum: the bristle poles
+    """Fastest rate [1/s] of the speed-dependent friction on Eq. 3's drum: the bristle poles
     of I·s² + (b + σ1)·s + (K_θ + σ0) and its relaxation rate σ0·|θ̇|/τ_c at the largest
-    speed [rad/s] expected, or the tanh slope τ_c/(ω_r·I); 0 without them."""
+    speed [rad/s] expected, or the tanh slope τ_c/(ω_r·I), and the Stribeck drop's steepest
+    slope τ_s·√2·e^(−1/2)/(v_s·I) (at |θ̇| = v_s/√2: the level held over a substep must
+    follow it, or the break-away is smeared); 0 without them."""
     inertia, b, r = p[0], p[1] + m[3], p[5]
     k = r * r * p[3] + r * p[4]
     level = max(p[2] + m[0] + m[1], 0.0)
+    stribeck = m[1] * np.sqrt(2.0) * np.exp(-0.5) / (m[2] * inertia) if m[1] > 0.0 else 0.0
     if m[14] > 0.0 and level > 0.0:
         poles = float(np.max(np.abs(np.roots([inertia, b + m[15], k + m[14]]))))
-        return max(poles, m[14] * abs(speed) / level)
+        return max(poles, m[14] * abs(speed) / level, stribeck)
     if m[16] > 0.0 and level > 0.0:
-        return level / (m[16] * inertia)
-    return 0.0
+        return max(level / (m[16] * inertia), stribeck)
+    return stribeck
 
 
 @njit(cache=True)
@@ -237,11 +240,15 @@ def friction_level(theta_dot, p, m):
 
 
 @njit(cache=True, nogil=True)     # the diagnosis simulates its datasets in threads
-def simulate(tau_in, z, z_dot, dt, substeps, p, m, theta0, theta_dot0=0.0):
+def simulate(tau_in, z, z_dot, dt, substeps, p, m, theta0, theta_dot0=0.0,
+             carriage_moves=False):
     """Eq. 3 with the mechanisms m over a sampled record: τ_in [N m] (delayed and
-    saturated here), z [m] and ż [m/s] held over each interval of dt [s], `substeps`
-    substeps each.  Returns θ [rad], θ̇ [rad/s], f_out [N] (with the load-cell offset) and
-    the line stretch z + r·θ [m] at the sample instants."""
+    saturated here) held over each interval of dt [s], `substeps` substeps each; z [m] and
+    ż [m/s] held over the interval too (as the rig's actuator holds them), or, with
+    `carriage_moves`, moving on within it as a bench carriage does: each substep holds them
+    interpolated to its midpoint (holding z over a sample lags the line by dt/2, k·ż·dt/2 of
+    force).  Returns θ [rad], θ̇ [rad/s], f_out [N] (with the load-cell offset, at the
+    sample's z) and the line stretch z + r·θ [m] at the sample instants."""
     n = tau_in.shape[0]
     m = m.copy()            # the bristle state lives in m
     p_taut, pg_taut, p_slack, pg_slack, relax = plant_tables(p, m, dt / substeps)
@@ -263,9 +270,14 @@ def simulate(tau_in, z, z_dot, dt, substeps, p, m, theta0, theta_dot0=0.0):
         theta[i], theta_dot[i] = th, w
         f_out[i] = line_force(th, w, e_v, z[i], z_dot[i], p, m) + m[12]
         stretch[i] = z[i] + r * th
-        for _ in range(substeps):
-            th, w, e_v = augmented_substep(th, w, e_v, tau, z[i], z_dot[i], p, m, p_taut,
-                                           pg_taut, p_slack, pg_slack, relax)
+        zi, zdi, dz, dzd = z[i], z_dot[i], 0.0, 0.0
+        if carriage_moves and n > 1:
+            k = i if i + 1 < n else i - 1
+            dz, dzd = z[k + 1] - z[k], z_dot[k + 1] - z_dot[k]
+        for j in range(substeps):
+            a = (j + 0.5) / substeps
+            th, w, e_v = augmented_substep(th, w, e_v, tau, zi + a * dz, zdi + a * dzd, p, m,
+                                           p_taut, pg_taut, p_slack, pg_slack, relax)
     return theta, theta_dot, f_out, stretch
 
 

@@ -151,7 +151,7 @@ def generate(case: Case, params: MotorCableParams | None = None) -> BenchRecordi
     delivered = tau + case.torque_curvature * np.minimum((tau - TAU_MEAN) ** 2, TAU_SPAN ** 2)
     theta, _, f_out, _ = simulate_augmented(delivered, z, z_dot, DT, TRUTH_SUBSTEPS,
                                             params.as_array(), mechanism_vector(case.hidden),
-                                            float(theta0))
+                                            float(theta0), 0.0, True)
     t = np.arange(tau.size) * DT
     return BenchRecording(case.name, t, tau,
                           f_out + NOISE['f_out'] * rng.standard_normal(t.size),

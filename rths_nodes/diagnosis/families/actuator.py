@@ -195,7 +195,8 @@ class ActuatorFamily(ModelFamily):
             stretch = stretch + (z - held)
         else:
             theta, theta_dot, f_out, stretch = simulate_augmented(
-                tau, z, ds.inputs['z_dot'], ds.dt, substeps, p, m, float(theta0), theta_dot0)
+                tau, z, ds.inputs['z_dot'], ds.dt, substeps, p, m, float(theta0), theta_dot0,
+                True)
         outputs = {'f_out': f_out}
         if 'theta' in ds.measured:
             outputs['theta'] = theta
@@ -227,15 +228,18 @@ class ActuatorFamily(ModelFamily):
         s0_high = max(nom['inertia'] * fast ** 2 - r * r * k - r * nom['motor_stiffness'], 20.0)
         s0_high = min(s0_high, level / PRESLIDING_MIN_ANGLE)
         s1_high = np.sqrt(s0_high * nom['inertia'])     # a critically damped bristle
-        vr_low = max(5e-3, level / (nom['inertia'] * fast))   # slope τ_c/ω_r ≤ 4 b
+        vr_low = level / (nom['inertia'] * fast)   # the tanh slope the substeps resolve
         table = {
             'coulomb_friction': [ParameterSpec('delta_tau_c', 'N m', -nom['coulomb_friction'],
                                                10.0, 0.1)],
             'stribeck_friction': [ParameterSpec('tau_s', 'N m', 0.0, 10.0, 0.1),
                                   ParameterSpec('v_s', 'rad/s', 1e-4, 1.0, 0.01)],
-            'presliding_friction': [ParameterSpec('stiffness', 'N m/rad', 10.0, s0_high, 1e3),
-                                    ParameterSpec('damping', 'N m s/rad', 0.0, s1_high, 1.0)],
-            'regularised_friction': [ParameterSpec('speed', 'rad/s', vr_low, 1.0, 0.01)],
+            'presliding_friction': [ParameterSpec('stiffness', 'N m/rad', 10.0, s0_high, 1e3,
+                                                  'upper'),
+                                    ParameterSpec('damping', 'N m s/rad', 0.0, s1_high, 1.0,
+                                                  'upper')],
+            'regularised_friction': [ParameterSpec('speed', 'rad/s', vr_low, 1.0, 0.01,
+                                                   'lower')],
             'viscous_friction': [ParameterSpec('delta_b', 'N m s/rad', -nom['viscous_damping'],
                                                1e3, 1.0)],
             'quadratic_friction': [ParameterSpec('coefficient', 'N m s^2/rad^2', 0.0, 1e4, 1.0)],
