@@ -31,13 +31,16 @@ from dataclasses import dataclass, field
 
 @dataclass(frozen=True)
 class ParameterSpec:
-    """One mechanism parameter: name, unit, lower/upper physical bound, typical scale."""
+    """One mechanism parameter: name, unit, lower/upper physical bound, typical scale, and
+    whether a bound is the fastest law the family's substeps resolve (`resolution`: 'lower',
+    'upper' or None): a fit that reaches it wants a faster law, not a different term."""
 
     name: str
     unit: str
     lower: float
     upper: float
     scale: float = 1.0
+    resolution: str | None = None
 
 
 @dataclass(frozen=True)

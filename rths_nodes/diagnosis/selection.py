@@ -2,11 +2,15 @@
 
     1. Noise floor per recording and output (`locate.noise_floor`).
     2. Baseline: the nominal model, with the nominal parameters listed under `calibrate`
-       re-estimated on the estimation data (a parameter error is not missing physics).
+       re-estimated on the estimation data (a parameter error is not missing physics;
+       `calibrate`, with restarts).
     3. Locate the baseline residual (time, frequency, regime; `locate`).
     4. Forward selection: every library mechanism the family can represent is fitted on top of
        the current model (bounded least squares on the residual normalised by the noise floor,
-       all earlier terms and the calibrated nominal re-fitted with it).  The best by the
+       all earlier terms and the calibrated nominal re-fitted with it; screened with the
+       nominal held where the calibration left it and, when the calibration moved a parameter
+       by more than ABSORBED_MOVE, also with those parameters where the model file gives
+       them, since a distorted calibration can hide the term it absorbed).  The best by the
        Bayesian information criterion with the effective sample count,
            ΔBIC = Σ_s n_eff,s·ln(RSS_s,before / RSS_s,after) − k·ln Σ_s n_eff,s,
        n_eff,s = n_s / τ_int,s per series s (dataset, output): a series whose floor is
@@ -14,7 +18,9 @@
        is accepted only if ΔBIC > BIC_THRESHOLD on the estimation data AND the held-out data
        improve significantly (one-sided sign-flip permutation test on the signed ranks of the
        per-block mean-square residual differences, `held_out_test`, p < HELD_OUT_ALPHA).
-       Repeat while a term is accepted.
+       Among the terms worth ΔBIC > BIC_THRESHOLD, one whose fitted parameter sits at a
+       bound of its range (a surrogate for what it does not describe) is taken only when no
+       term inside its range is.  Repeat while a term is accepted.
     5. Backward elimination (`_prune`): once no further term is accepted, every accepted term
        is removed in turn with the rest re-fitted; a term that is no longer worth
        ΔBIC > BIC_THRESHOLD (it stood in for terms found later) is dropped and reported under
@@ -26,6 +32,7 @@
 from __future__ import annotations
 
 import logging
+import math
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -50,6 +57,8 @@ FLIPS = 20000           # random sign assignments of the held-out test
 JOINT_REFITS = 2        # screened candidates re-fitted with the nominal parameters free
 FIT_NFEV = 60           # model evaluations of a least-squares fit
 SCREEN_NFEV = 24        # ... of a screening fit (nominal held): enough to rank candidates
+ABSORBED_MOVE = 0.3     # a calibration that moved a parameter this much may hide a mechanism
+CALIBRATION_RESTARTS = 2
 
 
 @dataclass
@@ -197,9 +206,10 @@ def _unpack(x, nominal, mechanisms, free):
 
 
 def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
-        new: str | None = None, max_nfev: int = FIT_NFEV, hold_nominal: bool = False) -> Fit:
+        new: str | None = None, max_nfev: int = FIT_NFEV, hold_nominal: bool = False,
+        seed: Fit | None = None) -> Fit:
     """Bounded least squares of the re-estimated nominal (unless `hold_nominal`), the accepted
-    mechanisms and `new`."""
+    mechanisms and `new`; `seed` (e.g. the screening fit of `new`) is one more start."""
     datasets = split.estimation
     free = [] if hold_nominal else [(None, s.name, s.scale, s.lower, s.upper)
                                     for s in split.nominal_specs]
@@ -215,6 +225,8 @@ def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
         given = dict(nominal, **{f[1]: family.nominal[f[1]] for f in free if f[0] is None})
         if given != nominal:
             starts += [(given, dict(mechanisms, **{new: g})) for g in guesses]
+    if seed is not None:
+        starts.append((seed.nominal, seed.mechanisms))
 
     def resid(x):
         nom, mech = _unpack(x, nominal, starts_mech[0], free)
@@ -387,7 +399,7 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
     for m in represented:
         if m in revealable:
             revealable.remove(m)
-    base = fit(family, split, nominal0, mech0)
+    base = calibrate(family, split, nominal0, mech0)
     res_est = normalised_residuals(family, split.estimation, split, base.nominal,
                                    base.mechanisms)
     res_val = normalised_residuals(family, split.validation, split, base.nominal,
@@ -417,30 +429,56 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
         present = set(current.mechanisms) | set(family.nominal_terms())
         # screen every candidate with the nominal held, then re-fit the most promising with
         # the re-estimated nominal free (a term must beat what the parameters already do)
+        # ... held where the calibration left it and also where the model file gives it: the
+        # calibration may have absorbed the missing term into distorted parameters (a delay
+        # taken for ten times the inertia), and then only the given values let it show
+        # (the best few of each screen are re-fitted: held at the given values, a term cannot
+        # beat the calibration, and only the re-fit shows what it is worth)
+        given = _given_nominal(family, split, current)
+        from_given = {}
         for m in remaining:
             if set(LIBRARY[m].requires) <= present:
                 _try_candidate(family, split, current, m, rss_current, n_eff, cand, True)
+                if given is not None:
+                    _try_candidate(family, split, given, m, rss_current, n_eff, from_given,
+                                   True)
         if split.nominal_specs:
-            for m in sorted(cand, key=lambda m: -cand[m][0])[:JOINT_REFITS]:
-                _try_candidate(family, split, current, m, rss_current, n_eff, cand, False)
+            for screen in (cand, from_given):
+                for m in _best(screen, JOINT_REFITS):
+                    _try_candidate(family, split, current, m, rss_current, n_eff, screen,
+                                   False, seed=screen[m][1])
+        # each term's fits from the two screens, the better first (by ΔBIC): when the better
+        # one does not hold on the held-out data, the other is tried
+        fits = {m: sorted([c[m] for c in (cand, from_given) if m in c], key=lambda f: -f[0])
+                for m in set(cand) | set(from_given)}
+        cand = {m: f[0] for m, f in fits.items()}
         if not cand:
             break
-        # ties (mechanisms the data cannot separate at all) go to the library's order
-        ranked = sorted(cand, key=lambda m: (-round(cand[m][0], 1), list(LIBRARY).index(m)))
+        # a term whose fitted parameter sits at a bound of its range stands in for something
+        # it does not describe (a quadratic friction at its largest coefficient taking the
+        # place of a tanh law): among the terms worth ΔBIC > BIC_THRESHOLD, those inside
+        # their ranges come first; ties (mechanisms the data cannot separate at all) go to
+        # the library's order
+        bound = {m: _at_bounds(family, split, m, cand[m][1]) for m in cand}
+        ranked = sorted(cand, key=lambda m: (not (cand[m][0] > BIC_THRESHOLD and not bound[m]),
+                                             -round(cand[m][0], 1), list(LIBRARY).index(m)))
         best = ranked[0]
-        dbic, fbest = cand[best]
         val_before = normalised_residuals(family, split.validation, split, current.nominal,
                                           current.mechanisms)
-        val_after = normalised_residuals(family, split.validation, split, fbest.nominal,
-                                         fbest.mechanisms)
-        tstat, p_val = held_out_test(val_before, val_after, split.tau,
-                                     held_out_weights(family, split, current, fbest))
-        rm_before = rmse(family, split.validation, current.nominal, current.mechanisms)
-        rm_after = rmse(family, split.validation, fbest.nominal, fbest.mechanisms)
         ms_b = float(_stack(val_before) @ _stack(val_before))
-        ms_a = float(_stack(val_after) @ _stack(val_after))
-        accepted = dbic > BIC_THRESHOLD and p_val < HELD_OUT_ALPHA and ms_a < ms_b
-        ranking = [{'mechanism': m, 'delta_bic': cand[m][0]} for m in ranked]
+        rm_before = rmse(family, split.validation, current.nominal, current.mechanisms)
+        for dbic, fbest in fits[best]:
+            val_after = normalised_residuals(family, split.validation, split, fbest.nominal,
+                                             fbest.mechanisms)
+            tstat, p_val = held_out_test(val_before, val_after, split.tau,
+                                         held_out_weights(family, split, current, fbest))
+            ms_a = float(_stack(val_after) @ _stack(val_after))
+            accepted = dbic > BIC_THRESHOLD and p_val < HELD_OUT_ALPHA and ms_a < ms_b
+            if accepted or dbic <= BIC_THRESHOLD:
+                break
+        rm_after = rmse(family, split.validation, fbest.nominal, fbest.mechanisms)
+        ranking = [{'mechanism': m, 'delta_bic': cand[m][0], 'at_bound': bound[m]}
+                   for m in ranked]
         logger.info('step %d: best %s ΔBIC %.1f held-out p %.3g → %s', len(findings) + 1,
                     best, dbic, p_val, 'accepted' if accepted else 'rejected')
         if not accepted:
@@ -483,6 +521,7 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
             'parameters': {s.name: {'value': params[s.name], 'unit': s.unit,
                                     'bounds': [s.lower, s.upper]}
                            for s in family.parameter_specs(best, split.estimation)},
+            'parameters_at_bound': bound[best],
             'validation_rmse_before': rm_before,
             'validation_rmse_after': rm_after,
             'confusable_with': confusable,
@@ -673,12 +712,68 @@ def _unexplained(family, split: Split, current: Fit, rejected: list, findings: l
     }
 
 
+def calibrate(family, split: Split, nominal: dict, mechanisms: dict,
+              restarts: int = CALIBRATION_RESTARTS) -> Fit:
+    """The baseline: the re-estimated nominal parameters fitted from the model file's values,
+    then re-started from the fit with the parameters it moved by more than ABSORBED_MOVE put
+    back at the file's values, while that start is better than the fit (a missing slack
+    pulls the fit far along a valley of a softer cable and no inertia, and the way back
+    starts from the given values)."""
+    base = fit(family, split, nominal, mechanisms)
+    for _ in range(restarts):
+        start = _given_nominal(family, split, base)
+        if start is None:
+            break
+        r = _stack(normalised_residuals(family, split.estimation, split, start.nominal,
+                                        start.mechanisms))
+        if not float(r @ r) < base.cost:
+            break
+        again = fit(family, split, start.nominal, mechanisms)
+        logger.info('calibration restarted from the given values of the parameters it moved '
+                    'far: cost %.6g → %.6g', base.cost, again.cost)
+        if not again.cost < base.cost:
+            break
+        base = again
+    return base
+
+
+def _best(cand: dict, k: int) -> list[str]:
+    """The k candidates of largest ΔBIC."""
+    return sorted(cand, key=lambda m: -cand[m][0])[:k]
+
+
+def _at_bounds(family, split: Split, m: str, fit_: Fit) -> list[str]:
+    """Parameters of mechanism `m` in `fit_` that sit at a bound of their range (not at a
+    bound set by what the substeps resolve, ParameterSpec.resolution)."""
+    return [s.name for s in family.parameter_specs(m, split.estimation)
+            if any(np.isclose(fit_.mechanisms[m][s.name], b, rtol=1e-6, atol=0.0)
+                   for side, b in (('lower', s.lower), ('upper', s.upper))
+                   if side != s.resolution)]
+
+
+def _given_nominal(family, split: Split, current: Fit) -> Fit | None:
+    """`current` with the re-estimated nominal parameters that moved by more than
+    ABSORBED_MOVE (relative) back at the model file's values, the others where the
+    calibration put them (a stiffness a few per cent off would swamp θ); None when none moved
+    that far (a parameter error of a few per cent absorbs no mechanism)."""
+    reset = {s.name: family.nominal[s.name] for s in split.nominal_specs
+             if abs(current.nominal[s.name] - family.nominal[s.name]) >
+             ABSORBED_MOVE * abs(family.nominal[s.name])}
+    if not reset:
+        return None
+    return Fit(dict(current.nominal, **reset), current.mechanisms, math.inf, current.n)
+
+
 def _try_candidate(family, split: Split, current: Fit, m: str, rss_current: dict,
-                   n_eff: float, cand: dict, hold_nominal: bool) -> None:
-    """Fit candidate `m` on top of `current`; store (ΔBIC, fit) in cand[m]."""
+                   n_eff: float, cand: dict, hold_nominal: bool, seed: Fit | None = None
+                   ) -> None:
+    """Fit candidate `m` on top of `current`; store (ΔBIC, fit) in cand[m] unless cand[m]
+    already holds a better one.  ΔBIC is against `rss_current`, the model the search stands
+    at, whatever the nominal `current` starts the fit from."""
     try:
         f = fit(family, split, current.nominal, current.mechanisms, new=m,
-                max_nfev=SCREEN_NFEV if hold_nominal else FIT_NFEV, hold_nominal=hold_nominal)
+                max_nfev=SCREEN_NFEV if hold_nominal else FIT_NFEV, hold_nominal=hold_nominal,
+                seed=seed)
     except (ValueError, FloatingPointError) as exc:
         logger.warning('fitting %s failed: %s', m, exc)
         return
@@ -687,7 +782,8 @@ def _try_candidate(family, split: Split, current: Fit, m: str, rss_current: dict
     dbic = sum(v.size / split.tau[key] *
                np.log(max(rss_current[key], 1e-300) / max(float(v @ v), 1e-300))
                for key, v in res_f.items()) - k * np.log(n_eff)
-    cand[m] = (float(dbic), f)
+    if m not in cand or dbic > cand[m][0]:
+        cand[m] = (float(dbic), f)
 
 
 def _delta_bic(split, res_small: dict, res_big: dict, k: int, n_eff: float) -> float:
