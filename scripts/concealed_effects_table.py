@@ -22,7 +22,9 @@ a shared 2-core machine, twice the concealed-only sweep.
 generator plus the independent-only rows).
 
 The tool sees only the CSV and config/actuator.yaml.  Columns per generator: detection rate
-(every hidden mechanism is a finding), confusable rate (a finding or named in
+(every hidden mechanism is a finding, or, for Coulomb and viscous friction, which add to the
+nominal τ_c and b, a parameter change that recovers the plant's total within 5 %),
+confusable rate (a finding or named in
 confusable_with), wrong findings, held-out RMSE of f_out after modelling over the noise floor,
 and the verdicts (a = adequate, m = missing_physics, u = unexplained, e = the diagnosis
 stopped with an error, listed per recording).  Goals (issue 9):
@@ -88,6 +90,40 @@ def write_job(job: Job, directory: str) -> str:
     return tp.write(f'{c.name}-independent', plant, run, directory)
 
 
+def plant_parameters(job: Job, family) -> dict:
+    """The Table-1 values the recording's plant ran with (before its hidden mechanisms)."""
+    if job.generator == 'concealed':
+        return dict(family.nominal)
+    from rths_nodes.validation import truth_plant as tp
+    return tp.moved_parameters(job.case.seed, job.move) if job.move > 0 else dict(tp.TABLE1)
+
+
+# hidden mechanisms that add to a nominal parameter: (parameter, the mechanism's increment)
+ADDS_TO = {'coulomb_friction': ('coulomb_friction', 'delta_tau_c'),
+           'viscous_friction': ('viscous_damping', 'delta_b')}
+RECOVERED_WITHIN = 0.05   # relative error of the re-estimated total that counts as naming it
+
+
+def named_as_parameter(job: Job, family, report: dict) -> list[str]:
+    """Hidden mechanisms that are the same term as a re-estimated nominal parameter (Coulomb
+    and viscous friction add to τ_c and b) and came out as that parameter's change, with the
+    plant's total (its moved Table-1 value plus the hidden increment) recovered within
+    RECOVERED_WITHIN or 3 standard errors."""
+    plant = plant_parameters(job, family)
+    estimates = {c['parameter']: c for c in report.get('parameter_changes', [])}
+    out = []
+    for mech, values in job.case.hidden.items():
+        if mech not in ADDS_TO or mech not in report.get('represented_by_nominal', {}):
+            continue
+        name, key = ADDS_TO[mech]
+        total = plant[name] + values[key]
+        c = estimates.get(name)
+        if c and abs(c['estimate'] - total) <= max(RECOVERED_WITHIN * total,
+                                                   3 * c['standard_error']):
+            out.append(mech)
+    return out
+
+
 def _get(d, *keys, default=float('nan')):
     for k in keys:
         if not isinstance(d, dict) or k not in d:
@@ -109,8 +145,10 @@ def run_job(args) -> dict:
         return {'generator': job.generator, 'case': job.case.name, 'label': label(job),
                 'truth': job.truth, 'hidden': job.case.hidden, 'found': [], 'confusable': [],
                 'verdict': f'error ({type(exc).__name__}: {exc})', 'rmse_over_floor': math.nan,
-                'parameter_changes': [], 'seconds': time.perf_counter() - t0, 'parameters': {}}
+                'parameter_changes': [], 'seconds': time.perf_counter() - t0, 'parameters': {},
+                'as_parameter': []}
     found = [f['mechanism'] for f in r['findings']]
+    as_parameter = named_as_parameter(job, family, r)
     confusable = {c['mechanism'] for f in r['findings'] for c in f.get('confusable_with', [])}
     floor = r.get('noise_floor_primary', float('nan'))
     if isinstance(floor, dict):
@@ -121,6 +159,7 @@ def run_job(args) -> dict:
     return {'generator': job.generator, 'case': job.case.name, 'label': label(job),
             'truth': job.truth, 'hidden': job.case.hidden, 'found': found,
             'confusable': sorted(confusable), 'verdict': r['verdict'],
+            'as_parameter': as_parameter,
             'rmse_over_floor': float(final) / float(floor) if floor else float('nan'),
             'parameter_changes': changes, 'seconds': time.perf_counter() - t0,
             'parameters': {f['mechanism']: {k: v['value'] for k, v in f['parameters'].items()}
@@ -178,6 +217,12 @@ def independent_only() -> list[Job]:
     return jobs
 
 
+def named(r: dict) -> set:
+    """What a recording's diagnosis named: its findings, and the hidden terms it recovered as
+    the nominal parameter they add to (`named_as_parameter`)."""
+    return set(r['found']) | set(r.get('as_parameter', []))
+
+
 def _row(rs: list[dict]) -> str:
     """n, detected, confusable, wrong, RMSE/floor, verdict counts of one group."""
     if not rs:
@@ -189,8 +234,8 @@ def _row(rs: list[dict]) -> str:
         fa = sum(r['verdict'] != 'adequate' for r in rs)
         wrong = sum(len(r['found']) for r in rs)
         return f'{n:2d} {"FA " + str(fa):>9s} {"":>5s} {wrong:5d} {rf:6.2f} {verdicts:>5s}'
-    det = np.mean([all(h in r['found'] for h in r['truth']) for r in rs])
-    conf = np.mean([all(h in r['found'] or h in r['confusable'] for h in r['truth'])
+    det = np.mean([all(h in named(r) for h in r['truth']) for r in rs])
+    conf = np.mean([all(h in named(r) or h in r['confusable'] for h in r['truth'])
                     for r in rs])
     wrong = sum(len(set(r['found']) - set(r['truth'])) for r in rs)
     return f'{n:2d} {det:9.2f} {conf:5.2f} {wrong:5d} {rf:6.2f} {verdicts:>5s}'
@@ -221,12 +266,12 @@ def goals(results: list[dict]) -> str:
         strong = [r for r in rs if r['truth'] and '-near-' not in r['case']]
         inlib = [r for r in strong if all(h in LIBRARY for h in r['truth'])]
         outlib = [r for r in strong if not all(h in LIBRARY for h in r['truth'])]
-        named = sum(all(h in r['found'] for h in r['truth']) for r in inlib)
+        n_named = sum(all(h in named(r) for h in r['truth']) for r in inlib)
         at_floor = sum(r['rmse_over_floor'] <= 1.1 for r in inlib)
         unexpl = sum(r['verdict'] == 'unexplained' for r in outlib)
         fa = sum(r['verdict'] != 'adequate' for r in nulls)
         lines.append(f'{g:12s} nulls: {fa}/{len(nulls)} false alarms (goal 0); strong effects '
-                     f'in the library named: {named}/{len(inlib)} (goal all); final RMSE/floor '
+                     f'in the library named: {n_named}/{len(inlib)} (goal all); final RMSE/floor '
                      f'≤ 1.1: {at_floor}/{len(inlib)}; effects outside the library called '
                      f'unexplained: {unexpl}/{len(outlib)}')
     return '\n'.join(lines)
@@ -272,7 +317,8 @@ def main(argv=None) -> int:
     for r in results:
         print(f'{r["generator"]:11s} {r["case"]:44s} truth {r["truth"]} verdict {r["verdict"]} '
               f'found {r["found"]} confusable {r["confusable"]} R/F {r["rmse_over_floor"]:.2f} '
-              f'changes {r["parameter_changes"]} {r["parameters"]} ({r["seconds"]:.0f} s)')
+              f'changes {r["parameter_changes"]} as parameter {r.get("as_parameter", [])} '
+              f'{r["parameters"]} ({r["seconds"]:.0f} s)')
     text = f'{table(results)}\n\n{goals(results)}\n\n{len(results)} recordings, wall time ' \
            f'{wall / 60:.1f} min with --jobs {min(args.jobs, 2)}'
     print()

@@ -120,6 +120,43 @@ def test_agrees_with_the_project_kernel_where_both_are_exact():
     assert np.max(np.abs(force - f_ref)) < 1e-3
 
 
+def _family_fit_at_truth(tmp_path, name, hidden, seed, moving):
+    """Mean square of the actuator family's residual over each output's noise (load cell
+    0.5 N; the encoder's quantisation step/√12) with the plant's own parameters and
+    mechanisms: how faithfully the family simulates a plant it did not generate."""
+    from rths_nodes.diagnosis.families import load_model
+    family = load_model(os.path.join(ROOT, 'config', 'actuator.yaml'))
+    plant = tp.case_plant(hidden, seed)
+    ds = family.load(tp.write(name, plant, tp.BenchRun(seed=seed, moving=moving, periods=1),
+                              str(tmp_path)))
+    nominal = dict(family.nominal, **{k: v for k, v in plant.params.items()
+                                      if k in family.nominal})
+    pred = family.predict(ds, nominal, hidden)
+    noise = {'f_out': tp.LOAD_CELL_NOISE,
+             'theta': 2 * np.pi / tp.ENCODER_COUNTS / np.sqrt(12.0)}
+    return {o: float(np.mean(((ds.measured[o] - pred.outputs[o]) / noise[o]) ** 2))
+            for o in noise}
+
+
+def test_family_follows_the_carriage_between_samples(tmp_path):
+    """The bench's carriage moves on within a sample: holding z over it lagged the line by
+    dt/2 and left the family's load-cell residual at 116× the noise variance on this plant
+    (a moving-carriage null with its own parameters); interpolated to each substep's
+    midpoint, it is at the noise."""
+    ms = _family_fit_at_truth(tmp_path, 'null-moving', {}, 100, True)
+    assert ms['f_out'] < 1.1
+
+
+def test_family_resolves_the_stribeck_breakaway(tmp_path):
+    """A Stribeck drop (τ_s 0.5 N m, v_s 5 mrad/s): the substeps follow its steepest slope
+    (11 here, not the set-valued law's 4).  Measured on this record: θ at 2.4× the
+    quantisation variance (4 substeps: 7.6); still not at it, because a break-away inside a
+    substep is not located (16, 32, 64 substeps: 1.8, 1.4, 1.3, first order in the substep)."""
+    ms = _family_fit_at_truth(tmp_path, 'stribeck', {'stribeck_friction': {
+        'tau_s': 0.5, 'v_s': 0.005}}, 0, False)
+    assert ms['f_out'] < 1.1 and ms['theta'] < 3.5
+
+
 @pytest.mark.parametrize('law', ['dahl', 'lugre'])
 def test_presliding_laws_at_constant_speed(law):
     """Drum driven at a constant speed v (huge inertia): the Dahl friction torque rises as
@@ -184,12 +221,12 @@ def test_bad_plant_refused():
 # effect is named and modelled to the floor, also with the null read through the bare
 # quantising encoder.
 
-def _diagnose_independent(tmp_path, name, hidden, seed, jitter=2e-6):
+def _diagnose_independent(tmp_path, name, hidden, seed, jitter=2e-6, law='set_valued'):
     from rths_nodes.diagnosis.families import load_model
     from rths_nodes.diagnosis.selection import diagnose
     family = load_model(os.path.join(ROOT, 'config', 'actuator.yaml'))
     run = tp.BenchRun(seed=seed, periods=2, encoder_noise=jitter)
-    path = tp.write(name, tp.case_plant(hidden, seed), run, str(tmp_path))
+    path = tp.write(name, tp.case_plant(hidden, seed, law), run, str(tmp_path))
     r = diagnose(family, [family.load(path)])['report']
     ratio = r['final']['validation_rmse']['f_out'] / r['noise_floor_primary']
     print(f'\n{name}: verdict {r["verdict"]}, findings '
@@ -210,6 +247,19 @@ def test_independent_strong_effect_is_named(tmp_path):
                                                               {'tau_max': 27.0}}, 102)
     assert r['verdict'] == 'missing_physics'
     assert [f['mechanism'] for f in r['findings']] == ['input_saturation']
+    assert ratio <= 1.1
+
+
+def test_independent_tanh_law_is_named(tmp_path):
+    """A tanh friction law (v_ε = 2 mrad/s) with moved parameters.  The calibration takes it
+    for an eightfold viscous damping with τ_c at its lower bound; the law is found only when
+    the candidates are also screened with those two parameters back at the model file's
+    values and re-fitted, a quadratic friction at its largest coefficient is not taken
+    for it, and the tanh speed may go below 5 mrad/s (it once could not)."""
+    r, ratio = _diagnose_independent(tmp_path, 'tanh', {}, 210, law='tanh')
+    assert [f['mechanism'] for f in r['findings']] == ['regularised_friction']
+    speed = r['findings'][0]['parameters']['speed']['value']
+    assert abs(speed - 2e-3) < 0.2e-3
     assert ratio <= 1.1
 
 
