@@ -716,9 +716,9 @@ def calibrate(family, split: Split, nominal: dict, mechanisms: dict,
               restarts: int = CALIBRATION_RESTARTS) -> Fit:
     """The baseline: the re-estimated nominal parameters fitted from the model file's values,
     then re-started from the fit with the parameters it moved by more than ABSORBED_MOVE put
-    back at the file's values, while that start is better than the fit (a missing slack
-    pulls the fit far along a valley of a softer cable and no inertia, and the way back
-    starts from the given values)."""
+    back at the file's values, while that start is better than the fit (a least-squares
+    fit that wandered far can end in a poorer minimum than the way back offers).  The
+    restarts are logged; no case of the quick list was shown to need one yet."""
     base = fit(family, split, nominal, mechanisms)
     for _ in range(restarts):
         start = _given_nominal(family, split, base)
