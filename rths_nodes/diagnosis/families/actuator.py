@@ -21,9 +21,10 @@ written here runs unchanged in the virtual rig:
     offset              f_0 [N]: load-cell zero, f_out += f_0
 
 Substeps per sample (`substeps: auto`, the default under `diagnosis`): the linear part is
-exact in the ZOH, so four substeps resolve the set-valued law's stick instants and the held
-carriage motion; a smooth friction law held over a substep adds its poles
-(`actuator_mechanisms.substeps_from_rate`).
+exact in the ZOH, so four substeps resolve the set-valued law's stick instants; a bench
+carriage moves on within each sample (z and ż interpolated to each substep's midpoint); a
+speed-dependent friction law held over a substep adds its rate (the bristle or tanh poles,
+a Stribeck drop's steepest slope: `actuator_mechanisms.substeps_from_rate`).
 
 Backlash is not represented: with the line in pretension the drum is always pulled against one
 side of any play, so the bench cannot reveal it (`can_reveal`).
@@ -72,7 +73,7 @@ logger = logging.getLogger(__name__)
 MOTOR_KEYS = ('inertia', 'viscous_damping', 'coulomb_friction', 'cable_stiffness',
               'motor_stiffness', 'pulley_radius')
 Z_WINDOW = 41   # Savitzky–Golay window (cubic) smoothing/differentiating z [samples]
-EVENT_SUBSTEPS = 4  # substeps per sample with the set-valued law (stick instants, held z)
+EVENT_SUBSTEPS = 4  # substeps per sample with the set-valued law (stick instants, carriage)
 # smallest presliding angle τ_c/σ0 fitted [rad]: the load cell then moves by k·r·1e-5 ≈ 0.4 N
 # while presliding, the bench's noise
 PRESLIDING_MIN_ANGLE = 1e-5
