@@ -47,6 +47,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..'))
 
+from rths_nodes.diagnosis import calibration  # noqa: E402
 from rths_nodes.diagnosis.concealed import Case, MAGNITUDES, cases, write_case  # noqa: E402
 
 PAIRS = [('cable_damping', 'slack'), ('coulomb_friction', 'quadratic_friction'),
@@ -98,9 +99,7 @@ def plant_parameters(job: Job, family) -> dict:
     return tp.moved_parameters(job.case.seed, job.move) if job.move > 0 else dict(tp.TABLE1)
 
 
-# hidden mechanisms that add to a nominal parameter: (parameter, the mechanism's increment)
-ADDS_TO = {'coulomb_friction': ('coulomb_friction', 'delta_tau_c'),
-           'viscous_friction': ('viscous_damping', 'delta_b')}
+NOMINAL_EQUIVALENT = calibration.NOMINAL_EQUIVALENT['actuator']  # mechanism → τ_c, b
 RECOVERED_WITHIN = 0.05   # relative error of the re-estimated total that counts as naming it
 
 
@@ -112,11 +111,12 @@ def named_as_parameter(job: Job, family, report: dict) -> list[str]:
     plant = plant_parameters(job, family)
     estimates = {c['parameter']: c for c in report.get('parameter_changes', [])}
     out = []
+    from rths_nodes.actuator_mechanisms import PARAMS
     for mech, values in job.case.hidden.items():
-        if mech not in ADDS_TO or mech not in report.get('represented_by_nominal', {}):
+        name = report.get('represented_by_nominal', {}) and NOMINAL_EQUIVALENT.get(mech)
+        if not name or mech not in report['represented_by_nominal']:
             continue
-        name, key = ADDS_TO[mech]
-        total = plant[name] + values[key]
+        total = plant[name] + values[PARAMS[mech][0]]     # the mechanism's one increment
         c = estimates.get(name)
         if c and abs(c['estimate'] - total) <= max(RECOVERED_WITHIN * total,
                                                    3 * c['standard_error']):
