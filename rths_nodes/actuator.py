@@ -93,7 +93,7 @@ def _inner_loop(state, history, f_command, feedforward, z0, z_rate, noise, p, m,
     mean true line force over the step [N] and the largest |torque| the controller asked
     for [N m]; the torque applied never exceeds torque_limit.  stiffness_ff = r·k_motor of
     the controller's model [N m/rad]; offset_known = the load-cell offset it takes off [N]."""
-    p_taut, pg_taut, p_slack, pg_slack, relax = tables
+    table, relax = tables
     r = p[5]
     theta, theta_dot, integral, e_v = state[0], state[1], state[2], state[3]
     head = int(state[4])
@@ -120,8 +120,7 @@ def _inner_loop(state, history, f_command, feedforward, z0, z_rate, noise, p, m,
         later = history[(head - whole - 1) % size]
         motor_tau = saturate((1.0 - frac) * late + frac * later, m)
         theta, theta_dot, e_v = augmented_substep(theta, theta_dot, e_v, motor_tau, z, z_dot,
-                                                  p, m, p_taut, pg_taut, p_slack, pg_slack,
-                                                  relax)
+                                                  p, m, table, relax)
         force_sum += line_force(theta, theta_dot, e_v, z + z_rate * dt_sub, z_dot, p, m)
     state[0], state[1], state[2], state[3], state[4] = theta, theta_dot, integral, e_v, head
     return tau, force_sum / n, requested

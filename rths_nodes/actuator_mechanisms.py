@@ -28,13 +28,19 @@ that `plant_tables` records for the bristle's midpoint.
 
 The smooth laws (presliding, regularised) are held over a substep as a torque on top of the
 exact ZOH of the linear part, so the substep must resolve their poles: `substeps_from_rate`.
+
+Speed: the per-substep functions are inlined into the loops (numba inline='always'), take the
+taut or slack line as a row of one plant table rather than as arrays picked in a branch, and
+compile with error_model='numpy' (a division by zero gives inf, not an exception: the
+parameters are checked in `mechanism_vector`).  That made a diagnosis prediction 2.2-2.4x
+faster with bit-identical results.
 """
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
-from .motor_model import substep, zoh_matrices
+from .motor_model import substep_of, zoh_matrices
 
 PARAMS = {
     'coulomb_friction': ('delta_tau_c',),
@@ -60,6 +66,7 @@ SLOT = {('coulomb_friction', 'delta_tau_c'): 0, ('stribeck_friction', 'tau_s'): 
         ('offset', 'f0'): 12, ('presliding_friction', 'stiffness'): 14,
         ('presliding_friction', 'damping'): 15, ('regularised_friction', 'speed'): 16}
 SLACK_ON, BRISTLE, SUBSTEP = 13, 17, 18     # slack switched on; kernel state (see above)
+TAUT, SLACK = 0, 1      # rows of the plant table (`plant_tables`)
 N_SLOTS = 19
 POSITIVE = {('stribeck_friction', 'v_s'), ('cable_viscoelastic', 'tau_v'),
             ('input_saturation', 'tau_max'), ('presliding_friction', 'stiffness'),
@@ -118,7 +125,7 @@ def smooth_friction_rate(p: np.ndarray, m: np.ndarray, speed: float = 0.0) -> fl
     return stribeck
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always', error_model='numpy')
 def bristle_relax(z, travel, level, sigma0):
     """Bristle deflection of LuGre friction after a displacement `travel` at constant speed:
     the exact solution of dz/dq = sgn q̇ − σ0·z/g, z·e^−a + travel·(1 − e^−a)/a with
@@ -130,7 +137,7 @@ def bristle_relax(z, travel, level, sigma0):
     return z * np.exp(-a) - travel * np.expm1(-a) / a
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always', error_model='numpy')
 def held_friction(speed, level, z, h, sigma0, sigma1, speed_reg):
     """Friction force held over a substep h [s] by a smooth law: the LuGre bristle force
     σ0·z + σ1·ż at the substep's midpoint (predicted with the speed held; the midpoint
@@ -145,20 +152,35 @@ def held_friction(speed, level, z, h, sigma0, sigma1, speed_reg):
 
 @njit(cache=True)
 def plant_tables(p: np.ndarray, m: np.ndarray, h: float):
-    """Parameter vectors and ZOH matrices of the taut and the slack line for substep h [s],
+    """The plant table for substep h [s]: row TAUT for the taut line, row SLACK for the slack
+    one, each [k_cable, k_motor, r, Φ00, Φ01, Γ0, Φ10, Φ11, Γ1] (`motor_model.substep_of`),
     and the Maxwell arm's relaxation factor over h.  Records h in m[SUBSTEP]."""
     m[SUBSTEP] = h
     r = p[5]
-    p_taut = p.copy()
-    p_taut[1] = p[1] + m[3] + r * r * m[5]
-    p_slack = p.copy()
-    p_slack[1] = p[1] + m[3]
-    p_slack[3] = 0.0
-    return (p_taut, zoh_matrices(p_taut, h), p_slack, zoh_matrices(p_slack, h),
-            np.exp(-h / m[7]))
+    table = np.empty((2, 9))
+    for row in (TAUT, SLACK):
+        q = p.copy()
+        if row == TAUT:
+            q[1] = p[1] + m[3] + r * r * m[5]
+        else:
+            q[1] = p[1] + m[3]
+            q[3] = 0.0
+        g = zoh_matrices(q, h)
+        table[row, 0], table[row, 1], table[row, 2] = q[3], q[4], q[5]
+        table[row, 3:6] = g[0]
+        table[row, 6:9] = g[1]
+    return table, np.exp(-h / m[7])
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always', error_model='numpy')
+def _linear_substep(theta, theta_dot, drive, z_line, table, row, level):
+    """Eq. 3's exact substep on row `row` of the plant table, friction level [N m]."""
+    t = table
+    return substep_of(theta, theta_dot, drive, z_line, t[row, 0], t[row, 1], t[row, 2],
+                      t[row, 3], t[row, 4], t[row, 5], t[row, 6], t[row, 7], t[row, 8], level)
+
+
+@njit(cache=True, inline='always', error_model='numpy')
 def line_force(theta, theta_dot, e_v, z, z_dot, p, m):
     """True line force [N] (without the load cell's offset) for the augmented model."""
     r, k = p[5], p[3]
@@ -168,11 +190,10 @@ def line_force(theta, theta_dot, e_v, z, z_dot, p, m):
     return k * e + m[5] * (z_dot + r * theta_dot) + m[6] * (e - e_v) + m[9] * e * e * e
 
 
-@njit(cache=True)
-def augmented_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, p_taut, pg_taut,
-                      p_slack, pg_slack, relax):
-    """One substep of Eq. 3 with the mechanisms m; τ [N m] already delayed and saturated.
-    Returns θ, θ̇ and the Maxwell arm state e_v [m]."""
+@njit(cache=True, inline='always', error_model='numpy')
+def augmented_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, table, relax):
+    """One substep of Eq. 3 with the mechanisms m; τ [N m] already delayed and saturated;
+    `table` and `relax` from `plant_tables`.  Returns θ, θ̇ and the Maxwell arm state e_v [m]."""
     r = p[5]
     delta = m[8]
     e = z + r * theta - delta
@@ -182,47 +203,40 @@ def augmented_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, p_taut, pg_tau
     if level < 0.0:
         level = 0.0
     if m[14] > 0.0 or m[16] > 0.0:
-        return _smooth_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, p_taut, pg_taut,
-                               p_slack, pg_slack, relax, level)
+        return _smooth_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, table, relax, level)
     if m[13] < 0.5 or e > 0.0:
         ext = r * m[6] * (e - e_v) + r * m[9] * e * e * e + r * m[5] * z_dot
-        q = p_taut.copy()
-        q[2] = level
-        theta, theta_dot = substep(theta, theta_dot, tau - ext, z - delta, q, pg_taut)
+        theta, theta_dot = _linear_substep(theta, theta_dot, tau - ext, z - delta, table, TAUT,
+                                           level)
     else:
-        q = p_slack.copy()
-        q[2] = level
-        theta, theta_dot = substep(theta, theta_dot, tau, 0.0, q, pg_slack)
+        theta, theta_dot = _linear_substep(theta, theta_dot, tau, 0.0, table, SLACK, level)
     e_new = z + r * theta - delta
     return theta, theta_dot, e_new + (e_v - e_new) * relax
 
 
-@njit(cache=True)
-def _smooth_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, p_taut, pg_taut, p_slack,
-                    pg_slack, relax, level):
+@njit(cache=True, inline='always', error_model='numpy')
+def _smooth_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, table, relax, level):
     """`augmented_substep` with a smooth friction law: the friction torque is held over the
     substep (`held_friction`, at the midpoint of a predictor substep) and the ZOH propagates
-    the linear part without the set-valued term; the bristle then follows the substep's
-    displacement exactly (`bristle_relax`)."""
+    the linear part without the set-valued term (level 0); the bristle then follows the
+    substep's displacement exactly (`bristle_relax`)."""
     r = p[5]
     delta = m[8]
     h = m[SUBSTEP]
     e = z + r * theta - delta
     taut = m[SLACK_ON] < 0.5 or e > 0.0
-    q = p_taut.copy() if taut else p_slack.copy()
-    q[2] = 0.0
-    pg = pg_taut if taut else pg_slack
+    row = TAUT if taut else SLACK
     drive = tau
     if taut:
         drive = tau - (r * m[6] * (e - e_v) + r * m[9] * e * e * e + r * m[5] * z_dot)
     z_line = z - delta if taut else 0.0
     fric = held_friction(theta_dot, level, m[BRISTLE], h, m[14], m[15], m[16])
-    predicted, _ = substep(theta, theta_dot, drive - fric, z_line, q, pg)
+    predicted, _ = _linear_substep(theta, theta_dot, drive - fric, z_line, table, row, 0.0)
     speed = (predicted - theta) / h
     level = friction_level(speed, p, m)
     fric = held_friction(speed, level, m[BRISTLE], h, m[14], m[15], m[16])
     start = theta
-    theta, theta_dot = substep(theta, theta_dot, drive - fric, z_line, q, pg)
+    theta, theta_dot = _linear_substep(theta, theta_dot, drive - fric, z_line, table, row, 0.0)
     if m[14] > 0.0:
         m[BRISTLE] = bristle_relax(m[BRISTLE], theta - start, level, m[14]) if level > 0.0 \
             else 0.0
@@ -230,7 +244,7 @@ def _smooth_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, p_taut, pg_taut,
     return theta, theta_dot, e_new + (e_v - e_new) * relax
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always', error_model='numpy')
 def friction_level(theta_dot, p, m):
     """Friction level [N m] ≥ 0 at speed θ̇: τ_c + Δτ_c + c_q·θ̇² + Stribeck."""
     level = p[2] + m[0] + m[4] * theta_dot * theta_dot
@@ -239,7 +253,8 @@ def friction_level(theta_dot, p, m):
     return max(level, 0.0)
 
 
-@njit(cache=True, nogil=True)     # the diagnosis simulates its datasets in threads
+# nogil: the diagnosis simulates its datasets in threads
+@njit(cache=True, nogil=True, error_model='numpy')
 def simulate(tau_in, z, z_dot, dt, substeps, p, m, theta0, theta_dot0=0.0,
              carriage_moves=False):
     """Eq. 3 with the mechanisms m over a sampled record: τ_in [N m] (delayed and
@@ -251,7 +266,7 @@ def simulate(tau_in, z, z_dot, dt, substeps, p, m, theta0, theta_dot0=0.0,
     sample's z) and the line stretch z + r·θ [m] at the sample instants."""
     n = tau_in.shape[0]
     m = m.copy()            # the bristle state lives in m
-    p_taut, pg_taut, p_slack, pg_slack, relax = plant_tables(p, m, dt / substeps)
+    table, relax = plant_tables(p, m, dt / substeps)
     r = p[5]
     theta, theta_dot = np.empty(n), np.empty(n)
     f_out, stretch = np.empty(n), np.empty(n)
@@ -277,11 +292,11 @@ def simulate(tau_in, z, z_dot, dt, substeps, p, m, theta0, theta_dot0=0.0,
         for j in range(substeps):
             a = (j + 0.5) / substeps
             th, w, e_v = augmented_substep(th, w, e_v, tau, zi + a * dz, zdi + a * dzd, p, m,
-                                           p_taut, pg_taut, p_slack, pg_slack, relax)
+                                           table, relax)
     return theta, theta_dot, f_out, stretch
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always', error_model='numpy')
 def saturate(tau, m):
     """Input saturation at ±τ_max (no effect while τ_max = inf)."""
     if tau > m[11]:

@@ -109,9 +109,21 @@ def substep(theta: float, theta_dot: float, tau_in: float, z: float,
 
     Returns (θ, θ̇) at the end of the substep.
     """
-    tau_c, k_cable, r = p[2], p[3], p[5]
+    g = phi_gamma
+    return substep_of(theta, theta_dot, tau_in, z, p[3], p[4], p[5], g[0, 0], g[0, 1], g[0, 2],
+                      g[1, 0], g[1, 1], g[1, 2], p[2])
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def substep_of(theta, theta_dot, tau_in, z, k_cable, k_motor, r, g00, g01, g02, g10, g11, g12,
+               tau_c):
+    """`substep` on scalars: cable and motor stiffness [N/m], [N], pulley radius r [m], the
+    ZOH coefficients [Φ | Γ] = [[g00, g01, g02], [g10, g11, g12]] and the Coulomb friction
+    level τ_c [N m].  Scalars, so that a kernel choosing between plant tables (taut or slack
+    line) or friction levels per substep selects numbers, not arrays (numba reference-counts
+    an array picked in a branch, which made each substep several times slower)."""
     drive = tau_in - r * k_cable * z   # every torque but the springs on θ, damping, friction
-    k = r * r * k_cable + r * p[4]
+    k = r * r * k_cable + r * k_motor
     if theta_dot == 0.0:
         static = drive - k * theta
         if abs(static) <= tau_c:
@@ -120,8 +132,8 @@ def substep(theta: float, theta_dot: float, tau_in: float, z: float,
     else:
         friction = tau_c if theta_dot > 0.0 else -tau_c
     u = drive - friction
-    theta_new = phi_gamma[0, 0] * theta + phi_gamma[0, 1] * theta_dot + phi_gamma[0, 2] * u
-    theta_dot_new = phi_gamma[1, 0] * theta + phi_gamma[1, 1] * theta_dot + phi_gamma[1, 2] * u
+    theta_new = g00 * theta + g01 * theta_dot + g02 * u
+    theta_dot_new = g10 * theta + g11 * theta_dot + g12 * u
     moving = theta_dot if theta_dot != 0.0 else friction
     if theta_dot_new * moving < 0.0:
         theta_dot_new = 0.0            # friction stops the motor inside this substep
