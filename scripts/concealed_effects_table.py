@@ -44,6 +44,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
+from tqdm import tqdm
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..'))
 
@@ -277,6 +278,14 @@ def goals(results: list[dict]) -> str:
     return '\n'.join(lines)
 
 
+def _row(r: dict) -> str:
+    """One recording's result on one line."""
+    return (f'{r["generator"]:11s} {r["case"]:44s} truth {r["truth"]} verdict {r["verdict"]} '
+            f'found {r["found"]} confusable {r["confusable"]} R/F {r["rmse_over_floor"]:.2f} '
+            f'changes {r["parameter_changes"]} as parameter {r.get("as_parameter", [])} '
+            f'{r["parameters"]} ({r["seconds"]:.0f} s)')
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--quick', action='store_true', help='the reduced set')
@@ -304,21 +313,24 @@ def main(argv=None) -> int:
                      j.encoder_noise if j.ideal else args.encoder_noise)
                  for j in independent_only()]
     t0 = time.perf_counter()
+    results = []
     with tempfile.TemporaryDirectory() as tmp:
         with ProcessPoolExecutor(max(1, min(args.jobs, 2))) as pool:
-            results = list(pool.map(run_job, [(j, tmp) for j in jobs]))
+            done = tqdm(pool.map(run_job, [(j, tmp) for j in jobs]), total=len(jobs),
+                        unit='recording', desc='diagnosed', file=sys.stderr)
+            for r in done:          # each row as it comes (a quick list takes half an hour)
+                results.append(r)
+                done.write(_row(r), file=sys.stderr)
     wall = time.perf_counter() - t0
     if args.json:
         with open(args.json, 'w') as fh:
             json.dump(results, fh, indent=1, default=float)
     for name in args.merge:
         with open(name) as fh:
-            results += json.load(fh)
-    for r in results:
-        print(f'{r["generator"]:11s} {r["case"]:44s} truth {r["truth"]} verdict {r["verdict"]} '
-              f'found {r["found"]} confusable {r["confusable"]} R/F {r["rmse_over_floor"]:.2f} '
-              f'changes {r["parameter_changes"]} as parameter {r.get("as_parameter", [])} '
-              f'{r["parameters"]} ({r["seconds"]:.0f} s)')
+            merged = json.load(fh)
+        for r in merged:
+            print(_row(r), file=sys.stderr)
+        results += merged
     text = f'{table(results)}\n\n{goals(results)}\n\n{len(results)} recordings, wall time ' \
            f'{wall / 60:.1f} min with --jobs {min(args.jobs, 2)}'
     print()
