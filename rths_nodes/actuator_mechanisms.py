@@ -29,7 +29,7 @@ that `plant_tables` records for the bristle's midpoint.
 The smooth laws (presliding, regularised) are held over a substep as a torque on top of the
 exact ZOH of the linear part, so the substep must resolve their poles: `substeps_from_rate`.
 
-Speed: the per-substep functions are inlined into the loops (numba inline='always'), take the
+Speed: the set-valued path's per-substep functions are inlined (numba inline='always'), take the
 taut or slack line as a row of one plant table rather than as arrays picked in a branch, and
 compile with error_model='numpy' (a division by zero gives inf, not an exception: the
 parameters are checked in `mechanism_vector`).  That made a diagnosis prediction 2.2-2.4x
@@ -214,7 +214,7 @@ def augmented_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, table, relax):
     return theta, theta_dot, e_new + (e_v - e_new) * relax
 
 
-@njit(cache=True, inline='always', error_model='numpy')
+@njit(cache=True, error_model='numpy')
 def _smooth_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, table, relax, level):
     """`augmented_substep` with a smooth friction law: the friction torque is held over the
     substep (`held_friction`, at the midpoint of a predictor substep) and the ZOH propagates
