@@ -117,11 +117,12 @@ def substep(theta: float, theta_dot: float, tau_in: float, z: float,
 @njit(cache=True, inline='always', error_model='numpy')
 def substep_of(theta, theta_dot, tau_in, z, k_cable, k_motor, r, g00, g01, g02, g10, g11, g12,
                tau_c):
-    """`substep` on scalars: cable and motor stiffness [N/m], [N], pulley radius r [m], the
-    ZOH coefficients [Φ | Γ] = [[g00, g01, g02], [g10, g11, g12]] and the Coulomb friction
-    level τ_c [N m].  Scalars, so that a kernel choosing between plant tables (taut or slack
-    line) or friction levels per substep selects numbers, not arrays (numba reference-counts
-    an array picked in a branch, which made each substep several times slower)."""
+    """`substep` on scalars: cable stiffness k_cable [N/m], motor stiffness k_motor [N],
+    pulley radius r [m], the ZOH coefficients [Φ | Γ] = [[g00, g01, g02], [g10, g11, g12]]
+    and the Coulomb friction level τ_c [N m].  Scalars, so that a kernel choosing between
+    plant tables (taut or slack line) or friction levels per substep selects numbers, not
+    arrays (numba reference-counts an array picked in a branch, which made each substep
+    several times slower)."""
     drive = tau_in - r * k_cable * z   # every torque but the springs on θ, damping, friction
     k = r * r * k_cable + r * k_motor
     if theta_dot == 0.0:
