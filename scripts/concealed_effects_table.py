@@ -40,7 +40,7 @@ import os
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 
 import numpy as np
@@ -278,7 +278,7 @@ def goals(results: list[dict]) -> str:
     return '\n'.join(lines)
 
 
-def _row(r: dict) -> str:
+def _result_line(r: dict) -> str:
     """One recording's result on one line."""
     return (f'{r["generator"]:11s} {r["case"]:44s} truth {r["truth"]} verdict {r["verdict"]} '
             f'found {r["found"]} confusable {r["confusable"]} R/F {r["rmse_over_floor"]:.2f} '
@@ -313,14 +313,16 @@ def main(argv=None) -> int:
                      j.encoder_noise if j.ideal else args.encoder_noise)
                  for j in independent_only()]
     t0 = time.perf_counter()
-    results = []
+    results = [None] * len(jobs)
     with tempfile.TemporaryDirectory() as tmp:
         with ProcessPoolExecutor(max(1, min(args.jobs, 2))) as pool:
-            done = tqdm(pool.map(run_job, [(j, tmp) for j in jobs]), total=len(jobs),
-                        unit='recording', desc='diagnosed', file=sys.stderr)
-            for r in done:          # each row as it comes (a quick list takes half an hour)
-                results.append(r)
-                done.write(_row(r), file=sys.stderr)
+            futures = {pool.submit(run_job, (j, tmp)): i for i, j in enumerate(jobs)}
+            bar = tqdm(total=len(jobs), unit='recording', desc='diagnosed', file=sys.stderr)
+            for future in as_completed(futures):    # each row as it comes (a quick list
+                r = results[futures[future]] = future.result()     # takes half an hour)
+                bar.write(_result_line(r), file=sys.stderr)
+                bar.update()
+            bar.close()
     wall = time.perf_counter() - t0
     if args.json:
         with open(args.json, 'w') as fh:
@@ -329,7 +331,7 @@ def main(argv=None) -> int:
         with open(name) as fh:
             merged = json.load(fh)
         for r in merged:
-            print(_row(r), file=sys.stderr)
+            print(_result_line(r), file=sys.stderr)
         results += merged
     text = f'{table(results)}\n\n{goals(results)}\n\n{len(results)} recordings, wall time ' \
            f'{wall / 60:.1f} min with --jobs {min(args.jobs, 2)}'
