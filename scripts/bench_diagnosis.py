@@ -8,10 +8,12 @@ out.  Prints the wall time of `diagnose` (numba compilation excluded: warmed up 
 (rths_nodes/validation/truth_plant.py: parameters moved ±15 %, quantising encoder, settled
 pretension, so three 5 s periods without the ramp).
 
-Last run (commit 6383840, idle 2-core machine): 42.3 s wall, 80 s CPU (the datasets are
-simulated in two threads), verdict missing_physics, findings ['cable_damping'] (target
-< 60 s); `--generator independent`: 37.8 s, verdict unexplained, findings ['cable_damping'].
-(At b45f982, before parameters were re-estimated first and the floor tested: 10.6 s.)
+Last run (commit 6ae98cf, session 6, idle 2-core machine): 34.4 s wall, verdict
+missing_physics, findings ['cable_damping'] (target < 60 s); `--generator independent`: 33.0 s,
+verdict missing_physics, findings ['cable_damping'].  (Commit 6383840: 42.3 s and 37.8 s;
+since then the calibration restarts and the second screen from the model file's values added
+work, and the actuator kernel became 2.2-2.4x faster; b45f982, before parameters were
+re-estimated first and the floor tested: 10.6 s.)
 """
 from __future__ import annotations
 
