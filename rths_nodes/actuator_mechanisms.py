@@ -33,7 +33,7 @@ Speed: the set-valued path's per-substep functions are inlined (numba inline='al
 taut or slack line as a row of one plant table rather than as arrays picked in a branch, and
 compile with error_model='numpy' (a division by zero gives inf, not an exception: the
 parameters are checked in `mechanism_vector`).  That made a diagnosis prediction 2.2-2.4x
-faster with bit-identical results.
+faster with bit-identical results; `scripts/bench_kernel.py` prints the cost per substep.
 """
 from __future__ import annotations
 

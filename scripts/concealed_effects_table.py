@@ -48,6 +48,7 @@ from tqdm import tqdm
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..'))
 
+from rths_nodes.actuator_mechanisms import PARAMS  # noqa: E402
 from rths_nodes.diagnosis import calibration  # noqa: E402
 from rths_nodes.diagnosis.concealed import Case, MAGNITUDES, cases, write_case  # noqa: E402
 
@@ -112,10 +113,9 @@ def named_as_parameter(job: Job, family, report: dict) -> list[str]:
     plant = plant_parameters(job, family)
     estimates = {c['parameter']: c for c in report.get('parameter_changes', [])}
     out = []
-    from rths_nodes.actuator_mechanisms import PARAMS
     for mech, values in job.case.hidden.items():
-        name = report.get('represented_by_nominal', {}) and NOMINAL_EQUIVALENT.get(mech)
-        if not name or mech not in report['represented_by_nominal']:
+        name = NOMINAL_EQUIVALENT.get(mech)
+        if name is None or mech not in report.get('represented_by_nominal', ()):
             continue
         total = plant[name] + values[PARAMS[mech][0]]     # the mechanism's one increment
         c = estimates.get(name)
@@ -318,8 +318,9 @@ def main(argv=None) -> int:
         with ProcessPoolExecutor(max(1, min(args.jobs, 2))) as pool:
             futures = {pool.submit(run_job, (j, tmp)): i for i, j in enumerate(jobs)}
             bar = tqdm(total=len(jobs), unit='recording', desc='diagnosed', file=sys.stderr)
-            for future in as_completed(futures):    # each row as it comes (a quick list
-                r = results[futures[future]] = future.result()     # takes half an hour)
+            # each row as it comes, in any order: a quick list takes half an hour
+            for future in as_completed(futures):
+                r = results[futures[future]] = future.result()
                 bar.write(_result_line(r), file=sys.stderr)
                 bar.update()
             bar.close()
