@@ -43,6 +43,7 @@ from .froude import FroudeScaling
 from .hydro import database as hydro_database
 from .hydro import radiation
 from .rigid_body import point_kinematics, rotate
+from .small_linalg import matvec
 from .timing import NS_PER_S, Schedule
 from .waves import ExcitationTable, WaveExcitation, sea_from_params
 
@@ -89,7 +90,8 @@ def hydrostatic_stiffness(rho: float, g: float, radius: float, draft: float, vol
     return c
 
 
-NO_MEMORY = (np.zeros(0), np.zeros((0, 0)), np.zeros((0, 6)), np.zeros((6, 0)))  # z, A, B, C
+NO_MEMORY = (np.zeros(0), np.zeros((0, 0)), np.zeros((0, 4), dtype=np.int64), np.zeros((0, 2)))
+#            z, A_r, index, gain: constant coefficients as a memory of order 0
 EXCITATION_BLOCK = 256       # half steps of wave excitation computed at a time: ~0.3 ms
 #                             of work every 128 steps, inside a 2 ms real-time slot
 
@@ -123,10 +125,14 @@ def _wave_block(t0, dt_half, n, omega, phase, amplitude, re, im, ramp_time):
     return force, eta
 
 
+OBSERVED = 36      # what _observe writes: x, v, measured x, v (6 each), fp, fv, mfp, mfv (3 each)
+
+
 @njit(cache=True)
-def _observe(x, v, normals, sigma, ring, count, y, alpha, fairlead):
+def _observe(x, v, normals, sigma, ring, count, y, alpha, fairlead, out):
     """Motion tracking: true state + noise through the filters, and the fairlead's true and
-    measured kinematics.  Returns (measured 12-vector, fp, fv, mfp, mfv)."""
+    measured kinematics, written to out (OBSERVED,): x, v, measured x, measured v, fp, fv,
+    mfp, mfv."""
     noisy = np.empty(12)
     noisy[:6] = x
     noisy[6:] = v
@@ -134,7 +140,13 @@ def _observe(x, v, normals, sigma, ring, count, y, alpha, fairlead):
     measured = track(noisy, ring, count, y, alpha)
     fp, fv = point_kinematics(x, v, fairlead)
     mfp, mfv = point_kinematics(measured[:6], measured[6:], fairlead)
-    return measured, fp, fv, mfp, mfv
+    out[0:6] = x
+    out[6:12] = v
+    out[12:24] = measured
+    out[24:27] = fp
+    out[27:30] = fv
+    out[30:33] = mfp
+    out[33:36] = mfv
 
 
 @njit(cache=True)
@@ -168,12 +180,12 @@ def _flow_block(t0, dt_half, n, omega, phase, amplitude, decay, ramp_time):
 def _memory_acceleration(f_exc, x, v, f_rad, u_flow, w_o, inv_mass, damping, stiffness,
                          net_buoyancy, quadratic):
     """(M + A∞)⁻¹ [F_exc − F_rad − B_lin v − C x + W − quadratic |v − u|(v − u)] + buoyancy."""
-    force = f_exc - f_rad - damping @ v - stiffness @ x + w_o
+    force = f_exc - f_rad - matvec(damping, v) - matvec(stiffness, x) + w_o
     force[2] += net_buoyancy
     for d in range(6):
         u = v[d] - u_flow[d]
         force[d] -= quadratic[d] * abs(u) * u
-    return inv_mass @ force
+    return matvec(inv_mass, force)
 
 
 @njit(cache=True)
@@ -185,28 +197,53 @@ def _line_about_o(w, cg, x):
 
 
 @njit(cache=True)
+def _memory_rate(z, v, a_r, index, gain):
+    """ż = A_r z + B_r ẋ of the radiation states, A_r block diagonal and B_r one entry per
+    state (index, gain as StateSpaceRadiation.per_state gives them)."""
+    rate = np.empty(z.shape[0])
+    for s in range(z.shape[0]):
+        acc = 0.0
+        for t in range(index[s, 0], index[s, 1]):
+            acc += a_r[s, t] * z[t]
+        rate[s] = acc + gain[s, 0] * v[index[s, 2]]
+    return rate
+
+
+@njit(cache=True)
+def _memory_force(z, index, gain):
+    """F_rad = C_r z [N, N m], C_r one entry per state."""
+    force = np.zeros(6)
+    for s in range(z.shape[0]):
+        force[index[s, 3]] += gain[s, 1] * z[s]
+    return force
+
+
+@njit(cache=True)
 def _rk4_state_space(dt, x, v, z, line_wrench_g, cg, f_start, f_mid, f_end, u_start, u_mid,
-                     u_end, inv_mass, damping, stiffness, net_buoyancy, quadratic, a_r, b_r,
-                     c_r):
-    """One RK4 step of body and radiation states together (ż = A_r z + B_r v)."""
-    a1 = _memory_acceleration(f_start, x, v, c_r @ z, u_start, _line_about_o(line_wrench_g, cg, x),
-                              inv_mass, damping, stiffness, net_buoyancy, quadratic)
-    k1 = a_r @ z + b_r @ v
+                     u_end, inv_mass, damping, stiffness, net_buoyancy, quadratic, a_r, index,
+                     gain):
+    """One RK4 step of body and radiation states together (ż = A_r z + B_r v); x, v, z
+    advanced in place."""
+    common = (inv_mass, damping, stiffness, net_buoyancy, quadratic)
+    a1 = _memory_acceleration(f_start, x, v, _memory_force(z, index, gain), u_start,
+                              _line_about_o(line_wrench_g, cg, x), *common)
+    k1 = _memory_rate(z, v, a_r, index, gain)
     x2, v2, z2 = x + 0.5 * dt * v, v + 0.5 * dt * a1, z + 0.5 * dt * k1
-    a2 = _memory_acceleration(f_mid, x2, v2, c_r @ z2, u_mid, _line_about_o(line_wrench_g, cg, x2),
-                              inv_mass, damping, stiffness, net_buoyancy, quadratic)
-    k2 = a_r @ z2 + b_r @ v2
+    a2 = _memory_acceleration(f_mid, x2, v2, _memory_force(z2, index, gain), u_mid,
+                              _line_about_o(line_wrench_g, cg, x2), *common)
+    k2 = _memory_rate(z2, v2, a_r, index, gain)
     x3, v3, z3 = x + 0.5 * dt * v2, v + 0.5 * dt * a2, z + 0.5 * dt * k2
-    a3 = _memory_acceleration(f_mid, x3, v3, c_r @ z3, u_mid, _line_about_o(line_wrench_g, cg, x3),
-                              inv_mass, damping, stiffness, net_buoyancy, quadratic)
-    k3 = a_r @ z3 + b_r @ v3
+    a3 = _memory_acceleration(f_mid, x3, v3, _memory_force(z3, index, gain), u_mid,
+                              _line_about_o(line_wrench_g, cg, x3), *common)
+    k3 = _memory_rate(z3, v3, a_r, index, gain)
     x4, v4, z4 = x + dt * v3, v + dt * a3, z + dt * k3
-    a4 = _memory_acceleration(f_end, x4, v4, c_r @ z4, u_end, _line_about_o(line_wrench_g, cg, x4),
-                              inv_mass, damping, stiffness, net_buoyancy, quadratic)
-    k4 = a_r @ z4 + b_r @ v4
-    return (x + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4),
-            v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
-            z + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+    a4 = _memory_acceleration(f_end, x4, v4, _memory_force(z4, index, gain), u_end,
+                              _line_about_o(line_wrench_g, cg, x4), *common)
+    k4 = _memory_rate(z4, v4, a_r, index, gain)
+    x_new = x + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+    v[:] = v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    z[:] = z + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    x[:] = x_new
 
 
 @njit(cache=True)
@@ -366,6 +403,7 @@ class WecBody:
         self.v = np.zeros(6)
         if self.radiation == 'state_space':
             self.z = np.zeros(self.memory.order)
+            self._per_state = self.memory.per_state()
         elif self.radiation == 'convolution':
             self.history = np.zeros((6, self.memory.length + 1))   # ring of ẋ at the steps
             self._head = 0
@@ -424,9 +462,8 @@ class WecBody:
                   u[row + 2], self.inverse_mass, self.damping, self.stiffness,
                   self.net_buoyancy, self.quadratic)
         if self.radiation == 'state_space':
-            m = self.memory
-            self.x, self.v, self.z = _rk4_state_space(self.dt, self.x, self.v, self.z, *common,
-                                                      m.a, m.b, m.c)
+            _rk4_state_space(self.dt, self.x, self.v, self.z, *common, self.memory.a,
+                             *self._per_state)
         elif self.radiation == 'convolution':
             k = self.memory
             self.x, self.v = _rk4_convolution(self.dt, self.x, self.v, *common, self.history,
@@ -436,8 +473,7 @@ class WecBody:
             self.history[:, self._head] = self.v
             self._count = min(self._count + 1, self.history.shape[1])
         else:                                   # constant: a memory of order 0
-            self.x, self.v, _ = _rk4_state_space(self.dt, self.x, self.v,
-                                                 NO_MEMORY[0], *common, *NO_MEMORY[1:])
+            _rk4_state_space(self.dt, self.x, self.v, NO_MEMORY[0], *common, *NO_MEMORY[1:])
 
     def radiation_force(self) -> np.ndarray:
         """The radiation memory force ∫K(t − τ)ẋ(τ)dτ at the current state [N, N m] (for
@@ -462,10 +498,10 @@ class WecBody:
             self.advance(line_wrench_g, step)
         self.last_step = step
         tracker = self.filter
-        measured, fp, fv, mfp, mfv = _observe(
-            self.x, self.v, self.noise_rng.standard_normal(12), self.noise_sigma, tracker.ring,
-            tracker.count, tracker.y, tracker.alpha, self.fairlead)
+        o = np.empty(OBSERVED)
+        _observe(self.x, self.v, self.noise_rng.standard_normal(12), self.noise_sigma,
+                 tracker.ring, tracker.count, tracker.y, tracker.alpha, self.fairlead, o)
         tracker.count += 1
         row = self._wave(2 * step)
-        return BodyOutput(step, self.x.copy(), self.v.copy(), measured[:6], measured[6:],
-                          fp, fv, mfp, mfv, float(self._wave_elevation[row]))
+        return BodyOutput(step, o[0:6], o[6:12], o[12:18], o[18:24], o[24:27], o[27:30],
+                          o[30:33], o[33:36], float(self._wave_elevation[row]))

@@ -92,6 +92,21 @@ class StateSpaceRadiation:
     def order(self) -> int:
         return self.a.shape[0]
 
+    def per_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The realisation as a time-stepping kernel reads it, one row per state s:
+        index[s] = (first, end) of the states of s's pair (A's diagonal block), the radiating
+        DOF j and the influenced DOF i; gain[s] = (B[s, j], C[i, s]).  About 800 products
+        per evaluation for the cylinder's order 69, against 5 600 for the dense A, B, C."""
+        index = np.zeros((self.order, 4), dtype=np.int64)
+        gain = np.zeros((self.order, 2))
+        k = 0
+        for p in self.pairs:
+            s = slice(k, k + p.order)
+            index[s] = (k, k + p.order, p.j, p.i)
+            gain[s, 0], gain[s, 1] = p.b, p.c
+            k += p.order
+        return index, gain
+
     def kernel(self, t: np.ndarray) -> np.ndarray:
         """K(t) of the realisation (nt, 6, 6)."""
         out = np.zeros((len(t), 6, 6))
