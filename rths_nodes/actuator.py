@@ -45,7 +45,7 @@ run ends.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -53,6 +53,7 @@ from numba import njit
 from .actuator_mechanisms import (augmented_substep, friction_level, line_force,
                                   mechanism_vector, plant_tables, saturate)
 from .motor_model import MotorCableParams
+from .noise import NormalRows
 from .rigid_body import rotate
 from .timing import Schedule
 
@@ -62,8 +63,7 @@ NO_ACCELERATION = np.zeros(3)        # what the feed-forward gets without lead o
 VELOCITY_LEAD_BASE = 5               # steps over which the lead's acceleration is taken [-]
 
 
-@dataclass(frozen=True)
-class ActuatorOutput:
+class ActuatorOutput(NamedTuple):
     step: int
     f_command: float        # [N]
     tau_in: float           # last substep's torque command [N m]
@@ -256,8 +256,8 @@ class Actuator:
         self.fairlead = np.array(params['fairlead'])
         self.fairlead_from_g = self.fairlead - np.array([0.0, 0.0, params['centre_of_gravity_z']])
         self.rest_length = float(np.linalg.norm(self.pulley - self.fairlead))
-        self.rng = np.random.Generator(np.random.PCG64(
-            np.random.SeedSequence([params['seed'], 2])))
+        self.load_cell = NormalRows(np.random.Generator(np.random.PCG64(
+            np.random.SeedSequence([params['seed'], 2]))), self.substeps)
         self.previous_command: float | None = None     # None until the first step
         self.over_limit_steps = 0
         self.last_step: int | None = None
@@ -320,7 +320,7 @@ class Actuator:
             self.previous_command = f_command
         f_rate = (f_command - self.previous_command) / self.schedule.dt_con
         self.previous_command = f_command
-        noise = self.rng.standard_normal(self.substeps) * self.noise
+        noise = self.load_cell.next() * self.noise
         taus = np.empty(self.substeps)
         tau, f_out, z_end, requested, wrench, z_rate = _control_step(
             self._state, self._history, f_command, f_rate, disp,

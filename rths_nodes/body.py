@@ -31,8 +31,8 @@ average and low-pass filter.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -42,14 +42,14 @@ from .filters import TrackingFilter, track
 from .froude import FroudeScaling
 from .hydro import database as hydro_database
 from .hydro import radiation
+from .noise import NormalRows
 from .rigid_body import point_kinematics, rotate
 from .small_linalg import matvec
 from .timing import NS_PER_S, Schedule
 from .waves import ExcitationTable, WaveExcitation, sea_from_params
 
 
-@dataclass(frozen=True)
-class BodyOutput:
+class BodyOutput(NamedTuple):
     """Body state at the start of step k (lab scale, displacements from equilibrium)."""
 
     step: int
@@ -382,7 +382,8 @@ class WecBody:
         self.inverse_mass = np.linalg.inv(self.total_mass)
 
         seeds = np.random.SeedSequence(params['seed']).spawn(2)
-        wave_rng, self.noise_rng = (np.random.Generator(np.random.PCG64(s)) for s in seeds)
+        wave_rng, noise_rng = (np.random.Generator(np.random.PCG64(s)) for s in seeds)
+        self.noise = NormalRows(noise_rng, 12)         # the tracker's 12 channels per step
         if params['waves.spectrum'] == 'elevation_file':
             params = {**params,
                       'waves.elevation_file': str(_config_file(params['waves.elevation_file']))}
@@ -499,7 +500,7 @@ class WecBody:
         self.last_step = step
         tracker = self.filter
         o = np.empty(OBSERVED)
-        _observe(self.x, self.v, self.noise_rng.standard_normal(12), self.noise_sigma,
+        _observe(self.x, self.v, self.noise.next(), self.noise_sigma,
                  tracker.ring, tracker.count, tracker.y, tracker.alpha, self.fairlead, o)
         tracker.count += 1
         row = self._wave(2 * step)

@@ -64,7 +64,8 @@ class Engine:
     def _done(self, step: int, node: str) -> None:
         """The step_done a node would publish (stepping in order, the engine needs no
         barrier: every node is done with k before k + 1 starts)."""
-        self._record(t.STEP_DONE, step, msgs.step_done_msg, self.schedule, step, node)
+        if self.writer is not None:
+            self._record(t.STEP_DONE, step, msgs.step_done_msg, self.schedule, step, node)
 
     def _event(self, step: int, node: str, kind: str, reason: str) -> None:
         log.warning('%s at step %d (%s): %s', kind, step, node, reason)

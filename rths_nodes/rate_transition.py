@@ -11,7 +11,7 @@ lab-scale force vector f from the predictor-corrector and its magnitude f_tot.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -20,8 +20,7 @@ from .predictor import PHASE_HOLD, PredictorCorrector
 from .timing import Schedule
 
 
-@dataclass(frozen=True)
-class FairleadSample:
+class FairleadSample(NamedTuple):
     """Full-scale fairlead kinematics sent to the host (displacement from equilibrium)."""
 
     step: int
@@ -30,8 +29,7 @@ class FairleadSample:
     velocity: np.ndarray    # (3,) [m/s, full]
 
 
-@dataclass(frozen=True)
-class MooringAnswer:
+class MooringAnswer(NamedTuple):
     """Full-scale force of the line on the body, the target for control step target_step."""
 
     step: int
@@ -44,8 +42,7 @@ class MooringAnswer:
         return math.hypot(*self.force)
 
 
-@dataclass(frozen=True)
-class ForceCommandOut:
+class ForceCommandOut(NamedTuple):
     step: int
     force: np.ndarray       # (3,) lab-scale mooring force f [N]
     f_tot: float            # |f| [N]
@@ -137,7 +134,7 @@ class RateTransition:
                                   self.latest_target_step)
         else:
             force, phase = self.predictor.command(step)
-            out = ForceCommandOut(step, force, math.hypot(*force), phase,
+            out = ForceCommandOut(step, force, math.hypot(force[0], force[1], force[2]), phase,
                                   self.latest_target_step)
         self.last_command = out
         return out
