@@ -219,11 +219,18 @@ def _memory_force(z, index, gain):
 
 
 @njit(cache=True)
-def _rk4_state_space(dt, x, v, z, line_wrench_g, cg, f_start, f_mid, f_end, u_start, u_mid,
-                     u_end, inv_mass, damping, stiffness, net_buoyancy, quadratic, a_r, index,
-                     gain):
+def _step_rows(f, u, row):
+    """Excitation and flow at the start, middle and end of the step whose start is row."""
+    return f[row], f[row + 1], f[row + 2], u[row], u[row + 1], u[row + 2]
+
+
+@njit(cache=True)
+def _rk4_state_space(dt, x, v, z, line_wrench_g, cg, f, u, row, inv_mass, damping, stiffness,
+                     net_buoyancy, quadratic, a_r, index, gain):
     """One RK4 step of body and radiation states together (ż = A_r z + B_r v); x, v, z
-    advanced in place."""
+    advanced in place.  f, u: excitation and flow at half steps, rows row .. row + 2 the
+    step's start, middle and end."""
+    f_start, f_mid, f_end, u_start, u_mid, u_end = _step_rows(f, u, row)
     common = (inv_mass, damping, stiffness, net_buoyancy, quadratic)
     a1 = _memory_acceleration(f_start, x, v, _memory_force(z, index, gain), u_start,
                               _line_about_o(line_wrench_g, cg, x), *common)
@@ -287,10 +294,11 @@ def _convolution_stage(dt, past, v_n, v_stage, kvals, pi, pj, c):
 
 
 @njit(cache=True)
-def _rk4_convolution(dt, x, v, line_wrench_g, cg, f_start, f_mid, f_end, u_start, u_mid,
-                     u_end, inv_mass, damping, stiffness, net_buoyancy, quadratic, history,
-                     head, count, kvals, pi, pj, length):
-    """One RK4 step with the radiation force as the direct convolution at every stage."""
+def _rk4_convolution(dt, x, v, line_wrench_g, cg, f, u, row, inv_mass, damping, stiffness,
+                     net_buoyancy, quadratic, history, head, count, kvals, pi, pj, length):
+    """One RK4 step with the radiation force as the direct convolution at every stage (f,
+    u, row as for _rk4_state_space)."""
+    f_start, f_mid, f_end, u_start, u_mid, u_end = _step_rows(f, u, row)
     p0 = _convolution_past(dt, history, head, count, kvals, pi, pj, length, 0)
     p1 = _convolution_past(dt, history, head, count, kvals, pi, pj, length, 1)
     p2 = _convolution_past(dt, history, head, count, kvals, pi, pj, length, 2)
@@ -459,9 +467,8 @@ class WecBody:
         f = self._wave_force
         w = np.asarray(line_wrench_g, dtype=float)
         u = self._flow
-        common = (w, self.centre_of_gravity, f[row], f[row + 1], f[row + 2], u[row], u[row + 1],
-                  u[row + 2], self.inverse_mass, self.damping, self.stiffness,
-                  self.net_buoyancy, self.quadratic)
+        common = (w, self.centre_of_gravity, f, u, row, self.inverse_mass, self.damping,
+                  self.stiffness, self.net_buoyancy, self.quadratic)
         if self.radiation == 'state_space':
             _rk4_state_space(self.dt, self.x, self.v, self.z, *common, self.memory.a,
                              *self._per_state)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from conftest import config_with
-from rths_nodes.body import WecBody
+from rths_nodes.body import WecBody, _memory_force, _memory_rate
 from rths_nodes.config import CONFIG_DIR
 from rths_nodes.hydro import database, frequency_domain, radiation
 from rths_nodes.rigid_body import rotate
@@ -58,6 +58,20 @@ def test_state_space_kernel_matches_the_cosine_transform(db, fit):
     assert np.all(np.linalg.eigvals(fit.a).real < 0)                     # stable
     scale = np.abs(db.radiation_damping).max(axis=0).diagonal()
     assert fit.passivity_margin(np.linspace(0.01, 21.0, 400), scale) > -0.01   # passive
+
+
+def test_modal_realisation_as_the_time_step_reads_it(fit):
+    """The fit is in real modal form (at most two entries per row of A), and the per-state
+    evaluation the body's RK4 runs equals the dense A z + B ẋ and C z."""
+    assert max(np.count_nonzero(row) for row in fit.a) <= 2
+    index, gain = fit.per_state()
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        z, v = rng.standard_normal(fit.order), rng.standard_normal(6)
+        np.testing.assert_allclose(_memory_rate(z, v, fit.a, index, gain),
+                                   fit.a @ z + fit.b @ v, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(_memory_force(z, index, gain), fit.c @ z,
+                                   rtol=1e-12, atol=1e-9)
 
 
 def test_fit_refuses_a_tolerance_it_cannot_reach(db):

@@ -95,15 +95,18 @@ class StateSpaceRadiation:
     def per_state(self) -> tuple[np.ndarray, np.ndarray]:
         """The realisation as a time-stepping kernel reads it, one row per state s:
         index[s] = (first, end) of the states of s's pair (A's diagonal block), the radiating
-        DOF j and the influenced DOF i; gain[s] = (B[s, j], C[i, s]).  About 800 products
-        per evaluation for the cylinder's order 69, against 5 600 for the dense A, B, C."""
+        DOF j and the influenced DOF i; gain[s] = (B[s, j], C[i, s]).  In the modal form the
+        fit gives, about 250 products per evaluation for the cylinder's order 69, against
+        5 600 for the dense A, B, C."""
         index = np.zeros((self.order, 4), dtype=np.int64)
         gain = np.zeros((self.order, 2))
         k = 0
         for p in self.pairs:
-            s = slice(k, k + p.order)
-            index[s] = (k, k + p.order, p.j, p.i)
-            gain[s, 0], gain[s, 1] = p.b, p.c
+            for row in range(p.order):
+                used = np.flatnonzero(p.a[row])
+                first, end = (used[0], used[-1] + 1) if len(used) else (row, row)
+                index[k + row] = (k + first, k + end, p.j, p.i)
+            gain[k:k + p.order, 0], gain[k:k + p.order, 1] = p.b, p.c
             k += p.order
         return index, gain
 
@@ -163,6 +166,31 @@ def _kung(samples: np.ndarray, ts: float, max_order: int):
         yield a, ctrl[:, 0].copy(), obs[0].copy()
 
 
+def _modal(pair: PairFit, t: np.ndarray, ref: np.ndarray) -> PairFit:
+    """The same realisation in real modal form: A block diagonal in 1×1 blocks (real poles
+    λ) and 2×2 blocks [[σ, ω], [−ω, σ]] (poles σ ± iω), B and C transformed with it, so a
+    time step costs one or two products per state instead of the order's.  The kernel error
+    is evaluated again on the transformed realisation (t, ref: the fitted samples)."""
+    lam, vec = np.linalg.eig(pair.a)
+    columns, blocks = [], []
+    for k in np.argsort(-np.abs(lam.imag), kind='stable'):
+        if lam[k].imag < -1e-12 * abs(lam[k]):
+            continue                       # the conjugate's block covers it
+        if lam[k].imag > 1e-12 * abs(lam[k]):
+            columns += [vec[:, k].real, vec[:, k].imag]
+            blocks.append(np.array([[lam[k].real, lam[k].imag], [-lam[k].imag, lam[k].real]]))
+        else:
+            columns.append(vec[:, k].real)
+            blocks.append(np.array([[lam[k].real]]))
+    basis = np.stack(columns, axis=1)
+    a = scipy.linalg.block_diag(*blocks)
+    b = np.linalg.solve(basis, pair.b)
+    c = pair.c @ basis
+    lam_new, vec_new = np.linalg.eig(a)
+    fit = np.real(np.exp(np.outer(t, lam_new)) @ ((c @ vec_new) * np.linalg.solve(vec_new, b)))
+    return PairFit(pair.i, pair.j, a, b, c, _nrms(fit, ref))
+
+
 def significant_pairs(kernel: np.ndarray, threshold: float = 1e-3) -> list[tuple[int, int]]:
     """(i, j) whose peak |K_ij| exceeds threshold × √(peak K_ii · peak K_jj)."""
     peak = np.abs(kernel).max(axis=0)
@@ -209,7 +237,7 @@ def _fit(omega, damping, tolerance, max_order, t_end, ts, dt) -> StateSpaceRadia
             got = 'no stable realisation' if best is None else f'{best.error:.3g}'
             raise ValueError(f'radiation kernel K[{i},{j}]: no realisation up to order '
                              f'{max_order} reaches the error {tolerance} (best {got})')
-        pairs.append(best)
+        pairs.append(_modal(best, t, ref))
     n = sum(p.order for p in pairs)
     a = np.zeros((n, n))
     b = np.zeros((n, 6))
