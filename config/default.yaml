@@ -65,10 +65,11 @@ wec_body:
       -73.1107, 0.0, 0.0, 0.0, 17.5449, 0.0,
       0.0, 0.0, 0.0, 0.0, 0.0, 5.0]
     heave_drag_coefficient: 0.5  # quadratic heave drag, flat-bottomed cylinder [-]
-    # Radiation: constant = A, B above at reference_frequency (the default, as every recording
-    # so far); state_space / convolution = Cummins' equation with A_inf and the memory kernel
-    # K(t) = (2/pi) int B(w) cos(wt) dw from the BEM database (docs/body_hydrodynamics.md).
-    radiation: constant          # constant | state_space | convolution
+    # Radiation: state_space (the default since 2026-12-15) / convolution = Cummins' equation
+    # with A_inf and the memory kernel K(t) = (2/pi) int B(w) cos(wt) dw from the BEM database
+    # (docs/body_hydrodynamics.md); constant = A, B above at reference_frequency, as every
+    # recording made before, kept for comparison.
+    radiation: state_space       # state_space | convolution | constant
     hydro_database: cylinder.nc  # Capytaine NetCDF, scripts/hydro_database.py (6 DOF, A_inf)
     radiation_kernel_length: 10.0  # K(t) kept up to this lag [s] (|K| < 0.15 % of its peak)
     radiation_fit_tolerance: 0.01  # state space: normalised RMS kernel error per entry,

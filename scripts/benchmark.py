@@ -20,9 +20,10 @@ rate transition measured; six processes also under SCHED_FIFO (--rt-priority 10)
 is permitted; and, in the same run, a bare Python loop paced like the clock with 0.2 ms of
 work per slot, the machine's own jitter, with the graphs' overruns as ratios to it (targets:
 one process <= 2x, host + target <= 3x).  The body's cost
-per control step for each radiation model (constant coefficients, the state-space memory, the
-direct convolution), and the engine and the one-process graph again with the state-space
-memory on (targets >= 50x and >= 10x).
+per control step for each radiation model (the state-space memory, the default; constant
+coefficients; the direct convolution), and the engine and the one-process graph again with
+constant coefficients, as every recording before 2026-12-15 ran (targets with the memory on:
+engine >= 50x, one process >= 10x, issue 11).
 """
 import argparse
 import os
@@ -44,7 +45,7 @@ from rths_nodes.recording.reader import read_messages  # noqa: E402
 LAUNCH = ['bash', str(ROOT / 'scripts' / 'rths_launch.sh')]
 
 
-MEMORY = {'wec_body': {'radiation': 'state_space'}}
+CONSTANT = {'wec_body': {'radiation': 'constant'}}   # the radiation before 2026-12-15
 
 
 def engine_row(duration, record, workdir, overrides=None):
@@ -186,19 +187,19 @@ def main():
         engine_row(0.1, False, workdir)    # compiles numba's cache if a change emptied it
         rows.append(('engine (no recording)', 50, engine_row(args.duration, False, workdir)))
         rows.append(('engine (MCAP)', 0, engine_row(args.duration, True, workdir)))
-        rows.append(('engine, state_space', 50,
-                     engine_row(args.duration, False, workdir, MEMORY)))
+        rows.append(('engine, constant radiation', 0,
+                     engine_row(args.duration, False, workdir, CONSTANT)))
         costs = {radiation: body_cost(radiation)
-                 for radiation in ('constant', 'state_space', 'convolution')}
+                 for radiation in ('state_space', 'constant', 'convolution')}
         if not args.skip_graph:
             rows.append(('graph, one process', 20,
                          graph_row(args.duration, workdir, '--composed')))
-            memory = Path(workdir) / 'state_space.yaml'
-            memory.write_text('wec_body:\n  ros__parameters:\n    radiation: state_space\n')
-            rows.append(('  same, state_space', 10,
+            constant = Path(workdir) / 'constant.yaml'
+            constant.write_text('wec_body:\n  ros__parameters:\n    radiation: constant\n')
+            rows.append(('  same, constant radiation', 0,
                          graph_row(args.duration, workdir, '--composed', '--config',
                                    str(ROOT / 'config' / 'default.yaml'), '--config',
-                                   str(memory))))
+                                   str(constant))))
             rows.append(('  same, DDS inside', 0,
                          graph_row(args.duration, workdir, '--composed', '--dds')))
             rows.append(('graph, host + target', 0,
@@ -221,13 +222,13 @@ def main():
                         args.realtime, workdir, *rt, '--rt-priority', '10')))
     print(f'default case, {args.duration:g} s lab time = {int(args.duration / 0.002)} steps, '
           f'{os.cpu_count()} cores')
-    print(f'{"configuration":24s} {"RTF":>8s} {"target":>7s} {"p50 ms":>8s} {"p99 ms":>8s} '
+    print(f'{"configuration":28s} {"RTF":>8s} {"target":>7s} {"p50 ms":>8s} {"p99 ms":>8s} '
           f'{"MoorDyn us/exch":>16s} {"step 0 ms":>10s}')
     for name, target, r in rows:
         if r is None:
             continue
         goal = f'{target:6d}x' if target else f'{"-":>7s}'
-        print(f'{name:24s} {r["rtf"]:7.2f}x {goal} {r["p50"]:8.3f} {r["p99"]:8.3f} '
+        print(f'{name:28s} {r["rtf"]:7.2f}x {goal} {r["p50"]:8.3f} {r["p99"]:8.3f} '
               f'{r["moordyn"]:16.1f} {r["start"]:10.1f}')
     print('RTF = lab time / wall time of the stepping (engine: sum of step times; graph: the '
           "clock's wall time from releasing step 0 to the end); p50/p99: wall time per step.")

@@ -10,11 +10,11 @@ latency, the exchange period N, the load-cell noise, the force controller's gain
 them at once, and the compensation the loop offers (higher force-feedback gains, the tracked
 velocity extrapolated over the tracker's delay in the actuator and the tracked motion in what
 the host sees, feed-forward through the whole actuator model), alone and together as the lab
-settings of config/compensated.yaml. Columns: force tracking (true line
-force against the command, J1 [ms], J2 [%]) and the run against the reference (heave J2,
-tension J2 [%], and the difference of the tension's significant value 4σ [%]). Then the
-default and the compensated loop in a severe sea (Hs 2 m). About 1 s of CPU per 10 s of lab
-time per row.  With --realtime, the default and the lab settings again as the composed graph
+settings of config/compensated.yaml. Columns: force tracking (true line force against the
+command, J1 [ms], J2 [%]) and the run against the reference (heave, surge, pitch and tension
+J2 [%], and the difference of the tension's significant value 4σ [%]). Then the default and
+the compensated loop in a severe sea (Hs 2 m). About 1 s of CPU per 10 s of lab time per
+row.  With --realtime, the default and the lab settings again as the composed graph
 paced at 2 ms of wall time (`rths_launch.sh --composed --mode realtime`), where the host
 latency is what the machine gives, with the late steps and overruns it counted.
 """
@@ -34,8 +34,14 @@ from rths_nodes.engine import Engine  # noqa: E402
 from rths_nodes.reference import ReferenceSolution  # noqa: E402
 from rths_nodes.run_metrics import accuracy  # noqa: E402
 
-NO_SENSOR_NOISE = {f'sensor.{k}': 0.0 for k in ('position_noise', 'angle_noise',
-                                                'velocity_noise', 'angular_velocity_noise')}
+TRACKER_NOISE = ('position_noise', 'angle_noise', 'velocity_noise', 'angular_velocity_noise')
+NO_SENSOR_NOISE = {f'sensor.{k}': 0.0 for k in TRACKER_NOISE}
+
+
+def tracker_noise(scale: float) -> dict:
+    """The motion tracker's four noise levels times `scale` (wec_body keys)."""
+    body = load_config().node('wec_body')
+    return {f'sensor.{k}': scale * body[f'sensor.{k}'] for k in TRACKER_NOISE}
 NO_FILTER = {'sensor.moving_average_window': 1, 'sensor.lowpass_cutoff': 1.0e4}
 IDEAL_HOST = {'host_latency_steps': 0, 'exchange_every': 1}
 LAB = read_parameter_file(PROJECT_ROOT / 'config' / 'compensated.yaml')   # what a lab picks
@@ -71,6 +77,16 @@ VARIANTS = {
     'lab settings': lab(),
     'lab + model feed-forward': lab(actuator={'controller.model_feedforward': True}),
     'lab, no load-cell noise': lab(actuator={'load_cell_noise': 0.0}),
+    'lab, no load-cell noise, tracker noise x0.5': lab(actuator={'load_cell_noise': 0.0},
+                                                      wec_body=tracker_noise(0.5)),
+    'lab, no noise at all': lab(actuator={'load_cell_noise': 0.0}, wec_body=NO_SENSOR_NOISE),
+    'lab, tracker at 20 Hz, leads 10 ms': lab(wec_body={'sensor.lowpass_cutoff': 20.0},
+                                              actuator={'controller.velocity_lead': 0.010},
+                                              rate_transition={'motion_lead': 0.010}),
+    'the same, no load-cell noise': lab(wec_body={'sensor.lowpass_cutoff': 20.0},
+                                        actuator={'controller.velocity_lead': 0.010,
+                                                  'load_cell_noise': 0.0},
+                                        rate_transition={'motion_lead': 0.010}),
     'lab, pulley 17.3 m deep': lab(actuator={'pulley_position': [0.0, 0.0, -17.3]}),
     'lab, ideal tracker, no leads': lab(wec_body={**NO_SENSOR_NOISE, **NO_FILTER},
                                         actuator={'load_cell_noise': 0.0,
@@ -95,8 +111,8 @@ def study(sea: dict, names, out: Path, duration: float, tag: str) -> None:
     reference = out / f'reference{tag}.mcap'
     reference.unlink(missing_ok=True)
     ReferenceSolution(load_config(overrides=base), reference, 1, out / f'md_ref{tag}').run()
-    print(f'{"variant":<30} {"force J1 ms":>11} {"force J2 %":>10} {"heave J2 %":>10} '
-          f'{"tension J2 %":>12} {"tension 4σ %":>12}')
+    print(f'{"variant":<44} {"force J1 ms":>11} {"force J2 %":>10} {"heave J2 %":>10} '
+          f'{"surge J2 %":>10} {"pitch J2 %":>10} {"tension J2 %":>12} {"tension 4σ %":>12}')
     for i, name in enumerate(names):
         overrides = {k: dict(v) for k, v in base.items()}
         for node, keys in VARIANTS[name].items():
@@ -106,8 +122,10 @@ def study(sea: dict, names, out: Path, duration: float, tag: str) -> None:
         Engine(load_config(overrides=overrides), path, out / f'md{tag}{i}').run()
         r = accuracy(path, reference)
         force, ref = r['force_tracking']['true'], r['against_reference']
-        print(f'{name:<30} {force["j1_delay_ms"]:>11.2f} {force["j2_nrms_percent"]:>10.2f} '
+        print(f'{name:<44} {force["j1_delay_ms"]:>11.2f} {force["j2_nrms_percent"]:>10.2f} '
               f'{ref["heave"]["j2_nrms_percent"]:>10.2f} '
+              f'{ref["surge"]["j2_nrms_percent"]:>10.2f} '
+              f'{ref["pitch"]["j2_nrms_percent"]:>10.2f} '
               f'{ref["tension_full"]["j2_nrms_percent"]:>12.2f} '
               f'{ref["tension_full"]["significant_difference_percent"]:>+12.2f}', flush=True)
 
@@ -115,7 +133,7 @@ def study(sea: dict, names, out: Path, duration: float, tag: str) -> None:
 def realtime(names, out: Path, duration: float) -> None:
     """The variants `names` as the composed graph in real time, against the default sea's
     reference (written by `study` first)."""
-    print(f'{"variant":<30} {"force J1 ms":>11} {"force J2 %":>10} {"heave J2 %":>10} '
+    print(f'{"variant":<44} {"force J1 ms":>11} {"force J2 %":>10} {"heave J2 %":>10} '
           f'{"tension J2 %":>12} {"late steps":>10} {"overruns":>8}')
     for i, name in enumerate(names):
         layer = out / f'realtime{i}.yaml'
@@ -126,11 +144,11 @@ def realtime(names, out: Path, duration: float) -> None:
                                '--composed', '--mode', 'realtime', '--config', str(layer),
                                '--out', str(path), '--force'], capture_output=True, text=True)
         if done.returncode != 0:
-            print(f'{name:<30} failed: {done.stderr.strip().splitlines()[-1:]}', flush=True)
+            print(f'{name:<44} failed: {done.stderr.strip().splitlines()[-1:]}', flush=True)
             continue
         r = accuracy(path, out / 'reference.mcap')
         force, ref, host = r['force_tracking']['true'], r['against_reference'], r['host']
-        print(f'{name:<30} {force["j1_delay_ms"]:>11.2f} {force["j2_nrms_percent"]:>10.2f} '
+        print(f'{name:<44} {force["j1_delay_ms"]:>11.2f} {force["j2_nrms_percent"]:>10.2f} '
               f'{ref["heave"]["j2_nrms_percent"]:>10.2f} '
               f'{ref["tension_full"]["j2_nrms_percent"]:>12.2f} '
               f'{host.get("host_late_steps", 0):>10d} {host.get("overruns", 0):>8d}', flush=True)

@@ -6,8 +6,9 @@ The diagnosis is asked about friction laws only (`--candidates`), as a lab that 
 winch's friction would, to keep the test short.
 
 Measured (20 s, default case, Stribeck τ_s 1.5 N m, v_s 0.3 rad/s in the plant): force J2
-9.95 % with a nominal plant; 18.18 % with the concealed friction and the nominal model in the
-feed-forward; 13.74 % with the diagnosed model (11.69 % with the true one)."""
+8.83 % with a nominal plant; 17.70 % with the concealed friction and the nominal model in the
+feed-forward; 13.66 % with the diagnosed model, a Coulomb level of 1.90 N m (10.99 % with
+the true one)."""
 import subprocess
 import sys
 

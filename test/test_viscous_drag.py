@@ -1,6 +1,7 @@
 """Viscous effects per DOF (issue 11, point 4): WEC-Sim's linearDamping and viscDrag.
 
-Against closed forms of a single-DOF oscillator: linear damping adds b/(2ω(m + A)) to the
+Against closed forms of a single-DOF oscillator with constant coefficients (the memory's own
+damping is checked in test_radiation.py): linear damping adds b/(2ω(m + A)) to the
 damping ratio; quadratic drag c|ẋ|ẋ makes 1/amplitude grow by 8c/(3(m + A)) per cycle
 (energy lost per cycle (8/3) c A³ ω²); the flow velocity the relative drag uses is linear wave
 theory's (w = e^{kz} ∂η/∂t, u = e^{kz} × the elevation's quadrature).
@@ -22,7 +23,8 @@ ZERO6 = [0.0] * 6
 
 def _decay(seconds, **wec_body):
     cfg = config_with(wec_body={'waves.spectrum': 'calm', 'heave_drag_coefficient': 0.0,
-                                'radiation_damping': [0.0] * 36, **QUIET, **wec_body})
+                                'radiation': 'constant', 'radiation_damping': [0.0] * 36,
+                                **QUIET, **wec_body})
     body = WecBody.from_config(cfg)
     body.x[HEAVE] = 0.05
     wrench = body.static_line_wrench()
@@ -104,7 +106,8 @@ def test_relative_velocity_drag_against_an_independent_integration(tmp_path):
                                     'excitation_file': str(table), 'heave_drag_coefficient': 0.0,
                                     'viscous.drag_coefficient': [0, 0, 1.0, 0, 0, 0],
                                     'viscous.characteristic_area': [0, 0, 0.4, 0, 0, 0],
-                                    'viscous.relative_velocity': relative, **QUIET})
+                                    'viscous.relative_velocity': relative,
+                                    'radiation': 'constant', **QUIET})
         body = WecBody.from_config(cfg)
         wrench = body.static_line_wrench()
         heave = []
