@@ -31,6 +31,7 @@ average and low-pass filter.
 """
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 from typing import NamedTuple
 
@@ -331,9 +332,11 @@ def _config_file(value: str) -> Path:
 
 def radiation_model(path, mode: str, dt: float, kernel_length: float, tolerance: float):
     """(database, state-space realisation or convolution kernel) for a database file, cached
-    per process (a node's warm-up and its run fit once)."""
+    per process by the file's content (a node's warm-up and its run fit once; so does a study
+    worker whose every point brings its own copy of the file)."""
     path = Path(path)
-    key = (str(path.resolve()), path.stat().st_mtime_ns, mode, dt, kernel_length, tolerance)
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    key = (digest, mode, dt, kernel_length, tolerance)
     if key not in _FITS:
         db = hydro_database.read(path)
         if db.added_mass_inf is None:

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from conftest import config_with
-from rths_nodes.body import WecBody, _memory_force, _memory_rate
+from rths_nodes.body import WecBody, _memory_force, _memory_rate, radiation_model
 from rths_nodes.config import CONFIG_DIR
 from rths_nodes.hydro import database, frequency_domain, radiation
 from rths_nodes.rigid_body import rotate
@@ -242,3 +242,13 @@ def test_database_without_infinite_frequency_added_mass_is_refused(tmp_path):
     with pytest.raises(ValueError, match='no infinite-frequency added mass'):
         body_with('state_space', hydro_database=str(data_file('wecsim_cylinder',
                                                                 'cylinder_hydrodynamics.nc')))
+
+
+def test_the_fit_is_cached_by_the_database_content(tmp_path):
+    """A study point brings its own copy of the database: the same bytes under another path
+    reuse the process's fit instead of fitting again (0.2 s per point)."""
+    copy = tmp_path / 'copy.nc'
+    copy.write_bytes((CONFIG_DIR / 'cylinder.nc').read_bytes())
+    args = ('state_space', 0.002, 10.0, 0.01)
+    assert radiation_model(copy, *args)[1] is radiation_model(CONFIG_DIR / 'cylinder.nc',
+                                                              *args)[1]
