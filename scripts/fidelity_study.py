@@ -11,12 +11,13 @@ them at once, and the compensation the loop offers (higher force-feedback gains,
 velocity extrapolated over the tracker's delay in the actuator and the tracked motion in what
 the host sees, feed-forward through the whole actuator model), alone and together as the lab
 settings of config/compensated.yaml. Columns: force tracking (true line force against the
-command, J1 [ms], J2 [%]) and the run against the reference (heave, surge, pitch and tension
-J2 [%], and the difference of the tension's significant value 4σ [%]). Then the default and
-the compensated loop in a severe sea (Hs 2 m). About 1 s of CPU per 10 s of lab time per
-row.  With --realtime, the default and the lab settings again as the composed graph
-paced at 2 ms of wall time (`rths_launch.sh --composed --mode realtime`), where the host
-latency is what the machine gives, with the late steps and overruns it counted.
+command, J1 [ms], J2, J3 [%]) and the run against the reference (heave J2, J3, surge and
+pitch J2, tension J2, J3 [%], and the difference of the tension's significant value 4σ [%]).
+Then the default and the compensated loop in a severe sea (Hs 2 m). About 1 s of CPU per
+10 s of lab time per row.  With --realtime, the default and the lab settings again as the
+composed graph paced at 2 ms of wall time (`rths_launch.sh --composed --mode realtime`),
+where the host latency is what the machine gives, with the late steps and overruns it
+counted.
 """
 from __future__ import annotations
 
@@ -111,8 +112,9 @@ def study(sea: dict, names, out: Path, duration: float, tag: str) -> None:
     reference = out / f'reference{tag}.mcap'
     reference.unlink(missing_ok=True)
     ReferenceSolution(load_config(overrides=base), reference, 1, out / f'md_ref{tag}').run()
-    print(f'{"variant":<44} {"force J1 ms":>11} {"force J2 %":>10} {"heave J2 %":>10} '
-          f'{"surge J2 %":>10} {"pitch J2 %":>10} {"tension J2 %":>12} {"tension 4σ %":>12}')
+    print(f'{"variant":<44} {"force J1 ms":>11} {"force J2 %":>10} {"force J3 %":>10} '
+          f'{"heave J2 %":>10} {"heave J3 %":>10} {"surge J2 %":>10} {"pitch J2 %":>10} '
+          f'{"tension J2 %":>12} {"tension J3 %":>12} {"tension 4σ %":>12}')
     for i, name in enumerate(names):
         overrides = {k: dict(v) for k, v in base.items()}
         for node, keys in VARIANTS[name].items():
@@ -123,10 +125,12 @@ def study(sea: dict, names, out: Path, duration: float, tag: str) -> None:
         r = accuracy(path, reference)
         force, ref = r['force_tracking']['true'], r['against_reference']
         print(f'{name:<44} {force["j1_delay_ms"]:>11.2f} {force["j2_nrms_percent"]:>10.2f} '
-              f'{ref["heave"]["j2_nrms_percent"]:>10.2f} '
+              f'{force["j3_peak_percent"]:>10.2f} '
+              f'{ref["heave"]["j2_nrms_percent"]:>10.2f} {ref["heave"]["j3_peak_percent"]:>10.2f} '
               f'{ref["surge"]["j2_nrms_percent"]:>10.2f} '
               f'{ref["pitch"]["j2_nrms_percent"]:>10.2f} '
               f'{ref["tension_full"]["j2_nrms_percent"]:>12.2f} '
+              f'{ref["tension_full"]["j3_peak_percent"]:>12.2f} '
               f'{ref["tension_full"]["significant_difference_percent"]:>+12.2f}', flush=True)
 
 
