@@ -94,10 +94,11 @@ class StateSpaceRadiation:
 
     def per_state(self) -> tuple[np.ndarray, np.ndarray]:
         """The realisation as a time-stepping kernel reads it, one row per state s:
-        index[s] = (first, end) of the states of s's pair (A's diagonal block), the radiating
-        DOF j and the influenced DOF i; gain[s] = (B[s, j], C[i, s]).  In the modal form the
-        fit gives, about 250 products per evaluation for the cylinder's order 69, against
-        5 600 for the dense A, B, C."""
+        index[s] = (first, end) of the nonzero entries of A's row s (its modal block, or its
+        pair's whole block for a dense realisation), the radiating DOF j and the influenced
+        DOF i; gain[s] = (B[s, j], C[i, s]).  In the modal form the fit gives, about 250
+        products per evaluation for the cylinder's order 69, against 5 600 for the dense A,
+        B, C."""
         index = np.zeros((self.order, 4), dtype=np.int64)
         gain = np.zeros((self.order, 2))
         k = 0
@@ -114,10 +115,7 @@ class StateSpaceRadiation:
         """K(t) of the realisation (nt, 6, 6)."""
         out = np.zeros((len(t), 6, 6))
         for p in self.pairs:
-            lam, vec = np.linalg.eig(p.a)
-            cv = p.c @ vec
-            vb = np.linalg.solve(vec, p.b)
-            out[:, p.i, p.j] = np.real(np.exp(np.outer(t, lam)) @ (cv * vb))
+            out[:, p.i, p.j] = pair_kernel(p.a, p.b, p.c, t)
         return out
 
     def transfer(self, omega: np.ndarray) -> np.ndarray:
@@ -138,6 +136,12 @@ class StateSpaceRadiation:
         herm = 0.5 * (h + np.conj(np.transpose(h, (0, 2, 1))))
         s = np.sqrt(np.where(scale > 0, scale, 1.0))
         return float(np.linalg.eigvalsh(herm / np.outer(s, s)).min())
+
+
+def pair_kernel(a: np.ndarray, b: np.ndarray, c: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """K(t) = C e^{At} B of one SISO realisation on the grid t [s], by the eigenvectors of A."""
+    lam, vec = np.linalg.eig(a)
+    return np.real(np.exp(np.outer(t, lam)) @ ((c @ vec) * np.linalg.solve(vec, b)))
 
 
 def _nrms(fit: np.ndarray, ref: np.ndarray) -> float:
@@ -186,9 +190,7 @@ def _modal(pair: PairFit, t: np.ndarray, ref: np.ndarray) -> PairFit:
     a = scipy.linalg.block_diag(*blocks)
     b = np.linalg.solve(basis, pair.b)
     c = pair.c @ basis
-    lam_new, vec_new = np.linalg.eig(a)
-    fit = np.real(np.exp(np.outer(t, lam_new)) @ ((c @ vec_new) * np.linalg.solve(vec_new, b)))
-    return PairFit(pair.i, pair.j, a, b, c, _nrms(fit, ref))
+    return PairFit(pair.i, pair.j, a, b, c, _nrms(pair_kernel(a, b, c, t), ref))
 
 
 def significant_pairs(kernel: np.ndarray, threshold: float = 1e-3) -> list[tuple[int, int]]:
@@ -226,9 +228,7 @@ def _fit(omega, damping, tolerance, max_order, t_end, ts, dt) -> StateSpaceRadia
             lam = np.linalg.eigvals(a)
             if np.any(lam.real >= 0) or np.abs(lam).max() * dt > RK4_STABLE:
                 continue
-            fit = np.real(np.exp(np.outer(t, lam)) @ ((c @ np.linalg.eig(a)[1])
-                                                       * np.linalg.solve(np.linalg.eig(a)[1], b)))
-            err = _nrms(fit, ref)
+            err = _nrms(pair_kernel(a, b, c, t), ref)
             if best is None or err < best.error:
                 best = PairFit(i, j, a, b, c, err)
             if err < tolerance:
@@ -237,7 +237,8 @@ def _fit(omega, damping, tolerance, max_order, t_end, ts, dt) -> StateSpaceRadia
             got = 'no stable realisation' if best is None else f'{best.error:.3g}'
             raise ValueError(f'radiation kernel K[{i},{j}]: no realisation up to order '
                              f'{max_order} reaches the error {tolerance} (best {got})')
-        pairs.append(_modal(best, t, ref))
+        modal = _modal(best, t, ref)
+        pairs.append(modal if modal.error < tolerance else best)   # ill-conditioned: dense
     n = sum(p.order for p in pairs)
     a = np.zeros((n, n))
     b = np.zeros((n, 6))
