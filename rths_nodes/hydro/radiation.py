@@ -96,7 +96,7 @@ class StateSpaceRadiation:
         """The realisation as a time-stepping kernel reads it, one row per state s:
         index[s] = (first, end) of the nonzero entries of A's row s (its modal block, or its
         pair's whole block for a dense realisation), the radiating DOF j and the influenced
-        DOF i; gain[s] = (B[s, j], C[i, s]).  In the modal form the fit gives, about 250
+        DOF i; gain[s] = (B[s, j], C[i, s]).  In the modal form the fit gives, about 275
         products per evaluation for the cylinder's order 69, against 5 600 for the dense A,
         B, C."""
         index = np.zeros((self.order, 4), dtype=np.int64)
