@@ -6,11 +6,13 @@ ordinary deserialized messages; the small readers at the end turn them back into
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from .actuator import MAX_RECORDED_SUBSTEPS, ActuatorOutput
 from .body import BodyOutput
-from .cdr import encode, pack, text
+from .cdr import ENCAPSULATION, encode, layout, pack, text
 from .rate_transition import FairleadSample, ForceCommandOut, MooringAnswer
 from .timing import NS_PER_S, Schedule
 
@@ -41,12 +43,19 @@ def clock_msg(schedule: Schedule, step: int) -> bytes:
     return encode('rosgraph_msgs/msg/Clock', (), _stamp(schedule, step))
 
 
+@lru_cache(maxsize=None)
+def _step_done_layout(node: str):
+    """The StepDone layout of a node's name and the name's struct values (four or five
+    StepDones per control step: looked up once per node, not once per message)."""
+    name = text(node)
+    return layout('rths_interfaces/msg/StepDone', (5, name[0] - 1)), name
+
+
 def step_done_msg(schedule: Schedule, step: int, node: str) -> bytes:
     """StepDone; the readiness handshake's step (2^64 − 1) is stamped 0."""
     stamp = _stamp(schedule, step) if step < 2 ** 63 else (0, 0)
-    name = text(node)
-    return encode('rths_interfaces/msg/StepDone', (5, name[0] - 1),
-                  (*stamp, *_LAB, step, *name))
+    packer, name = _step_done_layout(node)
+    return ENCAPSULATION + packer.pack(*stamp, *_LAB, step, *name)
 
 
 def event_msg(schedule: Schedule, step: int, node: str, kind: str, reason: str) -> bytes:
