@@ -56,6 +56,14 @@ def lab(**more):
     return merged
 
 
+def tracker_at_20_hz(**actuator) -> dict:
+    """The lab settings with the tracker's low-pass at its default 20 Hz and both leads at
+    that filter's 10 ms delay (the lab settings before 2026-12-15), more actuator keys on top."""
+    return lab(wec_body={'sensor.lowpass_cutoff': 20.0},
+               actuator={'controller.velocity_lead': 0.010, **actuator},
+               rate_transition={'motion_lead': 0.010})
+
+
 VARIANTS = {
     'default': {},
     'no sensor noise': {'wec_body': NO_SENSOR_NOISE},
@@ -81,13 +89,8 @@ VARIANTS = {
     'lab, no load-cell noise, tracker noise x0.5': lab(actuator={'load_cell_noise': 0.0},
                                                       wec_body=tracker_noise(0.5)),
     'lab, no noise at all': lab(actuator={'load_cell_noise': 0.0}, wec_body=NO_SENSOR_NOISE),
-    'lab, tracker at 20 Hz, leads 10 ms': lab(wec_body={'sensor.lowpass_cutoff': 20.0},
-                                              actuator={'controller.velocity_lead': 0.010},
-                                              rate_transition={'motion_lead': 0.010}),
-    'the same, no load-cell noise': lab(wec_body={'sensor.lowpass_cutoff': 20.0},
-                                        actuator={'controller.velocity_lead': 0.010,
-                                                  'load_cell_noise': 0.0},
-                                        rate_transition={'motion_lead': 0.010}),
+    'lab, tracker at 20 Hz, leads 10 ms': tracker_at_20_hz(),
+    'the same, no load-cell noise': tracker_at_20_hz(load_cell_noise=0.0),
     'lab, pulley 17.3 m deep': lab(actuator={'pulley_position': [0.0, 0.0, -17.3]}),
     'lab, ideal tracker, no leads': lab(wec_body={**NO_SENSOR_NOISE, **NO_FILTER},
                                         actuator={'load_cell_noise': 0.0,
