@@ -13,7 +13,7 @@ from rths_nodes.diagnosis import locate
 from rths_nodes.diagnosis.concealed import Case, MAGNITUDES, write_case
 from rths_nodes.diagnosis.families import load_model
 from rths_nodes.diagnosis.families.actuator import mechanism_vector, simulate_augmented
-from rths_nodes.diagnosis.selection import held_out_test
+from rths_nodes.diagnosis.selection import _pattern_search, held_out_test
 from rths_nodes.motor_model import MotorCableParams, simulate
 
 ROOT = os.path.join(os.path.dirname(__file__), '..')
@@ -87,6 +87,27 @@ def test_held_out_test_detects_improvement_only():
     assert held_out_test(before, after, 1.0)[1] < 1e-3
     assert held_out_test(after, before, 1.0)[1] > 0.5
     assert held_out_test(after, {('a', 'f'): noise + 0.0}, 1.0)[1] == 1.0
+
+
+def test_pattern_search_finds_a_narrow_stepped_valley_that_least_squares_does_not():
+    """The output-error cost of a stick–slip term: flat between events (steps 0.5 % wide in
+    ln τ_s), a V-shaped valley at the plant's static level (1.5) and almost no slope in v_s
+    above the speeds the record reaches.  Finite-difference least squares from a grid point
+    at τ_s 1.0 sees no slope; the compass search moves to within 1 % of the valley."""
+    from scipy.optimize import least_squares
+
+    def resid(x):
+        level = np.floor(abs(np.log(x[0] / 1.5)) * 200) / 200
+        return np.array([np.sqrt(level), 0.01 * abs(np.log(x[1] / 0.3))])
+
+    x0 = np.array([1.0, 0.2])
+    lo, hi = np.array([0.0, 1e-4]), np.array([10.0, 1.0])
+    sol = least_squares(resid, x0, bounds=(lo, hi), diff_step=1e-3, max_nfev=60)
+    assert abs(sol.x[0] / 1.5 - 1) > 0.2
+    cost, x = _pattern_search(lambda x: float(resid(x) @ resid(x)), float(resid(x0) @ resid(x0)),
+                              x0, [0, 1], lo, hi)
+    assert abs(x[0] / 1.5 - 1) < 0.01 and cost < 1e-4
+    assert cost <= float(resid(x0) @ resid(x0))
 
 
 def test_held_out_sign_flip_test_is_exact_and_robust_to_one_large_block():

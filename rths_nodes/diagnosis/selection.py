@@ -83,6 +83,10 @@ class Fit:
     cost: float             # sum of squared normalised residuals on the estimation data
     n: int
     nfev: int = 0
+    # the other local optima the fit's paths ended in, best first: each one more start of a
+    # later fit (a non-smooth term's screen optimum at the wrong nominal need not be the
+    # start from which the joint fit finds the plant's)
+    alternatives: tuple = ()
 
 
 def split_data(family: ModelFamily, data: list[Dataset], validate: list[Dataset] | None
@@ -209,7 +213,13 @@ def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
         new: str | None = None, max_nfev: int = FIT_NFEV, hold_nominal: bool = False,
         seed: Fit | None = None) -> Fit:
     """Bounded least squares of the re-estimated nominal (unless `hold_nominal`), the accepted
-    mechanisms and `new`; `seed` (e.g. the screening fit of `new`) is one more start."""
+    mechanisms and `new`.
+
+    Starts: the family's initial guesses for `new` at `nominal` and, when the nominal is
+    free, at the model file's values too.  The best start by its cost is refined (the best
+    two for a NONSMOOTH term, and the best once more after a pattern search of the new
+    term's parameters); `seed` (e.g. the screening fit of `new`) and each of its
+    alternatives are refined as well."""
     datasets = split.estimation
     free = [] if hold_nominal else [(None, s.name, s.scale, s.lower, s.upper)
                                     for s in split.nominal_specs]
@@ -225,8 +235,8 @@ def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
         given = dict(nominal, **{f[1]: family.nominal[f[1]] for f in free if f[0] is None})
         if given != nominal:
             starts += [(given, dict(mechanisms, **{new: g})) for g in guesses]
-    if seed is not None:
-        starts.append((seed.nominal, seed.mechanisms))
+    seeds = [] if seed is None else [(f.nominal, f.mechanisms)
+                                     for f in (seed, *seed.alternatives)]
 
     def resid(x):
         nom, mech = _unpack(x, nominal, starts_mech[0], free)
@@ -237,16 +247,29 @@ def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
         return Fit(dict(nominal), dict(mechanisms), float(r @ r), r.size)
     lo = np.array([f[3] / f[2] for f in free])
     hi = np.array([f[4] / f[2] for f in free])
-    # pick the most promising starting point by its cost, then refine it
-    costs = []
-    for n0, s in starts:
-        x0 = np.clip(_pack(n0, s, free), lo, hi)
-        nom, mech = _unpack(x0, nominal, s, free)
-        r = _stack(normalised_residuals(family, datasets, split, nom, mech))
-        costs.append((float(r @ r), x0, s))
-    costs.sort(key=lambda c: c[0])
+
+    def costed(points):
+        out = []
+        for n0, s in points:
+            x0 = np.clip(_pack(n0, s, free), lo, hi)
+            nom, mech = _unpack(x0, nominal, s, free)
+            r = _stack(normalised_residuals(family, datasets, split, nom, mech))
+            out.append((float(r @ r), x0, s))
+        return sorted(out, key=lambda c: c[0])
+
+    costs = costed(starts)
+    refine = costs[:2 if new in NONSMOOTH else 1] + costed(seeds)
+    if new in NONSMOOTH:
+        # the best start once more after a pattern search of the new term's parameters
+        cost0, x0, s = min(refine, key=lambda c: c[0])
+        starts_mech = [s]
+        own = [i for i, f in enumerate(free) if f[0] == new]
+        searched = _pattern_search(lambda x: float(np.sum(resid(x) ** 2)), cost0, x0, own,
+                                   lo, hi)
+        if searched[0] < cost0:
+            refine.append((*searched, s))
     results = []
-    for cost0, x0, s in costs[:2 if new in NONSMOOTH else 1]:
+    for cost0, x0, s in refine:
         starts_mech = [s]
         with np.errstate(invalid='ignore'):
             x0 = np.where(np.isfinite(lo) & (x0 <= lo), lo + 1e-9 * np.maximum(1, abs(lo)), x0)
@@ -256,15 +279,53 @@ def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
         cost = float(sol.fun @ sol.fun)
         if cost > cost0:
             sol.x, cost = x0, cost0
-        results.append((cost, sol.x, s, sol.nfev))
-    cost, x, s, nfev = min(results, key=lambda c: c[0])
-    nom, mech = _unpack(x, nominal, s, free)
-    best = Fit(nom, mech, cost, int(sum(len(d) * len(d.measured) for d in datasets)), nfev)
-    return best
+        if not any(np.allclose(sol.x, r[1], rtol=1e-6, atol=0) for r in results):
+            results.append((cost, sol.x, s, sol.nfev))
+    results.sort(key=lambda c: c[0])
+    n = int(sum(len(d) * len(d.measured) for d in datasets))
+    found = [Fit(*_unpack(x, nominal, s, free), cost, n, nfev) for cost, x, s, nfev in results]
+    return Fit(found[0].nominal, found[0].mechanisms, found[0].cost, n,
+               sum(f.nfev for f in found), tuple(found[1:]))
 
 
 NONSMOOTH = ('time_delay', 'input_saturation', 'slack', 'stribeck_friction',
              'cable_viscoelastic')
+PATTERN_STEP = math.log(1.4)   # first move of the pattern search: ×/÷ 1.4
+PATTERN_MIN_STEP = 0.01        # ... until moves of 1 % improve nothing
+PATTERN_EVALS = 40             # most model evaluations per start
+
+
+def _pattern_search(cost, c0: float, x0: np.ndarray, coords: list[int], lo: np.ndarray,
+                    hi: np.ndarray):
+    """Compass search of the new term's parameters `coords` (scaled values, all positive in
+    the library's NONSMOOTH terms) by factors e^±step, the step halved when no move helps.
+
+    The output-error cost of a non-smooth term is a narrow valley in its parameters (a
+    Stribeck static level within a few per cent of the plant's, a breakaway speed within
+    ±0.05 decade): the least-squares Jacobian, taken by finite differences across
+    stick–slip events, points anywhere there, while a move that lowers the cost is found by
+    trying it.  Moves stay within the fit's bounds `lo`, `hi`.  Returns (cost, x)."""
+    x, c = x0.copy(), c0
+    step, evals = PATTERN_STEP, 0
+    coords = [i for i in coords if x[i] > 0 and lo[i] >= 0]
+    while step >= PATTERN_MIN_STEP and evals < PATTERN_EVALS and coords:
+        moved = False
+        for i in coords:
+            for sign in (1.0, -1.0):
+                if evals >= PATTERN_EVALS:
+                    break
+                trial = x.copy()
+                trial[i] = min(max(x[i] * math.exp(sign * step), lo[i]), hi[i])
+                if trial[i] == x[i]:
+                    continue
+                ct = cost(trial)
+                evals += 1
+                if ct < c:
+                    x, c, moved = trial, ct, True
+                    break
+        if not moved:
+            step /= 2
+    return c, x
 
 
 def held_out_test(before: dict, after: dict, tau: float | dict, weights: dict | None = None,
