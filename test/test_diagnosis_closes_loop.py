@@ -5,10 +5,13 @@ controller the improved model, and force tracking in the hybrid run improves mea
 The diagnosis is asked about friction laws only (`--candidates`), as a lab that suspects its
 winch's friction would, to keep the test short.
 
-Measured (20 s, default case, Stribeck τ_s 1.5 N m, v_s 0.3 rad/s in the plant): force J2
-8.83 % with a nominal plant; 17.70 % with the concealed friction and the nominal model in the
-feed-forward; 13.66 % with the diagnosed model, a Coulomb level of 1.90 N m (10.99 % with
-the true one)."""
+Measured (20 s, default case, Stribeck τ_s 1.5 N m, v_s 0.3 rad/s in the plant; bench of two
+realisations of three multisine periods at 500 Hz with the carriage driven): force J2 8.83 %
+with a nominal plant; 17.70 % with the concealed friction and the nominal model in the
+feed-forward; 10.99 % with the diagnosed model (τ_s 1.502 N m, v_s 0.300 rad/s, and b, τ_c
+and the inertia back at the plant's values within 0.6 %), the same as with the true model.
+On a fixed-carriage bench the drum only creeps, below v_s: Stribeck is named with v_s
+0.023 rad/s, which that bench cannot determine, and J2 falls only to 15.86 %."""
 import subprocess
 import sys
 
@@ -45,15 +48,22 @@ def test_a_diagnosed_model_in_the_feedforward_improves_force_tracking(tmp_path):
     plant = yaml.safe_load((ROOT / 'config' / 'actuator.yaml').read_text())
     plant['actuator']['ros__parameters']['mechanisms'] = CONCEALED
     (tmp_path / 'plant.yaml').write_text(yaml.safe_dump(plant))
+    # the carriage driven as the line drives the drum in the rig (25 mm at 0.5 Hz turns the
+    # drum at up to 0.69 rad/s; the rig's reaches 1 rad/s): with the carriage fixed the drum
+    # only creeps, and the breakaway speed v_s is not determined
     rths('sysid', 'bench', '--model', tmp_path / 'plant.yaml', '--protocol', 'multisine',
-         '--realizations', 2, '--periods', 2, '--sample-rate', 500, '--out', tmp_path / 'bench')
+         '--realizations', 2, '--periods', 3, '--sample-rate', 500, '--z-amplitude', 0.025,
+         '--out', tmp_path / 'bench')
     said = rths('diagnose', *sorted((tmp_path / 'bench').glob('multisine_r*.csv')),
                 '--model', ROOT / 'config' / 'actuator.yaml', '--out', tmp_path / 'diag',
                 '--candidates', *FRICTION_LAWS, '--no-plots')
-    assert 'stribeck_friction' in said or 'coulomb_friction' in said, said
+    assert 'stribeck_friction' in said, said
     feedforward = tmp_path / 'diag' / 'feedforward.yaml'
     given = yaml.safe_load(feedforward.read_text())['actuator']['ros__parameters']
     assert given['controller'] == {'model_feedforward': True, 'feedforward_model': 'given'}
+    found = given['feedforward']['mechanisms']['stribeck_friction']
+    assert abs(found['tau_s'] / CONCEALED['stribeck_friction']['tau_s'] - 1) < 0.05, found
+    assert abs(found['v_s'] / CONCEALED['stribeck_friction']['v_s'] - 1) < 0.1, found
     before = force_j2(tmp_path, 'before')
     after = force_j2(tmp_path, 'after', [feedforward])
     assert after < 0.85 * before, (before, after)

@@ -64,6 +64,33 @@ def test_driven_carriage_column():
                                rtol=1e-9)
 
 
+@pytest.mark.parametrize('mechanisms', [None, {'stribeck_friction': {'tau_s': 1.5, 'v_s': 0.3}}])
+def test_driven_carriage_recording_is_what_the_fits_simulate(mechanisms, tmp_path):
+    """A bench carriage moves on within each sample, as `sysid fit` and `diagnose` simulate
+    it: at the plant's own parameters both reproduce a noiseless driven-carriage recording
+    (25 mm at 0.5 Hz, the rig's drum speeds) to far below the load cell's 0.27 N.  Holding z
+    over each sample instead lags the line by dt/2: about 20 N RMS here."""
+    from conftest import ROOT
+
+    from rths_nodes.bench_io import write_bench_recording_csv
+    from rths_nodes.diagnosis.families import load_model
+    from rths_nodes.diagnosis.selection import predictions
+    from rths_nodes.sysid.greybox import simulate_recording
+    p = MotorCableParams()
+    design = MultisineDesign(realizations=1, periods=1, f0=0.1)
+    rec = multisine_recordings(p, 500.0, np.random.default_rng(1), design,
+                               SensorOptions(force_noise=0.0, encoder_counts=0),
+                               z_amplitude=0.025, mechanisms=mechanisms)[0]
+    if mechanisms is None:
+        _, _, f_fit = simulate_recording(p, rec, 10)
+        assert np.sqrt(np.mean((f_fit - rec.f_out) ** 2)) < 0.02
+    family = load_model(str(ROOT / 'config' / 'actuator.yaml'))
+    write_bench_recording_csv(rec, tmp_path / 'driven.csv')
+    ds = family.load(str(tmp_path / 'driven.csv'))
+    out = predictions(family, [ds], dict(family.nominal), mechanisms or {})[0].outputs
+    assert np.sqrt(np.mean((out['f_out'] - rec.f_out) ** 2)) < 0.05
+
+
 def test_ramp_and_toe_law():
     k_s, x_t = 2.5e4, 4e-3
     f = np.array([0.0, k_s * x_t / 8, k_s * x_t / 2, 200.0])

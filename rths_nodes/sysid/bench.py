@@ -165,11 +165,14 @@ def run_bench(params: MotorCableParams, tau_in: np.ndarray, sample_rate: float,
     if f_initial is None:
         f_initial = max(float(tau_in[0]) / params.pulley_radius, 0.0)
     theta0 = params.equilibrium_angle(f_initial, float(z_sim[0]))
-    if mechanisms:
+    if mechanisms or z is not None:
+        # a bench carriage moves on within each sample (each substep sees z at its midpoint),
+        # as every fit of these recordings assumes; held over the sample, as the rig's
+        # actuator holds it, the line would lag by dt/2 (k·ż·dt/2: 20 N RMS at 25 mm, 0.5 Hz)
         z_dot = np.gradient(z_sim, dt) if z_sim.shape[0] > 1 else np.zeros_like(z_sim)
         theta, _, f_true, _ = actuator_mechanisms.simulate(
             tau_in, z_sim, z_dot, dt, int(substeps), params.as_array(),
-            actuator_mechanisms.mechanism_vector(mechanisms), theta0)
+            actuator_mechanisms.mechanism_vector(mechanisms or {}), theta0, 0.0, z is not None)
     else:
         theta, _, f_true = simulate(tau_in, z_sim, dt, int(substeps), params.as_array(),
                                     theta0, 0.0)
@@ -207,14 +210,18 @@ def multisine_recordings(params: MotorCableParams, sample_rate: float,
     """The dynamic tests: one recording per multisine phase realization.
 
     z_amplitude [m] > 0 drives the carriage sinusoidally at z_frequency [Hz] (the experiment that
-    separates θ from z, identifying k_motor); 0 keeps it fixed.
+    separates θ from z, identifying k_motor), eased in from rest over its first period
+    (smoothstep: no step in velocity, so the record starts with the plant at rest, as the fits
+    assume); 0 keeps it fixed.
     """
     out = []
     for j, tau in enumerate(design_multisine(design, sample_rate, rng)):
         z = None
         if z_amplitude > 0.0:
             t = np.arange(tau.shape[0]) / sample_rate
-            z = z_amplitude * np.sin(2.0 * np.pi * z_frequency * t)
+            s = np.clip(t * z_frequency, 0.0, 1.0)
+            ease = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+            z = z_amplitude * ease * np.sin(2.0 * np.pi * z_frequency * t)
         out.append(run_bench(params, tau, sample_rate, rng, sensors, z=z, substeps=substeps,
                              path=f'{path}_r{j + 1}', mechanisms=mechanisms))
     return out
