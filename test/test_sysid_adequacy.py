@@ -37,6 +37,22 @@ def test_each_floor_method_finds_the_noise_beside_the_signal():
         assert value == pytest.approx(SIGMA, rel=0.05)
 
 
+def test_repeated_periods_floor_skips_the_periods_where_the_carriage_is_eased_in():
+    """A driven-carriage bench eases its carriage in over the first period: the periods' floor
+    counts only those in which torque and carriage both repeat (0.27 N load cell; with the
+    first period in, the spread reads 15 N here)."""
+    from rths_nodes.motor_model import MotorCableParams
+    from rths_nodes.sysid.adequacy import noise_floor
+    from rths_nodes.sysid.bench import MultisineDesign, SensorOptions, multisine_recordings
+    rec = multisine_recordings(MotorCableParams(), 500.0, np.random.default_rng(4),
+                               MultisineDesign(realizations=1, periods=3, f0=0.1),
+                               SensorOptions(), z_amplitude=0.025)[0]
+    assert not np.allclose(rec.z[:5000], rec.z[5000:10000])
+    floor = noise_floor([rec], warmup=0.0)
+    assert floor['repeated_periods'] == pytest.approx(0.27, rel=0.05)
+    assert floor['warning'] is None
+
+
 def test_portmanteau_and_cross_correlation_tests_separate_white_from_structured():
     rng = np.random.default_rng(3)
     n = 5000

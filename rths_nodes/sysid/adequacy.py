@@ -5,8 +5,9 @@ the held-out recordings when there are any):
 
   - residual ÷ noise floor.  The floor is the load-cell noise estimated without the model, by
     two methods: the spread between repeated periods of a periodic excitation (when the
-    command repeats exactly), the white level of the output's spectrum above the dynamics
-    (Welch, mean over 0.5–0.95 × Nyquist), and a high-order local polynomial fit
+    command repeats exactly; over the periods in which the carriage repeats too), the white
+    level of the output's spectrum above the dynamics (Welch, mean over 0.5–0.95 × Nyquist),
+    and a high-order local polynomial fit
     (Savitzky–Golay, its residual variance corrected for the fit's own share).  The floor is
     the periods' estimate when there is one, else the smaller of the other two (signal that
     leaks in only raises them); each is reported, with a warning when they differ by more than
@@ -61,6 +62,21 @@ def floor_from_periods(y: np.ndarray, period: int, start: int) -> float | None:
     return float(np.sqrt(np.sum((y - y.mean(axis=0)) ** 2) / (period * (m - 1))))
 
 
+def repeating_start(inputs, period: int, start: int) -> int:
+    """The first sample ≥ `start`, at a whole period, from which every input (torque, and the
+    carriage z when it was recorded) repeats from period to period: a carriage eased in from
+    rest makes the first period differ, and its spread is then not noise."""
+    n = min(u.shape[0] for u in inputs)
+    first = int(np.ceil(start / period)) * period
+    while first + 2 * period <= n:
+        tail = [u[first:n - (n - first) % period] for u in inputs]
+        if all(np.linalg.norm(t[period:] - t[:-period]) <= 1e-9 * max(np.linalg.norm(t), 1e-300)
+               for t in tail):
+            return first
+        first += period
+    return first
+
+
 def floor_from_spectrum(y: np.ndarray, dt: float) -> float:
     """Noise std from the white level of y's spectrum over 0.5–0.95 × Nyquist."""
     f, psd = welch(y, fs=1.0 / dt, nperseg=min(y.shape[0], 1024), detrend='linear')
@@ -82,7 +98,9 @@ def noise_floor(recordings, warmup: float) -> dict:
     for rec in recordings:
         start = int(np.ceil(warmup / rec.dt - 1e-9))
         period = period_samples(rec.tau_in, max(int(round(0.5 / rec.dt)), 10))
-        value = None if period is None else floor_from_periods(rec.f_out, period, start)
+        inputs = [rec.tau_in] + ([] if rec.z is None else [rec.z])
+        value = None if period is None else floor_from_periods(
+            rec.f_out, period, repeating_start(inputs, period, start))
         if value is not None:
             per.append(value)
         spec.append(floor_from_spectrum(rec.f_out[start:], rec.dt))
