@@ -168,7 +168,7 @@ def run_bench(params: MotorCableParams, tau_in: np.ndarray, sample_rate: float,
     if mechanisms or z is not None:
         # a bench carriage moves on within each sample (each substep sees z at its midpoint),
         # as every fit of these recordings assumes; held over the sample, as the rig's
-        # actuator holds it, the line would lag by dt/2 (k·ż·dt/2: 20 N RMS at 25 mm, 0.5 Hz)
+        # actuator holds it, the line would lag by dt/2 (k·ż·dt/2: 20 N RMS at 25 mm, 0.5 Hz, 500 Hz)
         z_dot = np.gradient(z_sim, dt) if z_sim.shape[0] > 1 else np.zeros_like(z_sim)
         theta, _, f_true, _ = actuator_mechanisms.simulate(
             tau_in, z_sim, z_dot, dt, int(substeps), params.as_array(),
