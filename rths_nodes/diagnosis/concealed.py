@@ -32,6 +32,7 @@ from rths_nodes.bench_io import BenchRecording, write_bench_recording_csv
 from rths_nodes.diagnosis.families.actuator import mechanism_vector, simulate_augmented
 from rths_nodes.diagnosis.selection import HELD_OUT_ALPHA, MAX_BLOCKS
 from rths_nodes.motor_model import MotorCableParams
+from rths_nodes.sysid.bench import smoothstep
 
 logger = logging.getLogger(__name__)
 
@@ -116,8 +117,7 @@ def excitation(periods: int, rng: np.random.Generator, moving: bool, period: flo
         zs = np.sum(np.sin(2 * np.pi * zl[:, None] * tt / period + zp[:, None]), axis=0)
         zs = zs / np.max(np.abs(zs[n_ramp:])) * Z_AMPLITUDE
         # carriage eased from rest onto the periodic motion during the ramp (smoothstep)
-        s = np.clip(np.arange(tt.size) / n_ramp, 0.0, 1.0)
-        z = zs * s * s * s * (10 - 15 * s + 6 * s * s)
+        z = zs * smoothstep(np.arange(tt.size) / n_ramp)
     else:
         z = np.zeros_like(tau)
     return tau, z

@@ -168,7 +168,8 @@ def run_bench(params: MotorCableParams, tau_in: np.ndarray, sample_rate: float,
     if mechanisms or z is not None:
         # a bench carriage moves on within each sample (each substep sees z at its midpoint),
         # as every fit of these recordings assumes; held over the sample, as the rig's
-        # actuator holds it, the line would lag by dt/2 (k·ż·dt/2: 20 N RMS at 25 mm, 0.5 Hz, 500 Hz)
+        # actuator holds it, the line would lag by dt/2 (k·ż·dt/2: 20 N RMS at 25 mm and
+        # 0.5 Hz, sampled at 500 Hz)
         z_dot = np.gradient(z_sim, dt) if z_sim.shape[0] > 1 else np.zeros_like(z_sim)
         theta, _, f_true, _ = actuator_mechanisms.simulate(
             tau_in, z_sim, z_dot, dt, int(substeps), params.as_array(),
@@ -201,6 +202,14 @@ def ramp_recording(params: MotorCableParams, sample_rate: float, rng: np.random.
                      path=path, mechanisms=mechanisms)
 
 
+def smoothstep(s: np.ndarray) -> np.ndarray:
+    """0 → 1 as s goes 0 → 1 (clipped outside), with zero first and second derivatives at
+    both ends (order 5): a carriage eased in from rest by it starts without a step in
+    velocity or acceleration."""
+    s = np.clip(s, 0.0, 1.0)
+    return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+
+
 def multisine_recordings(params: MotorCableParams, sample_rate: float,
                          rng: np.random.Generator, design: MultisineDesign = MultisineDesign(),
                          sensors: SensorOptions = SensorOptions(), substeps: int = 10,
@@ -219,9 +228,7 @@ def multisine_recordings(params: MotorCableParams, sample_rate: float,
         z = None
         if z_amplitude > 0.0:
             t = np.arange(tau.shape[0]) / sample_rate
-            s = np.clip(t * z_frequency, 0.0, 1.0)
-            ease = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
-            z = z_amplitude * ease * np.sin(2.0 * np.pi * z_frequency * t)
+            z = z_amplitude * smoothstep(t * z_frequency) * np.sin(2.0 * np.pi * z_frequency * t)
         out.append(run_bench(params, tau, sample_rate, rng, sensors, z=z, substeps=substeps,
                              path=f'{path}_r{j + 1}', mechanisms=mechanisms))
     return out
