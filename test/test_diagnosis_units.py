@@ -78,6 +78,32 @@ def test_detect_period_and_noise_floor():
     assert locate.detect_period(rng.standard_normal(4000)) is None
 
 
+@pytest.mark.parametrize('z_frequency', [0.5, 0.37])
+def test_floor_counts_only_periods_where_the_carriage_repeats(z_frequency, tmp_path):
+    """A driven carriage repeats with the torque only if its frequency is a multiple of the
+    multisine's 0.1 Hz; at 0.37 Hz it does not, and the spread of the force between torque
+    periods is the carriage's motion (76 N), not the load cell's 0.27 N noise.  The floor
+    then comes from the spectrum; at 0.5 Hz from the periods after the carriage's ease-in."""
+    from rths_nodes.bench_io import write_bench_recording_csv
+    from rths_nodes.diagnosis.selection import _floors, periodicity
+    from rths_nodes.sysid.bench import MultisineDesign, multisine_recordings
+    rec = multisine_recordings(MotorCableParams(), 500.0, np.random.default_rng(3),
+                               MultisineDesign(realizations=1, periods=3, f0=0.1),
+                               z_amplitude=0.025, z_frequency=z_frequency)[0]
+    write_bench_recording_csv(rec, tmp_path / 'driven.csv')
+    ds = load_model(ACTUATOR).load(str(tmp_path / 'driven.csv'))
+    torque_only = locate.detect_period(ds.inputs['tau_in'])
+    assert torque_only is not None and torque_only.periods == 3
+    floor = _floors(ds)['f_out']
+    assert floor.sigma == pytest.approx(0.27, rel=0.05)
+    if z_frequency == 0.5:
+        assert periodicity(ds).start == torque_only.length and 'periods' in floor.method
+    else:
+        assert periodicity(ds) is None and 'spectrum' in floor.method
+        wrong = locate.estimate_floor(ds.measured['f_out'], torque_only, ds.inputs['tau_in'])
+        assert wrong.sigma > 100 * floor.sigma
+
+
 def test_held_out_test_detects_improvement_only():
     rng = np.random.default_rng(0)
     noise = rng.standard_normal(20000)

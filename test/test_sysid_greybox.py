@@ -84,3 +84,33 @@ def test_without_encoder_k_cable_is_not_identified(recordings):
     assert not res.use_theta
     assert 'cable_stiffness' in res.identifiability['flagged']
     assert 'encoder' in res.identifiability['parameters']['cable_stiffness']['experiment']
+
+
+def test_substeps_refined_until_the_estimates_hold(monkeypatch):
+    """On a driven-carriage bench (25 mm at 0.5 Hz, 500 Hz) k_motor beside r²·k_cable is
+    determined to 0.3 %, finer than the fit's default 2 substeps resolve: held there, it comes
+    out about 3 % low, many standard errors from the truth, while the residual sits at the
+    noise floor.  The fit doubles its substeps until the discretisation would move no
+    estimate by more than SUBSTEP_SHIFT standard errors; the linearised shifts it predicts
+    add up to the move the refits make."""
+    from rths_nodes.sysid import greybox
+    from rths_nodes.sysid.bench import MultisineDesign
+    recs = multisine_recordings(TRUTH, 500.0, np.random.default_rng(7),
+                                MultisineDesign(realizations=1, periods=3), z_amplitude=0.025)
+    options = FitOptions(progress=False, grid_points=1, keep_unidentifiable=True)
+    refined = fit_greybox(recs, TRUTH, options)
+    monkeypatch.setattr(greybox, 'MAX_SUBSTEPS', 2)
+    coarse = fit_greybox(recs, TRUTH, options)
+    se = refined.se_corrected['motor_stiffness']
+
+    def error_in_se(result):
+        return (result.params.motor_stiffness - TRUTH.motor_stiffness) / se
+
+    assert coarse.substeps == 2 and refined.substeps > 2
+    assert [c['substeps'] for c in refined.discretisation][:2] == [2, 4]
+    assert max(map(abs, refined.discretisation[-1]['shift_in_se'].values())) \
+        <= greybox.SUBSTEP_SHIFT
+    predicted = sum(c['shift_in_se']['motor_stiffness'] for c in refined.discretisation[:-1])
+    assert error_in_se(refined) - error_in_se(coarse) == pytest.approx(predicted, rel=0.2)
+    assert error_in_se(coarse) < -6.0
+    assert abs(error_in_se(refined)) < 0.5 * abs(error_in_se(coarse))

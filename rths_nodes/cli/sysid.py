@@ -11,6 +11,7 @@ import logging
 import os
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -195,6 +196,17 @@ def _free_names(args) -> tuple[str, ...]:
     return tuple(dict.fromkeys(names))
 
 
+def discretisation_line(result) -> str:
+    """How far the estimates would move with twice the substeps, in standard errors."""
+    last = result.discretisation[-1]['shift_in_se']
+    worst = max(last, key=lambda n: abs(last[n])) if last else None
+    tried = ' → '.join(str(c['substeps']) for c in result.discretisation)
+    from rths_nodes.sysid.greybox import SYMBOLS
+    moved = f'{abs(last[worst]):.2g} SE ({SYMBOLS[worst]})' if worst else 'nothing to move'
+    return (f'discretisation: {result.substeps} plant substeps per sample (tried {tried}); '
+            f'doubling them would move the estimates by at most {moved}')
+
+
 def run_fit(args) -> int:
     from rths_nodes.sysid.adequacy import assess_form, summary_lines
     from rths_nodes.sysid.greybox import FitOptions, fit_greybox, metrics, predict
@@ -225,6 +237,7 @@ def run_fit(args) -> int:
     result = fit_greybox(fit_recs, prior, options)
     elapsed = time.perf_counter() - t0
     p = result.params
+    options = replace(options, substeps=result.substeps)   # the substeps the estimates hold for
     fit_m = [metrics(p, r, options.substeps, options.warmup) for r in fit_recs]
     val_m = [metrics(p, r, options.substeps, options.warmup) for r in val_recs]
     form = assess_form(result, val_recs or fit_recs, options, held_out=bool(val_recs))
@@ -268,6 +281,7 @@ def run_fit(args) -> int:
         'grid_search': {'points': result.grid_size, 'best': result.grid_best,
                         'cost': result.grid_cost},
         'nls_rounds': result.rounds, 'converged': result.converged,
+        'discretisation': {'substeps': result.substeps, 'checks': result.discretisation},
         'noise': {'sigma_f_out': result.sigma_f, 'sigma_theta': result.sigma_theta,
                   'theta_fitted': result.use_theta},
         'fit_metrics': fit_m, 'validation_metrics': val_m, 'model_form': form,
@@ -285,6 +299,7 @@ def run_fit(args) -> int:
               f'fit {m["nrmse_fit_percent"]:.4g} %')
     for line in summary_lines(form):
         print(line)
+    print(discretisation_line(result))
     if result.identifiability['flagged']:
         print('not identifiable from these data: ' + ', '.join(result.identifiability['flagged'])
               + ' (experiments that would identify them: see the report)')

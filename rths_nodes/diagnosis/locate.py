@@ -77,6 +77,28 @@ def detect_period(u: np.ndarray, min_periods: int = 2, tol: float = 1e-6) -> Per
     return None
 
 
+REPEAT_TOLERANCE = 1e-3   # a measured input repeats: period-to-period RMS change ≤ this × its RMS
+
+
+def repeating_part(periodic: Periodicity | None, inputs) -> Periodicity | None:
+    """The part of a periodic stretch (found on the excitation) over which every other
+    measured input repeats too, period to period within REPEAT_TOLERANCE of its RMS (their
+    sensor noise is far below that): a carriage eased in from rest makes its first period
+    differ, and the output's spread there is motion, not noise.  None when fewer than two
+    periods are left."""
+    if periodic is None:
+        return None
+    start, length, periods = periodic.start, periodic.length, periodic.periods
+    for x in inputs:
+        scale = float(np.sqrt(np.mean(x[start:start + periods * length] ** 2)))
+        while periods >= 2:
+            first, second = x[start:start + length], x[start + length:start + 2 * length]
+            if np.sqrt(np.mean((second - first) ** 2)) <= REPEAT_TOLERANCE * scale:
+                break
+            start, periods = start + length, periods - 1
+    return Periodicity(start, length, periods) if periods >= 2 else None
+
+
 def _autocorrelation_peaks(x: np.ndarray, lo: int, hi: int, count: int = 20) -> np.ndarray:
     """The `count` highest local maxima of the unbiased autocorrelation of x at lags lo … hi."""
     n = x.shape[0]

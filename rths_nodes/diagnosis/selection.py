@@ -101,7 +101,7 @@ def split_data(family: ModelFamily, data: list[Dataset], validate: list[Dataset]
         est, val = list(data[:-1]), [data[-1]]
     else:
         ds = data[0]
-        per = locate.detect_period(ds.inputs[_input_key(ds)])
+        per = periodicity(ds)
         n = len(ds)
         cut = int(round(2 * n / 3))
         if per is not None and per.periods >= 3:
@@ -113,7 +113,7 @@ def split_data(family: ModelFamily, data: list[Dataset], validate: list[Dataset]
     for ds in est + val:
         whole = parent.get(ds.name, ds)
         split.whole[ds.name] = whole
-        split.periodic[ds.name] = locate.detect_period(ds.inputs[_input_key(ds)])
+        split.periodic[ds.name] = periodicity(ds)
         if whole.name not in floors:
             floors[whole.name] = _floors(whole)
         for out in ds.measured:
@@ -128,7 +128,7 @@ def split_data(family: ModelFamily, data: list[Dataset], validate: list[Dataset]
 def _floors(ds: Dataset) -> dict:
     """{output: NoiseFloor} of one whole recording."""
     u = ds.inputs[_input_key(ds)]
-    per = locate.detect_period(u)
+    per = periodicity(ds)
     out = {}
     for name, y in ds.measured.items():
         if name == 'force' and 'force_raw' in ds.inputs and 'sos' in ds.inputs:
@@ -167,6 +167,15 @@ def _inverse_dynamics_floor(ds: Dataset) -> locate.NoiseFloor:
 
 def _input_key(ds: Dataset) -> str:
     return 'tau_in' if 'tau_in' in ds.inputs else 'u'
+
+
+def periodicity(ds: Dataset) -> locate.Periodicity | None:
+    """The periodic stretch of a recording's excitation over which a moving carriage (its
+    measured z) repeats too (locate.repeating_part)."""
+    per = locate.detect_period(ds.inputs[_input_key(ds)])
+    z = ds.inputs.get('z')
+    moving = z is not None and ds.info.get('moving_carriage', np.ptp(z) > 0.0)
+    return locate.repeating_part(per, [z]) if moving else per
 
 
 _POOL = ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1)))
@@ -670,7 +679,7 @@ def comparison_floors(family, split: Split, fit_: Fit) -> dict:
     for ds in split.validation:
         whole = split.whole.get(ds.name, ds)
         if whole.name not in spread:
-            per = locate.detect_period(whole.inputs[_input_key(whole)])
+            per = periodicity(whole)
             spread[whole.name] = {}
             if per is not None and per.periods >= 2:
                 pred = family.predict(whole, fit_.nominal, fit_.mechanisms)

@@ -26,6 +26,7 @@ import numpy as np
 from scipy.signal import savgol_coeffs, savgol_filter, welch
 from scipy.stats import chi2
 
+from rths_nodes.diagnosis.locate import Periodicity, repeating_part
 from rths_nodes.sysid.greybox import SYMBOLS, simulate_recording
 
 LEVEL = 0.01            # significance level of the whiteness and cross-correlation tests [-]
@@ -64,17 +65,13 @@ def floor_from_periods(y: np.ndarray, period: int, start: int) -> float | None:
 
 def repeating_start(inputs, period: int, start: int) -> int:
     """The first sample ≥ `start`, at a whole period, from which every input (torque, and the
-    carriage z when it was recorded) repeats from period to period: a carriage eased in from
-    rest makes the first period differ, and its spread is then not noise."""
+    carriage z when it was recorded) repeats from period to period (locate.repeating_part): a
+    carriage eased in from rest makes the first period differ, and its spread is then not
+    noise.  The record's end when fewer than two such periods are left."""
     n = min(u.shape[0] for u in inputs)
     first = int(np.ceil(start / period)) * period
-    while first + 2 * period <= n:
-        tail = [u[first:n - (n - first) % period] for u in inputs]
-        if all(np.linalg.norm(t[period:] - t[:-period]) <= 1e-9 * max(np.linalg.norm(t), 1e-300)
-               for t in tail):
-            return first
-        first += period
-    return first
+    part = repeating_part(Periodicity(first, period, (n - first) // period), inputs)
+    return n if part is None else part.start
 
 
 def floor_from_spectrum(y: np.ndarray, dt: float) -> float:

@@ -12,6 +12,12 @@ Procedure (the paper's, as MATLAB's nlgreyest would run it, plus uncertainty):
      sits on a bound.
   4. Standard errors and correlations from a central-difference Jacobian at the optimum,
      σ² (JᵀJ)⁻¹, also inflated for residual autocorrelation.
+  5. Discretisation: the shift that doubling the plant substeps would make in each estimate,
+     linearised at the optimum (−(JᵀJ)⁻¹Jᵀ Δr), in standard errors; above SUBSTEP_SHIFT the
+     substeps are doubled and steps 3–5 repeated (up to MAX_SUBSTEPS).  A parameter as weak
+     as k_motor beside r²·k_cable moves by many standard errors with the substeps while the
+     residual stays at the noise floor: without this its standard error would not cover
+     the model's own discretisation error.
 
 Model output.  The load-cell force f_out [N] is always fitted; the encoder angle θ [rad] is
 fitted too when every recording has it (with one zero offset per recording, estimated in
@@ -254,6 +260,8 @@ class GreyBoxResult:
     use_theta: bool = False
     evaluations: int = 0
     fit_metrics: list = field(default_factory=list)
+    substeps: int = 2                     # plant substeps per sample the estimates hold for
+    discretisation: list = field(default_factory=list)  # per substep check: shifts in SE
 
 
 def log_grid(center: float, span: float, points: int) -> np.ndarray:
@@ -370,8 +378,27 @@ def fit_greybox(recordings: list[BenchRecording], prior: MotorCableParams,
             break
         held = held + more
 
+    checks = []
+    while True:
+        jac, cov_white, cov_rel, blocks = relative_se(problem, x, options.jacobian_step)
+        shift = discretisation_shift(problem, x, jac, cov_rel)
+        checks.append({'substeps': problem.options.substeps,
+                       'shift_in_se': dict(zip(estimated, map(float, shift)))})
+        refine = np.max(np.abs(shift), initial=0.0) > SUBSTEP_SHIFT
+        if not refine or 2 * problem.options.substeps > MAX_SUBSTEPS:
+            if refine:
+                logger.warning('estimates still move by %.2g standard errors with the substeps '
+                               'at %d substeps (the most tried): they carry a discretisation '
+                               'error beyond their standard errors', np.max(np.abs(shift)),
+                               problem.options.substeps)
+            break
+        problem.options = replace(problem.options, substeps=2 * problem.options.substeps)
+        logger.info('estimates move by %.2g standard errors with the substeps: refitting at %d',
+                    np.max(np.abs(shift)), problem.options.substeps)
+        x, converged = _nls_rounds(problem, x, problem.options, rounds)
+        problem.prior = problem.params(x)
+
     final = problem.params(x)
-    jac, cov_white, cov_rel, blocks = relative_se(problem, x, options.jacobian_step)
     se_white = np.sqrt(np.clip(np.diag(cov_white), 0.0, None))
     se_rel = np.sqrt(np.clip(np.diag(cov_rel), 0.0, None))
     se = {n: float(s * v) for n, s, v in zip(estimated, se_white, x)}
@@ -382,10 +409,33 @@ def fit_greybox(recordings: list[BenchRecording], prior: MotorCableParams,
     result = GreyBoxResult(final, prior, estimated, held, guess, guess_cost, size, rounds,
                            converged, se, se_c, corr, inflation, sigma_f=problem.sigma_f,
                            sigma_theta=problem.sigma_theta if problem.use_theta else None,
-                           use_theta=problem.use_theta, evaluations=problem.evaluations)
+                           use_theta=problem.use_theta, evaluations=problem.evaluations,
+                           substeps=problem.options.substeps, discretisation=checks)
     from rths_nodes.sysid.identifiability import assess
-    result.identifiability = assess(result, jac, recordings, options)
+    result.identifiability = assess(result, jac, recordings, problem.options)
     return result
+
+
+SUBSTEP_SHIFT = 0.5   # a discretisation shift above this many standard errors refines [-]
+MAX_SUBSTEPS = 32     # the finest substeps the check tries [-]
+
+
+def discretisation_shift(problem: Problem, x: np.ndarray, jac: np.ndarray,
+                         cov_rel: np.ndarray) -> np.ndarray:
+    """Per estimate, the change that doubling the substeps would make, linearised at the
+    optimum x (δ = −(JᵀJ)⁻¹Jᵀ(r_2s − r_s), J over relative changes), in corrected standard
+    errors [-].  Zero for recordings replayed at their recorded substep rate."""
+    base = problem.residuals(x)
+    options = problem.options
+    problem.options = replace(options, substeps=2 * options.substeps)
+    try:
+        finer = problem.residuals(x)
+    finally:
+        problem.options = options
+    delta = -np.linalg.pinv(jac) @ (finer - base)
+    se = np.sqrt(np.clip(np.diag(cov_rel), 0.0, None))
+    with np.errstate(invalid='ignore', divide='ignore'):
+        return np.where(se > 0.0, delta / se, 0.0)
 
 
 def _unidentifiable(problem: Problem, names, options: FitOptions, where: str) -> tuple:
