@@ -86,17 +86,45 @@ def test_without_encoder_k_cable_is_not_identified(recordings):
     assert 'encoder' in res.identifiability['parameters']['cable_stiffness']['experiment']
 
 
-def test_substeps_refined_until_the_estimates_hold(monkeypatch):
+@pytest.fixture(scope='module')
+def driven_bench():
+    """One 3-period multisine at 500 Hz with the carriage driven at 25 mm, 0.5 Hz."""
+    from rths_nodes.sysid.bench import MultisineDesign
+    return multisine_recordings(TRUTH, 500.0, np.random.default_rng(7),
+                                MultisineDesign(realizations=1, periods=3), z_amplitude=0.025)
+
+
+def test_repeated_periods_count_once_in_the_standard_errors(driven_bench):
+    """The motion repeats with the excitation, and with it the encoder's quantisation error
+    (θ's residual correlates 1.0 between periods 2 and 3): three periods of θ carry about one
+    period's information.  Counted as independent samples they made the standard errors too
+    small (over 8 bench realisations the errors were 1.6 and 2.5 standard errors RMS for τ_c
+    and k_motor; 0.95 and 1.3 with the period inflation).  The load cell's noise does not
+    repeat."""
+    from rths_nodes.sysid.greybox import Problem, period_inflation
+    options = FitOptions(progress=False, grid_points=1, keep_unidentifiable=True)
+    result = fit_greybox(driven_bench, TRUTH, options)
+    problem = Problem(driven_bench, result.params, replace(options, substeps=result.substeps))
+    errors = problem.errors([getattr(result.params, n) for n in problem.free])
+    theta = np.concatenate([et for _, et in errors])
+    force = np.concatenate([ef for ef, _ in errors])
+    periods = theta.size / 10000                 # rows after the warm-up ÷ a 20 s period
+    assert period_inflation(problem, theta) == pytest.approx(periods, rel=0.1)
+    assert period_inflation(problem, force) < 1.1
+    white = np.random.default_rng(0).standard_normal(theta.size)
+    assert period_inflation(problem, white) < 1.1
+    assert result.inflation['theta'] >= period_inflation(problem, theta)
+
+
+def test_substeps_refined_until_the_estimates_hold(driven_bench, monkeypatch):
     """On a driven-carriage bench (25 mm at 0.5 Hz, 500 Hz) k_motor beside r²·k_cable is
-    determined to 0.3 %, finer than the fit's default 2 substeps resolve: held there, it comes
+    determined to 0.5 %, finer than the fit's default 2 substeps resolve: held there, it comes
     out about 3 % low, many standard errors from the truth, while the residual sits at the
     noise floor.  The fit doubles its substeps until the discretisation would move no
     estimate by more than SUBSTEP_SHIFT standard errors; the linearised shifts it predicts
     add up to the move the refits make."""
     from rths_nodes.sysid import greybox
-    from rths_nodes.sysid.bench import MultisineDesign
-    recs = multisine_recordings(TRUTH, 500.0, np.random.default_rng(7),
-                                MultisineDesign(realizations=1, periods=3), z_amplitude=0.025)
+    recs = driven_bench
     options = FitOptions(progress=False, grid_points=1, keep_unidentifiable=True)
     refined = fit_greybox(recs, TRUTH, options)
     monkeypatch.setattr(greybox, 'MAX_SUBSTEPS', 2)
@@ -112,5 +140,5 @@ def test_substeps_refined_until_the_estimates_hold(monkeypatch):
         <= greybox.SUBSTEP_SHIFT
     predicted = sum(c['shift_in_se']['motor_stiffness'] for c in refined.discretisation[:-1])
     assert error_in_se(refined) - error_in_se(coarse) == pytest.approx(predicted, rel=0.2)
-    assert error_in_se(coarse) < -6.0
+    assert error_in_se(coarse) < -5.0
     assert abs(error_in_se(refined)) < 0.5 * abs(error_in_se(coarse))

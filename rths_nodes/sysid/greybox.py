@@ -11,7 +11,8 @@ Procedure (the paper's, as MATLAB's nlgreyest would run it, plus uncertainty):
      estimate, re-centred and repeated until no estimate moves more than `tolerance` and none
      sits on a bound.
   4. Standard errors and correlations from a central-difference Jacobian at the optimum,
-     σ² (JᵀJ)⁻¹, also inflated for residual autocorrelation.
+     σ² (JᵀJ)⁻¹, also inflated for residual autocorrelation and for a residual that repeats
+     with the periods of a periodic excitation (`period_inflation`).
   5. Discretisation: the shift that doubling the plant substeps would make in each estimate,
      linearised at the optimum (−(JᵀJ)⁻¹Jᵀ Δr), in standard errors; above SUBSTEP_SHIFT the
      substeps are doubled and steps 3–5 repeated (up to MAX_SUBSTEPS).  A parameter as weak
@@ -328,13 +329,42 @@ def covariance(jac: np.ndarray, residual: np.ndarray, blocks=None):
     return bread @ meat @ bread
 
 
+def period_inflation(problem: Problem, residual: np.ndarray) -> float:
+    """Variance inflation of one output's residual rows (every recording's, in order) from
+    their repetition between the periods of a periodic excitation [-]: per recording
+    1 + (m − 1)·ρ, m the periods its fitted rows span and ρ ≥ 0 the mean correlation between
+    different periods (over those in which torque and carriage repeat), pooled by rows.  The
+    motion repeats with the excitation, and with it an encoder's quantisation error: three
+    periods of θ then carry about one period's information, which no short-lag
+    autocorrelation shows.  1 without a periodic excitation."""
+    from rths_nodes.sysid.adequacy import period_samples, repeating_start
+    total, at = 0.0, 0
+    for rec, keep in zip(problem.recordings, problem.keep):
+        n = len(rec) - keep.start
+        e, at = residual[at:at + n], at + n
+        factor = 1.0
+        period = period_samples(rec.tau_in, max(int(round(0.5 / rec.dt)), 10))
+        if period is not None:
+            inputs = [rec.tau_in] + ([] if rec.z is None else [rec.z])
+            first = repeating_start(inputs, period, keep.start) - keep.start
+            m = (n - first) // period
+            if m >= 2:
+                seg = e[first:first + m * period].reshape(m, period)
+                seg = seg - seg.mean()
+                together, own = seg.sum(axis=0), float(np.sum(seg ** 2))
+                rho = (float(together @ together) - own) / ((m - 1) * own) if own > 0 else 0.0
+                factor = 1.0 + (n / period - 1.0) * max(rho, 0.0)
+        total += factor * n
+    return total / max(at, 1)
+
+
 def output_blocks(problem: Problem, residual: np.ndarray):
-    """(row slice, autocorrelation inflation) of each fitted output."""
+    """(row slice, variance inflation) of each fitted output: its short-lag autocorrelation
+    times its repetition between excitation periods (`period_inflation`)."""
     nf = problem.force_rows()
-    blocks = [(slice(0, nf), autocorrelation_inflation(residual[:nf]))]
-    if problem.use_theta:
-        blocks.append((slice(nf, None), autocorrelation_inflation(residual[nf:])))
-    return blocks
+    rows = [slice(0, nf)] + ([slice(nf, None)] if problem.use_theta else [])
+    return [(r, autocorrelation_inflation(residual[r]) * period_inflation(problem, residual[r]))
+            for r in rows]
 
 
 def relative_se(problem: Problem, values: np.ndarray, step: float):
