@@ -6,10 +6,30 @@ next steps, as the host does in a real rig); the recorder may trail by
 `recorder_lag_steps`, keeping the disk off the critical path."""
 from __future__ import annotations
 
+from . import cdr
+from . import topics as t
+from .recording.cdr import stamp_and_step
 from .timing import Schedule
 
 RECORDER = 'recorder'
 MOORING = 'mooring'
+
+# What counts as a participant's report that it is done with step k (DESIGN §4): its own last
+# output message of step k, which the clock subscribes to.  Only the recorder, which publishes
+# nothing else, sends a StepDone (every node still sends StepDones of the readiness
+# handshake).  The mooring's last output of an exchange step is its answer for the next
+# exchange (target_step > step): at step 0 MoorDyn's initial answer comes before it.
+REPORTS = {'wec_body': t.BODY_STATE, 'rate_transition': t.FORCE_COMMAND,
+           MOORING: t.FAIRLEAD_FORCE, 'actuator': t.BODY_WRENCH, RECORDER: t.STEP_DONE}
+
+
+def reported_step(node: str, payload: bytes) -> int | None:
+    """The step a message on REPORTS[node] reports `node` done with, or None if it is not
+    the node's last output of its step."""
+    if node == MOORING:
+        answer = cdr.decode(t.TOPICS[t.FAIRLEAD_FORCE].type_name, payload)
+        return answer.step if answer.target_step > answer.step else None
+    return stamp_and_step(payload)[1]
 
 
 class LockstepBarrier:

@@ -61,11 +61,12 @@ class Engine:
         if self.writer is not None:
             self.writer.write(topic, self.schedule.time_ns(step), encode(*args))
 
-    def _done(self, step: int, node: str) -> None:
-        """The step_done a node would publish (stepping in order, the engine needs no
-        barrier: every node is done with k before k + 1 starts)."""
-        if self.writer is not None:
-            self._record(t.STEP_DONE, step, msgs.step_done_msg, self.schedule, step, node)
+    def _recorder_done(self, step: int) -> None:
+        """The StepDone the recorder would publish for step k (the other nodes report by
+        their last output, clock.REPORTS; stepping in order, the engine needs no barrier)."""
+        if self.writer is not None and 'recorder' in self.participants:
+            self._record(t.STEP_DONE, step, msgs.step_done_msg, self.schedule, step,
+                         'recorder')
 
     def _event(self, step: int, node: str, kind: str, reason: str) -> None:
         log.warning('%s at step %d (%s): %s', kind, step, node, reason)
@@ -95,7 +96,6 @@ class Engine:
                 self._record(t.STEP, step, msgs.step_msg, sch, step)
                 body = self.body.step(step, wrench)
                 self._record(t.BODY_STATE, step, msgs.body_state_msg, sch, body)
-                self._done(step, 'wec_body')
 
                 sample = self.rate_transition.fairlead_sample(
                     step, body.measured_fairlead_position, body.measured_fairlead_velocity)
@@ -112,12 +112,10 @@ class Engine:
                         answers[answer.target_step] = answer
                         self._record(t.FAIRLEAD_FORCE, step, msgs.fairlead_force_msg, sch,
                                      answer)
-                    self._done(step, 'mooring')
                 for target_step in self.rate_transition.needed_answers(step):
                     self.rate_transition.receive(answers.pop(target_step))
                 command = self.rate_transition.command(step)
                 self._record(t.FORCE_COMMAND, step, msgs.force_command_msg, sch, command)
-                self._done(step, 'rate_transition')
 
                 out = self.actuator.step(step, command.f_tot, body.fairlead_position,
                                          body.fairlead_velocity, body.measured_fairlead_velocity,
@@ -126,9 +124,7 @@ class Engine:
                 self._record(t.BODY_WRENCH, step, msgs.body_wrench_msg, sch, out)
                 if out.safe_stop:
                     self._event(step, 'actuator', 'safe_stop', out.safe_stop)
-                self._done(step, 'actuator')
-                if 'recorder' in self.participants:
-                    self._done(step, 'recorder')
+                self._recorder_done(step)
                 wrench = out.wrench
                 completed = step + 1
                 step_times.append(time.perf_counter() - step_start)

@@ -31,21 +31,21 @@ class Topic:
 
 TOPICS: dict[str, Topic] = {t.name: t for t in (
     Topic(STEP, 'rths_interfaces/msg/Step', ('clock',), ('wec_body',)),
-    Topic(STEP_DONE, 'rths_interfaces/msg/StepDone',
+    Topic(STEP_DONE, 'rths_interfaces/msg/StepDone',      # the others: readiness only
           ('wec_body', 'rate_transition', 'mooring', 'actuator', 'recorder'), ('clock',)),
     Topic(EVENT, 'rths_interfaces/msg/RunEvent',
           ('clock', 'wec_body', 'rate_transition', 'mooring', 'actuator', 'recorder'),
           ('clock', 'wec_body', 'rate_transition', 'mooring', 'actuator')),
     Topic(BODY_STATE, 'rths_interfaces/msg/BodyState', ('wec_body',),
-          ('rate_transition', 'actuator')),
+          ('rate_transition', 'actuator', 'clock')),
     Topic(FAIRLEAD_STATE, 'rths_interfaces/msg/FairleadState', ('rate_transition',),
           ('mooring',)),
     Topic(FAIRLEAD_FORCE, 'rths_interfaces/msg/FairleadForce', ('mooring',),
-          ('rate_transition',)),
+          ('rate_transition', 'clock')),
     Topic(FORCE_COMMAND, 'rths_interfaces/msg/ForceCommand', ('rate_transition',),
-          ('actuator',)),
+          ('actuator', 'clock')),
     Topic(ACTUATOR_STATE, 'rths_interfaces/msg/ActuatorState', ('actuator',), ()),
-    Topic(BODY_WRENCH, 'rths_interfaces/msg/BodyWrench', ('actuator',), ('wec_body',)),
+    Topic(BODY_WRENCH, 'rths_interfaces/msg/BodyWrench', ('actuator',), ('wec_body', 'clock')),
 )}
 
 # Topics that carry the simulation itself (compared for determinism).

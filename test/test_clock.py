@@ -73,3 +73,25 @@ def test_reports_that_cannot_be_true_are_refused():
         b.report(0, 'stranger')
     with pytest.raises(ValueError, match='before it was released'):
         b.report(5, 'wec_body')
+
+
+def test_a_nodes_report_is_its_last_output_of_the_step():
+    """DESIGN §4: the body state, the force command, the body wrench and the mooring's answer
+    for the next exchange report their step; MoorDyn's initial answer at step 0 does not
+    (the step's answer follows it); the recorder reports with a StepDone."""
+    import numpy as np
+
+    from rths_nodes import messages as msgs
+    from rths_nodes import topics as t
+    from rths_nodes.clock import REPORTS, reported_step
+    from rths_nodes.rate_transition import MooringAnswer
+    schedule = Schedule()
+    assert set(REPORTS) == set(NODES) and REPORTS['recorder'] == t.STEP_DONE
+    for node, topic in REPORTS.items():      # the readiness handshake waits for the clock
+        assert node == 'recorder' or 'clock' in t.TOPICS[topic].subscribers
+    initial = msgs.fairlead_force_msg(schedule, MooringAnswer(0, 0, 0, np.zeros(3)))
+    answer = msgs.fairlead_force_msg(schedule, MooringAnswer(10, 2, 15, np.zeros(3)))
+    assert reported_step('mooring', initial) is None
+    assert reported_step('mooring', answer) == 10
+    assert reported_step('recorder', msgs.step_done_msg(schedule, 7, 'recorder')) == 7
+    assert reported_step('wec_body', msgs.step_msg(schedule, 3)) == 3

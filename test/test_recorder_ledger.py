@@ -49,11 +49,12 @@ def test_a_step_is_complete_only_with_every_message_and_in_order():
     assert ledger.next_complete == 2 and not ledger._received
 
 
-def test_exchange_steps_hold_the_host_exchange_and_the_mooring_report():
+def test_exchange_steps_hold_the_host_exchange():
     ledger = StepLedger(Schedule(exchange_every=5), NODES)
     by_topic = ledger.expected_by_topic(5)
     assert by_topic[t.FAIRLEAD_STATE] == by_topic[t.FAIRLEAD_FORCE] == 1
-    assert ledger.expected(5) == ledger.expected(6) + 3      # state, force, mooring done
+    assert ledger.expected(5) == ledger.expected(6) + 2      # state and force
+    assert t.STEP_DONE not in by_topic          # the nodes report by their last outputs
     assert ledger.expected(0) == ledger.expected(5) + 1      # MoorDyn's initial answer
     without_mooring = StepLedger(Schedule(), [n for n in NODES if n != 'mooring'])
     assert t.FAIRLEAD_STATE not in without_mooring.expected_by_topic(5)

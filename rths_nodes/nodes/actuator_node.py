@@ -36,11 +36,10 @@ class ActuatorNode(RthsNode):
             out = self.core.step(k, cmd.f_tot, body.fairlead_position, body.fairlead_velocity,
                                  body.measured_fairlead_velocity, body.position[3:])
             self.state_pub.publish(msgs.actuator_state_msg(self.schedule, out))
-            self.wrench_pub.publish(msgs.body_wrench_msg(self.schedule, out))
-            if out.safe_stop:
+            if out.safe_stop:        # before the report, so the clock stops at this step
                 self.stopped = True
                 self.event(k, 'safe_stop', out.safe_stop)
-            self.step_done(k)
+            self.wrench_pub.publish(msgs.body_wrench_msg(self.schedule, out))   # its report
             self.next_step += 1
 
 

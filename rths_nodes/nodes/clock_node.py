@@ -1,10 +1,11 @@
 """`clock` node: the lock-step barrier, /clock for use_sim_time consumers, real-time pacing.
 
 Releases step 0 once every participant has announced it is ready, then step k+1 as soon as
-every participant has reported step k (rths_nodes.clock.LockstepBarrier).  In real-time mode
-it never releases step k before its slot of Δt_con wall time (counted from the end of step
-0, which carries the start-up) and records an overrun event for every step that finished
-after its slot; pacing then continues from that moment.  A participant that stays silent
+every participant has reported step k (rths_nodes.clock.LockstepBarrier; a report is the
+node's last output of the step, the recorder's a StepDone: rths_nodes.clock.REPORTS).  In
+real-time mode it never releases step k before its slot of Δt_con wall time (counted from the
+end of step 0, which carries the start-up) and records an overrun event for every step that
+finished after its slot; pacing then continues from that moment.  A participant that stays silent
 for `step_timeout` ends the run with a fault naming it and the step; so does a fault or safe
 stop any node reports.  Every `progress_every` s of wall time it logs the progress.
 
@@ -24,7 +25,7 @@ from rosgraph_msgs.msg import Clock      # the type of /clock; published as byte
 
 from .. import messages as msgs
 from .. import topics as t
-from ..clock import LockstepBarrier
+from ..clock import REPORTS, LockstepBarrier, reported_step
 from .common import READY, RthsNode, spin_node
 
 EXIT_COMPLETED, EXIT_FAULT, EXIT_SAFE_STOP = 0, 1, 3
@@ -55,6 +56,10 @@ class ClockNode(RthsNode):
         self.next_progress = 0.0                 # wall time of the next progress line [s]
         self.spin_timeout = 0.05                 # [s]; shortened to the next slot when waiting
         self.subscribe(t.STEP_DONE, self.on_step_done)
+        for node, topic in REPORTS.items():      # the others report by their last output
+            if topic != t.STEP_DONE and node in self.participants:
+                self.subscribe(topic, lambda payload, node=node: self.on_report(node, payload),
+                               raw=True)
         self.node_exit_reported = False
         if os.environ.get(NODE_EXITS):
             signal.signal(signal.SIGUSR1, self._on_node_exit)
@@ -72,9 +77,17 @@ class ClockNode(RthsNode):
         if msg.step == READY:
             self.ready_nodes.add(msg.node)
             return
-        if msg.node not in self.barrier.done:
-            return
-        self.barrier.report(msg.step, msg.node)
+        if REPORTS.get(msg.node) == t.STEP_DONE and msg.node in self.barrier.done:
+            self._report(msg.step, msg.node)
+
+    def on_report(self, node: str, payload: bytes):
+        """A message that may be `node`'s last output of its step (clock.REPORTS)."""
+        step = reported_step(node, payload)
+        if step is not None and not self.finished:
+            self._report(step, node)
+
+    def _report(self, step: int, node: str):
+        self.barrier.report(step, node)
         self.last_progress = time.monotonic()
         self.try_release()
 
@@ -162,7 +175,7 @@ class ClockNode(RthsNode):
         if now - self.last_progress > self.params['step_timeout']:
             k = self.barrier.current
             missing = self.barrier.missing() or self.barrier.unfinished()
-            self.fault(k, f'no step_done for step {k} from {", ".join(missing)} within '
+            self.fault(k, f'no report of step {k} from {", ".join(missing)} within '
                           f'{self.params["step_timeout"]} s')
 
     def report_progress(self, now: float) -> None:

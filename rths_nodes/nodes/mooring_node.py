@@ -37,9 +37,8 @@ class MooringNode(RthsNode):
             return
         if self.params['added_delay'] > 0:
             time.sleep(self.params['added_delay'])
-        for answer in answers:
+        for answer in answers:     # the last, answering the next exchange, is its report
             self.force_pub.publish(msgs.fairlead_force_msg(self.schedule, answer))
-        self.step_done(sample.step)
 
     def on_end(self, msg):
         if self.core.exchanges:

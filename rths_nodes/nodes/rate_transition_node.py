@@ -79,9 +79,8 @@ class RateTransitionNode(RthsNode):
                     self.take_answer(k)
             self.bodies.pop(k)
             hold = late and self.late_host == 'hold'
-            self.command_pub.publish(msgs.force_command_msg(self.schedule,
+            self.command_pub.publish(msgs.force_command_msg(self.schedule,   # its report
                                                             self.core.command(k, hold)))
-            self.step_done(k)
             self.next_step += 1
 
     def on_end(self, msg):

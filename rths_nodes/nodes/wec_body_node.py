@@ -35,8 +35,7 @@ class WecBodyNode(RthsNode):
             if k > self.released or (k > 0 and k - 1 not in self.wrenches):
                 return
             out = self.core.step(k, self.wrenches.pop(k - 1, None))
-            self.state_pub.publish(msgs.body_state_msg(self.schedule, out))
-            self.step_done(k)
+            self.state_pub.publish(msgs.body_state_msg(self.schedule, out))   # its report
 
 
 def main(args=None):

@@ -4,7 +4,8 @@ The recorder is a barrier participant (DESIGN §4, §7): it reports step k only 
 message the graph publishes for k is in its file, so the clock can never run ahead of what
 is recorded.  How many that is follows from the topics' publishers (rths_nodes.topics) and
 the schedule: the same count on every step that is not an exchange, one more set on exchange
-steps, and at step 0 MoorDyn's initial answer besides.  No ROS here.
+steps, and at step 0 MoorDyn's initial answer besides (the other nodes send no StepDone: their
+last outputs are their reports, rths_nodes.clock.REPORTS).  No ROS here.
 """
 from __future__ import annotations
 
@@ -37,9 +38,7 @@ class StepLedger:
         if self.with_mooring and exchange:
             counts[t.FAIRLEAD_STATE] = 1
             counts[t.FAIRLEAD_FORCE] = 2 if step == 0 else 1     # + the initial answer
-        counts[t.STEP_DONE] = len([p for p in self.participants if p != RECORDER
-                                   and (p != 'mooring' or exchange)])
-        return counts
+        return counts      # no StepDones: the nodes report by their last outputs
 
     def expected(self, step: int) -> int:
         """How many messages, all topics but events together, the graph publishes for k."""
