@@ -134,8 +134,9 @@ def test_a_node_that_dies_stops_the_run_naming_it(tmp_path, ros_env, layout, vic
 def test_a_malformed_message_stops_the_run_naming_it(tmp_path, ros_env, monkeypatch,
                                                      payload):
     """Bytes from outside on the actuator's command topic that are no ForceCommand: the
-    actuator refuses them with a fault naming the topic, the run ends cleanly, the file
-    is whole."""
+    first of its readers to get them (the actuator, the recorder, or the clock, which takes
+    the command as the rate transition's report) refuses them with a fault naming the topic,
+    the run ends cleanly, the file is whole."""
     import rclpy
     from rths_nodes.nodes.common import LOOP_QOS
     from rths_nodes.topics import FORCE_COMMAND, TOPICS, message_class
@@ -158,7 +159,7 @@ def test_a_malformed_message_stops_the_run_naming_it(tmp_path, ros_env, monkeypa
         rclpy.try_shutdown(context=context)
     assert proc.returncode == 1, stdout
     faults = [e for e in events(out) if e.kind == 'fault']
-    assert faults[0].node in ('actuator', 'recorder'), faults
+    assert faults[0].node in ('actuator', 'recorder', 'clock'), faults
     assert f'rejected a message on {FORCE_COMMAND} ({len(payload)} bytes)' in faults[0].reason
     assert 'fault' in stdout and 'incomplete' not in stdout
     assert [e for e in events(out) if e.kind == 'end']

@@ -198,6 +198,15 @@ class ClockNode(RthsNode):
             self.end(f'safe stop by {msg.node} at step {msg.step}: {msg.reason}',
                      EXIT_SAFE_STOP)
 
+    def reject(self, topic: str, payload: bytes, exc: ValueError) -> None:
+        """A report the clock cannot read ends the run at once, with the fault naming the
+        topic (RthsNode.reject) as the run's end reason."""
+        first = not self._rejected
+        super().reject(topic, payload, exc)
+        if first:
+            self.end(f'fault in {self.node_name}: rejected a message on {topic} '
+                     f'({len(payload)} bytes): {exc}', EXIT_FAULT)
+
     def fault(self, step: int, reason: str):
         self.event(step, 'fault', reason)
         self.end(f'fault at step {step}: {reason}', EXIT_FAULT)
