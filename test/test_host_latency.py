@@ -111,5 +111,10 @@ def test_a_late_host_in_real_time_is_handled_as_configured(policy, tmp_path, ros
         assert not late.any()                     # no step was commanded without its answer
     else:
         assert late.sum() > 20
-        held = cmd['phase'][late] == PHASE_HOLD   # every late step held, or none
+        # every late step held, or none; but before the first answer after MoorDyn's initial
+        # one has arrived there is nothing to predict from, and the predictor holds the
+        # initial force whatever the policy (how many such steps depends on the host's start)
+        answered = late & (cmd['latest_target_step'] > 0)
+        assert answered.sum() > 20
+        held = cmd['phase'][answered if policy == 'predict' else late] == PHASE_HOLD
         assert held.all() if policy == 'hold' else not held.any()
