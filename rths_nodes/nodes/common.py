@@ -9,6 +9,7 @@ expects (rths_nodes.topics), so no message of step 0 can be published into the v
 from __future__ import annotations
 
 import ctypes
+import faulthandler
 import signal
 import sys
 
@@ -183,6 +184,10 @@ class RthsNode(Node):
 
 
 STOPPED_BY: list[str] = []   # the signal that stopped this process ('SIGINT', 'SIGTERM')
+# Once stopped by a signal, a node that has not left within this many seconds prints where
+# each of its threads is (faulthandler) and exits with status 1: Ctrl-C never leaves a node
+# hanging, and the traceback says what held it.  Closing the longest recording takes < 2 s.
+SHUTDOWN_GRACE_S = 15.0
 
 
 def prepare_process() -> None:
@@ -199,14 +204,27 @@ def _stop_like_ctrl_c(signum, frame):
     launcher, which passes it on) must not break into the recorder closing its file."""
     STOPPED_BY.append(signal.Signals(signum).name)
     if len(STOPPED_BY) == 1:
+        faulthandler.dump_traceback_later(SHUTDOWN_GRACE_S, exit=True)
         raise KeyboardInterrupt
+
+
+def leave(executor, nodes) -> None:
+    """The way out of a node process: stop the executor before the nodes it holds go (its
+    own threads must not outlive them into interpreter shutdown), close each node's core,
+    destroy the nodes, shut rclpy down."""
+    if executor is not None:
+        executor.shutdown(timeout_sec=SHUTDOWN_GRACE_S / 3)
+    for node in nodes:
+        node.close()
+        node.destroy_node()
+    rclpy.try_shutdown()
 
 
 def spin_node(node_class, args=None) -> int:
     """Jazzy idiom: init, spin (EventsExecutor with a timeout) until the run ends, shut down."""
     prepare_process()
     rclpy.init(args=args)
-    node = None
+    node = executor = None
     code = 0
     try:
         try:
@@ -226,8 +244,5 @@ def spin_node(node_class, args=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        leave(executor, [] if node is None else [node])
     return code

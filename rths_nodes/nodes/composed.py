@@ -18,7 +18,7 @@ from rclpy.utilities import remove_ros_args
 from ..config import ConfigError
 from .actuator_node import ActuatorNode
 from .clock_node import ClockNode
-from .common import prepare_process
+from .common import leave, prepare_process
 from .intra_process import IntraProcessBus
 from .mooring_node import MooringNode
 from .rate_transition_node import RateTransitionNode
@@ -56,6 +56,7 @@ def main(args=None):
     prepare_process()
     rclpy.init(args=argv)
     nodes = []
+    executor = None
     code = 0
     try:
         bus = None if options.dds else IntraProcessBus(options.nodes)
@@ -81,10 +82,7 @@ def main(args=None):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        for node in nodes:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        leave(executor, nodes)
     return code
 
 
