@@ -9,9 +9,11 @@ import pytest
 from scipy.signal import lfilter
 
 from rths_nodes.cli import main
+from rths_nodes.bench_io import BenchRecording
+from rths_nodes.diagnosis.locate import Periodicity
 from rths_nodes.sysid.adequacy import (LEVEL, cross_correlation, floor_from_periods,
-                                       floor_from_smooth_fit, floor_from_spectrum, ljung_box,
-                                       period_samples)
+                                       floor_from_smooth_fit, floor_from_spectrum, ljung_box)
+from rths_nodes.sysid.periods import periodic_part
 from rths_nodes.validation import truth_plant as tp
 from scipy.stats import chi2
 
@@ -29,10 +31,14 @@ def periodic_record(seed=0, periods=4, n_per=2000, dt=1e-3):
 
 def test_each_floor_method_finds_the_noise_beside_the_signal():
     u, y, n_per = periodic_record()
-    assert period_samples(u, 100) == n_per
-    assert period_samples(u + 1e-3 * np.random.default_rng(1).standard_normal(u.size),
-                          100) is None                       # not an exact repeat
-    for value in (floor_from_periods(y, n_per, 0), floor_from_spectrum(y, 1e-3),
+
+    def bench(tau):
+        return BenchRecording('periodic', np.arange(u.size) * 1e-3, tau, y)
+    assert periodic_part(bench(u), 0) == Periodicity(0, n_per, 4)
+    assert periodic_part(bench(u), 1) == Periodicity(n_per, n_per, 3)   # whole periods only
+    assert periodic_part(bench(u + 1e-3 * np.random.default_rng(1).standard_normal(u.size)),
+                         0) is None                          # not an exact repeat
+    for value in (floor_from_periods(y, Periodicity(0, n_per, 4)), floor_from_spectrum(y, 1e-3),
                   floor_from_smooth_fit(y)):
         assert value == pytest.approx(SIGMA, rel=0.05)
 

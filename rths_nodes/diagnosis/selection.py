@@ -174,7 +174,8 @@ def periodicity(ds: Dataset) -> locate.Periodicity | None:
     measured z) repeats too (locate.repeating_part)."""
     per = locate.detect_period(ds.inputs[_input_key(ds)])
     z = ds.inputs.get('z')
-    moving = z is not None and ds.info.get('moving_carriage', np.ptp(z) > 0.0)
+    moving = z is not None and (ds.info['moving_carriage'] if 'moving_carriage' in ds.info
+                                else bool(np.ptp(z) > 0.0))
     return locate.repeating_part(per, [z]) if moving else per
 
 
@@ -476,7 +477,7 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                                    base.mechanisms)
     n_eff = sum(v.size / split.tau[key] for key, v in res_est.items())
     tau = sum(v.size for v in res_est.values()) / n_eff
-    rss_current = {key: float(v @ v) for key, v in res_est.items()}
+    rss_current = _rss(res_est)
     baseline = {'rmse': rmse(family, split.estimation, base.nominal, base.mechanisms),
                 'validation_rmse': rmse(family, split.validation, base.nominal, base.mechanisms),
                 'validation_rmse_nominal_as_given': raw_val,
@@ -599,8 +600,8 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
         })
         steps.append({'model': best, 'nominal': fbest.nominal, 'mechanisms': fbest.mechanisms})
         current = fbest
-        rss_current = {key: float(v @ v) for key, v in normalised_residuals(
-            family, split.estimation, split, current.nominal, current.mechanisms).items()}
+        rss_current = _rss(normalised_residuals(family, split.estimation, split,
+                                                current.nominal, current.mechanisms))
         remaining.remove(best)
     current, pruned = _prune(family, split, current, findings, steps, n_eff)
     se = standard_errors(family, split, current)
@@ -849,19 +850,22 @@ def _try_candidate(family, split: Split, current: Fit, m: str, rss_current: dict
         return
     k = len(family.parameter_specs(m, split.estimation))
     res_f = normalised_residuals(family, split.estimation, split, f.nominal, f.mechanisms)
-    dbic = sum(v.size / split.tau[key] *
-               np.log(max(rss_current[key], 1e-300) / max(float(v @ v), 1e-300))
-               for key, v in res_f.items()) - k * np.log(n_eff)
+    dbic = _delta_bic(split, rss_current, res_f, k, n_eff)
     if m not in cand or dbic > cand[m][0]:
-        cand[m] = (float(dbic), f)
+        cand[m] = (dbic, f)
 
 
-def _delta_bic(split, res_small: dict, res_big: dict, k: int, n_eff: float) -> float:
-    """ΔBIC of the bigger model over the smaller (per-series n_eff, see the module text)."""
+def _rss(res: dict) -> dict:
+    """{series: residual sum of squares} of normalised residuals."""
+    return {key: float(v @ v) for key, v in res.items()}
+
+
+def _delta_bic(split, rss_small: dict, res_big: dict, k: int, n_eff: float) -> float:
+    """ΔBIC of the bigger model (its normalised residuals res_big) over the smaller (its
+    per-series RSS), with k more parameters (per-series n_eff, see the module text)."""
     return float(sum(v.size / split.tau[key] *
-                     np.log(max(float(res_small[key] @ res_small[key]), 1e-300) /
-                            max(float(v @ v), 1e-300)) for key, v in res_big.items())
-                 - k * np.log(n_eff))
+                     np.log(max(rss_small[key], 1e-300) / max(float(v @ v), 1e-300))
+                     for key, v in res_big.items()) - k * np.log(n_eff))
 
 
 def _prune(family, split, current: Fit, findings: list, steps: list, n_eff: float):
@@ -883,7 +887,7 @@ def _prune(family, split, current: Fit, findings: list, steps: list, n_eff: floa
             res_red = normalised_residuals(family, split.estimation, split, reduced.nominal,
                                            reduced.mechanisms)
             k = len(family.parameter_specs(m, split.estimation))
-            costs.append((_delta_bic(split, res_red, res_full, k, n_eff), m, reduced))
+            costs.append((_delta_bic(split, _rss(res_red), res_full, k, n_eff), m, reduced))
         keep, m, reduced = min(costs, key=lambda c: c[0])
         if keep > BIC_THRESHOLD:
             break

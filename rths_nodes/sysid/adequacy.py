@@ -26,8 +26,9 @@ import numpy as np
 from scipy.signal import savgol_coeffs, savgol_filter, welch
 from scipy.stats import chi2
 
-from rths_nodes.diagnosis.locate import Periodicity, repeating_part
+from rths_nodes.diagnosis.locate import Periodicity
 from rths_nodes.sysid.greybox import SYMBOLS, simulate_recording
+from rths_nodes.sysid.periods import periodic_part
 
 LEVEL = 0.01            # significance level of the whiteness and cross-correlation tests [-]
 LAGS = 25               # lags of both tests [samples]
@@ -38,40 +39,11 @@ SMOOTH_ORDER = 6        # ... and polynomial order
 TRUST_RSE = 0.025       # a parameter is trusted to 5 % when 2 SE are within 5 % [-]
 
 
-def period_samples(u: np.ndarray, min_samples: int) -> int | None:
-    """The period [samples] of an exactly repeated command u, or None."""
-    n = u.shape[0]
-    d = u - u.mean()
-    scale = float(np.linalg.norm(d))
-    if scale == 0.0 or n < 2 * min_samples:
-        return None
-    spec = np.fft.rfft(d, 2 * n)
-    acf = np.fft.irfft(spec * np.conj(spec))[:n // 2 + 1] / (n - np.arange(n // 2 + 1))
-    tail = acf[min_samples:]
-    for lag in min_samples + np.flatnonzero(tail >= tail.max() - 1e-3 * acf[0]):
-        if np.linalg.norm(u[lag:] - u[:-lag]) <= 1e-6 * scale:
-            return int(lag)
-    return None
-
-
-def floor_from_periods(y: np.ndarray, period: int, start: int) -> float | None:
-    """Noise std [output unit] from the spread of whole periods after `start`."""
-    m = (y.shape[0] - start) // period
-    if m < 2:
-        return None
-    y = y[start:start + m * period].reshape(m, period)
+def floor_from_periods(y: np.ndarray, part: Periodicity) -> float:
+    """Noise std [output unit] from the spread of y between the periods of `part`."""
+    m, period = part.periods, part.length
+    y = y[part.start:part.start + m * period].reshape(m, period)
     return float(np.sqrt(np.sum((y - y.mean(axis=0)) ** 2) / (period * (m - 1))))
-
-
-def repeating_start(inputs, period: int, start: int) -> int:
-    """The first sample ≥ `start`, at a whole period, from which every input (torque, and the
-    carriage z when it was recorded) repeats from period to period (locate.repeating_part): a
-    carriage eased in from rest makes the first period differ, and its spread is then not
-    noise.  The record's end when fewer than two such periods are left."""
-    n = min(u.shape[0] for u in inputs)
-    first = int(np.ceil(start / period)) * period
-    part = repeating_part(Periodicity(first, period, (n - first) // period), inputs)
-    return n if part is None else part.start
 
 
 def floor_from_spectrum(y: np.ndarray, dt: float) -> float:
@@ -94,12 +66,9 @@ def noise_floor(recordings, warmup: float) -> dict:
     per, spec, smooth = [], [], []
     for rec in recordings:
         start = int(np.ceil(warmup / rec.dt - 1e-9))
-        period = period_samples(rec.tau_in, max(int(round(0.5 / rec.dt)), 10))
-        inputs = [rec.tau_in] + ([] if rec.z is None else [rec.z])
-        value = None if period is None else floor_from_periods(
-            rec.f_out, period, repeating_start(inputs, period, start))
-        if value is not None:
-            per.append(value)
+        part = periodic_part(rec, start)
+        if part is not None:
+            per.append(floor_from_periods(rec.f_out, part))
         spec.append(floor_from_spectrum(rec.f_out[start:], rec.dt))
         smooth.append(floor_from_smooth_fit(rec.f_out[start:]))
 

@@ -47,6 +47,7 @@ from scipy.optimize import least_squares
 
 from rths_nodes.bench_io import BenchRecording
 from rths_nodes.motor_model import MotorCableParams, simulate
+from rths_nodes.sysid.periods import periodic_part
 from rths_nodes.sysid.ramp import autocorrelation_inflation
 
 logger = logging.getLogger(__name__)
@@ -119,6 +120,7 @@ class Problem:
                 raise ValueError(f'{r.path}: {r.duration:.3g} s is too short for a warm-up of '
                                  f'{options.warmup} s')
             self.keep.append(slice(first, None))
+        self.periodic = [periodic_part(r, k.start) for r, k in zip(recordings, self.keep)]
         self.sigma_f = 1.0                                   # [N]
         self.sigma_theta = 1.0 / (prior.cable_stiffness * prior.pulley_radius)  # [rad]
         self.evaluations = 0
@@ -337,23 +339,19 @@ def period_inflation(problem: Problem, residual: np.ndarray) -> float:
     motion repeats with the excitation, and with it an encoder's quantisation error: three
     periods of θ then carry about one period's information, which no short-lag
     autocorrelation shows.  1 without a periodic excitation."""
-    from rths_nodes.sysid.adequacy import period_samples, repeating_start
     total, at = 0.0, 0
-    for rec, keep in zip(problem.recordings, problem.keep):
+    for rec, keep, part in zip(problem.recordings, problem.keep, problem.periodic):
         n = len(rec) - keep.start
         e, at = residual[at:at + n], at + n
         factor = 1.0
-        period = period_samples(rec.tau_in, max(int(round(0.5 / rec.dt)), 10))
-        if period is not None:
-            inputs = [rec.tau_in] + ([] if rec.z is None else [rec.z])
-            first = repeating_start(inputs, period, keep.start) - keep.start
-            m = (n - first) // period
-            if m >= 2:
-                seg = e[first:first + m * period].reshape(m, period)
-                seg = seg - seg.mean()
-                together, own = seg.sum(axis=0), float(np.sum(seg ** 2))
-                rho = (float(together @ together) - own) / ((m - 1) * own) if own > 0 else 0.0
-                factor = 1.0 + (n / period - 1.0) * max(rho, 0.0)
+        if part is not None:
+            m, period = part.periods, part.length
+            first = part.start - keep.start
+            seg = e[first:first + m * period].reshape(m, period)
+            seg = seg - seg.mean()
+            together, own = seg.sum(axis=0), float(np.sum(seg ** 2))
+            rho = (float(together @ together) - own) / ((m - 1) * own) if own > 0 else 0.0
+            factor = 1.0 + (n / period - 1.0) * max(rho, 0.0)
         total += factor * n
     return total / max(at, 1)
 
