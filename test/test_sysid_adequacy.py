@@ -3,6 +3,7 @@ floor, whiteness and input cross-correlation tests; on recordings of the indepen
 plant (rths_nodes.validation.truth_plant: its own RK4, set-valued friction, Table 1 moved by
 up to ±15 %, encoder quantisation, load-cell noise 0.5 N)."""
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -108,3 +109,24 @@ def test_cable_damping_makes_the_report_say_the_form_fails(tmp_path, capsys):
     assert 'rths diagnose' in printed
     for name in report['estimates']:
         assert form['trust'][name].startswith('cannot trust')
+
+
+def test_carriage_noise_leaves_the_null_white_to_the_record_ends():
+    """2 µm of carriage-sensor noise: the fit low-passes the measured z, and a zero-phase
+    filter of the carriage's sines left 20–90 µm transients in the last 0.5 s (newtons of
+    force through k_cable): at the plant's true parameters the residual failed whiteness
+    (Ljung–Box Q ≈ 6100 on 25 lags) and 31 of 40 such nulls were called inadequate.  The sines
+    are now fitted, not filtered: z within a few µm everywhere, the residual white."""
+    from rths_nodes.motor_model import MotorCableParams
+    from rths_nodes.sysid.adequacy import residuals
+    from rths_nodes.sysid.greybox import carriage_input
+    plant = tp.Plant(tp.moved_parameters(6), {}, 'set_valued')
+    run = tp.BenchRun(seed=6, moving=True, periods=3)
+    rec = tp.generate('noisy', plant, run)
+    clean = tp.generate('clean', plant, replace(run, carriage_noise=0.0))
+    assert np.std(rec.z - clean.z) == pytest.approx(tp.CARRIAGE_NOISE, rel=0.05)
+    err = carriage_input(rec.z, rec.dt) - clean.z
+    assert np.max(np.abs(err[:500])) < 5e-6 and np.max(np.abs(err[-500:])) < 5e-6
+    assert np.sqrt(np.mean(err[500:-500] ** 2)) < 0.25 * tp.CARRIAGE_NOISE
+    e = residuals(MotorCableParams(**plant.params), rec, 4, 1.0)
+    assert chi2.sf(ljung_box(e, 25), 25) > LEVEL

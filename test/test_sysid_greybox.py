@@ -142,3 +142,60 @@ def test_substeps_refined_until_the_estimates_hold(driven_bench, monkeypatch):
     assert error_in_se(refined) - error_in_se(coarse) == pytest.approx(predicted, rel=0.2)
     assert error_in_se(coarse) < -5.0
     assert abs(error_in_se(refined)) < 0.5 * abs(error_in_se(coarse))
+
+
+def moved_bench(seed):
+    """One recording of the own bench at Table 1 moved as truth_plant moves it (seeded):
+    1 kHz, a 5 s multisine period three times, the carriage at 0.5 Hz, 20 mm, 0.5 N."""
+    from rths_nodes.sysid.bench import MultisineDesign, SensorOptions
+    from rths_nodes.validation.truth_plant import moved_parameters
+    truth = MotorCableParams(**moved_parameters(seed))
+    rec = multisine_recordings(truth, 1000.0, np.random.default_rng(seed),
+                               MultisineDesign(realizations=1, periods=3, f0=0.2),
+                               SensorOptions(force_noise=0.5), z_amplitude=0.02)[0]
+    return truth, rec
+
+
+def test_rounds_reach_the_optimum_from_the_grid_corner():
+    """The 3-point grid starts τ_c at prior/10 here; ±20 % per round needs 13 rounds only to
+    get back.  With 12 rounds (the old default) the fit stopped on the way: τ_c 6.5 % low and
+    b high, 16 and 13 SE off, and was reported as if it had converged.  Now the rounds get
+    there (τ_c within 0.2 %; the inertia held 13 % off accounts for the rest), and a fit cut
+    short says so."""
+    from rths_nodes.sysid.adequacy import assess_form
+    truth, rec = moved_bench(23)
+    options = FitOptions(grid_points=3, progress=False)
+    result = fit_greybox([rec], MotorCableParams(), options)
+    assert result.grid_best['coulomb_friction'] == pytest.approx(0.0401)
+    assert result.converged
+    for name in ('viscous_damping', 'coulomb_friction'):
+        assert getattr(result.params, name) == pytest.approx(getattr(truth, name), rel=0.005)
+    short = fit_greybox([rec], MotorCableParams(), replace(options, max_rounds=12))
+    assert not short.converged
+    assert short.params.coulomb_friction < 0.95 * truth.coulomb_friction
+    form = assess_form(short, [rec], replace(options, substeps=short.substeps))
+    assert form['verdict'] == 'inadequate'
+    assert not form['tests']['converged']['passed']
+    assert all(v == f'cannot trust {s}: the fit did not converge' for v, s in
+               zip(form['trust'].values(), ('b', 'tau_c', 'k_cable', 'k_motor')))
+
+
+def test_an_estimate_hostage_to_a_held_parameter_is_not_trusted():
+    """The inertia is held at Table 1's 0.0403 while this plant has 0.0460 (+14 %): k_motor
+    comes out tens of SE off with a small SE.  Its report says which held value it depends on;
+    b and k_cable, which hardly depend on I, stay trusted and within 5 %."""
+    from rths_nodes.sysid.adequacy import assess_form
+    truth, rec = moved_bench(11)
+    options = FitOptions(grid_points=3, progress=False)
+    result = fit_greybox([rec], MotorCableParams(), options)
+    assert truth.inertia / MotorCableParams().inertia - 1.0 == pytest.approx(0.141, abs=0.005)
+    km = result.params.motor_stiffness - truth.motor_stiffness
+    assert abs(km) > 10 * result.se_corrected['motor_stiffness']        # why it matters
+    assert abs(result.held_sensitivity['inertia']['motor_stiffness']) > 10
+    form = assess_form(result, [rec], replace(options, substeps=result.substeps))
+    assert form['verdict'] == 'adequate'
+    assert form['trust']['motor_stiffness'].startswith('cannot trust k_motor to 5 %: it '
+                                                       'depends on I')
+    for name in ('viscous_damping', 'cable_stiffness'):
+        assert form['trust'][name].startswith('trusted'), form['trust'][name]
+        assert getattr(result.params, name) == pytest.approx(getattr(truth, name), rel=0.05)

@@ -98,8 +98,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     f.add_argument('--grid-span', type=float, default=10.0,
                    help='grid from prior/span to prior*span (log spaced) [-]')
     f.add_argument('--bounds', type=float, default=0.2, help='NLS bounds ± fraction')
-    f.add_argument('--max-rounds', type=int, default=12,
-                   help='least-squares rounds (weights re-estimated between them)')
+    f.add_argument('--max-rounds', type=int, default=None,
+                   help='least-squares rounds, weights re-estimated between them (default: '
+                        'enough to travel from any grid point)')
     f.add_argument('--no-theta', action='store_true', help='fit f_out only')
     f.add_argument('--keep-unidentifiable', action='store_true',
                    help='estimate parameters the data cannot identify instead of holding them')
@@ -215,7 +216,8 @@ def run_fit(args) -> int:
     prior = rp.load_actuator_yaml(args.model)
     options = FitOptions(free=_free_names(args), substeps=args.substeps, warmup=args.warmup,
                          grid_points=args.grid_points, grid_span=args.grid_span,
-                         bound_fraction=args.bounds, max_rounds=args.max_rounds,
+                         bound_fraction=args.bounds,
+                         **({} if args.max_rounds is None else {'max_rounds': args.max_rounds}),
                          keep_unidentifiable=args.keep_unidentifiable,
                          use_theta=False if args.no_theta else None,
                          progress=not args.no_progress and sys.stderr.isatty())
@@ -282,6 +284,7 @@ def run_fit(args) -> int:
                         'cost': result.grid_cost},
         'nls_rounds': result.rounds, 'converged': result.converged,
         'discretisation': {'substeps': result.substeps, 'checks': result.discretisation},
+        'held_sensitivity_in_se': result.held_sensitivity,
         'noise': {'sigma_f_out': result.sigma_f, 'sigma_theta': result.sigma_theta,
                   'theta_fitted': result.use_theta},
         'fit_metrics': fit_m, 'validation_metrics': val_m, 'model_form': form,

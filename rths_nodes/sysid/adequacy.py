@@ -147,6 +147,10 @@ def assess_form(result, recordings, options, held_out=False) -> dict:
     }
     for key in ('whiteness', 'input_cross_correlation'):
         tests[key]['passed'] = bool(tests[key]['p_value'] >= LEVEL)
+    last = result.rounds[-1] if result.rounds else {}
+    tests['converged'] = {'rounds': len(result.rounds), 'passed': bool(result.converged),
+                          'last_relative_change': last.get('max_relative_change'),
+                          'at_bound': last.get('at_bound', [])}
     adequate = all(t['passed'] for t in tests.values())
     failed = [_failure(k, t) for k, t in tests.items() if not t['passed']]
     return {'data': 'validation' if held_out else 'fit', 'noise_floor': floor, 'tests': tests,
@@ -158,6 +162,11 @@ def assess_form(result, recordings, options, held_out=False) -> dict:
 def _failure(key: str, t: dict) -> str:
     if key == 'residual_to_floor':
         return f'residual {t["ratio"]:.3g}× the noise floor (limit {t["limit"]:g}×)'
+    if key == 'converged':
+        moving = ', '.join(SYMBOLS[n] for n in t['at_bound']) or 'estimates'
+        return (f'the fit did not converge in {t["rounds"]} rounds ({moving} still moving, '
+                f'by {100 * (t["last_relative_change"] or 0.0):.2g} % in the last): the '
+                f'estimates are not at the optimum')
     if key == 'whiteness':
         return f'residual not white (Ljung-Box Q = {t["Q"]:.4g}, p = {t["p_value"]:.2g})'
     return (f'residual correlated with the past input (S = {t["S"]:.4g} on {t["dof"]} dof, '
@@ -165,21 +174,37 @@ def _failure(key: str, t: dict) -> str:
 
 
 def trust(result, adequate: bool, failed: list[str]) -> dict:
-    """Per estimated parameter: trusted to 5 % or why not."""
+    """Per estimated parameter: trusted to 5 % or why not.  Its uncertainty counts both the
+    standard error and what a HELD_DOUBT error in the parameter it depends on most among those
+    held would move it (GreyBoxResult.held_sensitivity): rse·√(1 + shift²)."""
+    from rths_nodes.sysid.greybox import HELD_DOUBT
     out = {}
     for n in result.free:
         value = getattr(result.params, n)
         rse = result.se_corrected[n] / abs(value) if value else float('inf')
         sym = SYMBOLS[n]
-        if not adequate:
+        shifts = {h: s[n] for h, s in result.held_sensitivity.items() if n in s}
+        worst = max(shifts, key=lambda h: abs(shifts[h]), default=None)
+        shift = abs(shifts[worst]) if worst else 0.0
+        total = rse * np.sqrt(1.0 + shift ** 2)
+        if not result.converged:
+            out[n] = f'cannot trust {sym}: the fit did not converge'
+        elif not adequate:
             out[n] = (f'cannot trust {sym}: the model form fails ({"; ".join(failed)}), so '
                       f'{sym} absorbs what Eq. 3 leaves out and its standard error '
                       f'({100 * rse:.2g} %) is conditional on the form')
-        elif rse > TRUST_RSE:
+        elif total > TRUST_RSE and shift > 1.0:
+            out[n] = (f'cannot trust {sym} to 5 %: it depends on {SYMBOLS[worst]}, held at '
+                      f'{getattr(result.params, worst):.4g}, not estimated; a '
+                      f'{100 * HELD_DOUBT:g} % error there moves {sym} by {shift:.2g} SE '
+                      f'({100 * shift * rse:.2g} %; estimate {SYMBOLS[worst]} too, e.g. '
+                      f'--free-inertia, or measure it)')
+        elif total > TRUST_RSE:
             out[n] = (f'cannot trust {sym} to 5 %: the data determine it only to '
                       f'{100 * rse:.2g} % (1 SE)')
         else:
-            out[n] = f'trusted: {sym} within {200 * rse:.2g} % (2 SE)'
+            out[n] = (f'trusted: {sym} within {200 * total:.2g} % (2 SE, with a '
+                      f'{100 * HELD_DOUBT:g} % doubt in the held parameters)')
     for n in result.held:
         out[n] = f'cannot trust {SYMBOLS[n]}: not identifiable here, held at the prior value'
     return out
@@ -202,7 +227,11 @@ def summary_lines(form: dict) -> list[str]:
         lines.append('warning: ' + f['warning'])
     if form['adequate']:
         lines.append('model form adequate: Eq. 3 explains the data to the noise floor')
-    else:
+    elif all(t[k]['passed'] for k in t if k != 'converged'):
+        lines.append('FIT DID NOT CONVERGE: ' + '; '.join(form['failed']) + '. Nothing here '
+                     'says whether Eq. 3 fits: rerun with more --max-rounds, or with more '
+                     '--grid-points to start nearer.')
+    else:       # a wrong form often keeps the estimates (and output weights) from settling
         lines.append('MODEL FORM INADEQUATE: ' + '; '.join(form['failed']) + '. The standard '
                      'errors above are conditional on Eq. 3 being the right form and '
                      'understate the real error; run `rths diagnose` on these recordings to '

@@ -75,7 +75,9 @@ class FitOptions:
     grid_points: int = 7             # grid values per free parameter [-]
     grid_span: float = 10.0          # grid covers prior/span … prior·span (log-spaced) [-]
     bound_fraction: float = 0.2      # NLS bounds: estimate·(1 ± bound_fraction) [-]
-    max_rounds: int = 12             # NLS re-centring rounds [-]
+    max_rounds: int = 30             # NLS re-centring rounds [-]: from a grid point at
+    #                                  prior/span, ±bound_fraction per round needs
+    #                                  ln(10)/ln(1.2) ≈ 13 rounds only to get there
     tolerance: float = 1e-3          # convergence: largest relative change in a round [-]
     unidentifiable_rse: float = 0.1  # relative standard error (corrected) above which a
     #                                  parameter is held at its prior value and flagged [-]
@@ -181,6 +183,7 @@ class Problem:
 
 CARRIAGE_LINE = 1e3     # a carriage line: periodogram power above this × the noise level [-]
 CARRIAGE_MARGIN = 5.0   # low-pass cutoff / highest carriage line [-]
+CARRIAGE_SINES = 20     # the strongest carriage lines fitted as sines, not filtered [-]
 
 
 def carriage_input(z: np.ndarray, dt: float) -> np.ndarray:
@@ -206,8 +209,24 @@ def carriage_input(z: np.ndarray, dt: float) -> np.ndarray:
     cutoff = CARRIAGE_MARGIN * max(float(freq[lines[-1]]), 1.0 / (n * dt))
     if cutoff >= 0.4 / dt:
         return z
+    # The carriage's strongest lines (local maxima of the periodogram), fitted as sines over
+    # the whole record, are passed as they are; only the rest is low-passed.  A zero-phase
+    # filter cannot know how z goes on beyond the record, and on the sines themselves its
+    # end transients reach 20–90 µm (k_cable makes that newtons) in the last 0.5 s.
+    peaks = lines[(lines > 0) & (lines < power.size - 1)]
+    peaks = peaks[(power[peaks] >= power[peaks - 1]) & (power[peaks] >= power[peaks + 1])]
+    peaks = peaks[np.argsort(-power[peaks])][:CARRIAGE_SINES]
+    t = x * dt
+    basis = [np.ones(n), t]
+    for k in peaks:      # the line's frequency between bins (Gaussian interpolation)
+        lo, mid, hi = np.log(power[k - 1:k + 2])
+        f = (k + 0.5 * (lo - hi) / (lo - 2.0 * mid + hi)) / (n * dt)
+        basis += [np.sin(2.0 * np.pi * f * t), np.cos(2.0 * np.pi * f * t)]
+    basis = np.array(basis).T
+    sines = basis @ np.linalg.lstsq(basis, z, rcond=None)[0]
     sos = butter(4, cutoff, fs=1.0 / dt, output='sos')
-    return np.ascontiguousarray(sosfiltfilt(sos, z, padlen=min(n - 1, int(3.0 / (cutoff * dt)))))
+    rest = sosfiltfilt(sos, z - sines, padlen=min(n - 1, int(3.0 / (cutoff * dt))))
+    return np.ascontiguousarray(sines + rest)
 
 
 def simulate_recording(p: MotorCableParams, rec: BenchRecording, substeps: int):
@@ -265,6 +284,9 @@ class GreyBoxResult:
     fit_metrics: list = field(default_factory=list)
     substeps: int = 2                     # plant substeps per sample the estimates hold for
     discretisation: list = field(default_factory=list)  # per substep check: shifts in SE
+    # per parameter held at a given value (not estimated): how far an error of
+    # HELD_DOUBT in it would move each estimate, in corrected standard errors
+    held_sensitivity: dict = field(default_factory=dict)
 
 
 def log_grid(center: float, span: float, points: int) -> np.ndarray:
@@ -439,9 +461,42 @@ def fit_greybox(recordings: list[BenchRecording], prior: MotorCableParams,
                            sigma_theta=problem.sigma_theta if problem.use_theta else None,
                            use_theta=problem.use_theta, evaluations=problem.evaluations,
                            substeps=problem.options.substeps, discretisation=checks)
+    result.held_sensitivity = held_sensitivity(problem, x, jac, cov_rel)
     from rths_nodes.sysid.identifiability import assess
     result.identifiability = assess(result, jac, recordings, problem.options)
     return result
+
+
+HELD_DOUBT = 0.1      # relative error assumed in a parameter the fit holds (a datasheet's) [-]
+KNOWN = ('pulley_radius',)   # measured geometry: held, and not doubted
+
+
+def held_sensitivity(problem: Problem, x: np.ndarray, jac: np.ndarray,
+                     cov_rel: np.ndarray) -> dict:
+    """{held parameter: {estimate: shift [SE]}}: what an error of HELD_DOUBT (relative) in each
+    parameter the fit holds at a given value (inertia by default, and those held as not
+    identifiable) would do to the estimates, linearised at the optimum x as for the
+    discretisation (δ = −(JᵀJ)⁻¹Jᵀ(r(p_h·(1 + doubt)) − r(p_h))).  The standard errors
+    assume the held values exact: a shift of several SE here means an estimate is only as
+    good as the held value."""
+    base = problem.residuals(x)
+    pinv = np.linalg.pinv(jac)
+    se = np.sqrt(np.clip(np.diag(cov_rel), 0.0, None))
+    prior = problem.prior
+    out = {}
+    for name in PARAMETERS:
+        value = getattr(prior, name)
+        if name in problem.free or name in KNOWN or value == 0.0:
+            continue
+        problem.prior = replace(prior, **{name: value * (1.0 + HELD_DOUBT)})
+        try:
+            moved = problem.residuals(x)
+        finally:
+            problem.prior = prior
+        with np.errstate(invalid='ignore', divide='ignore'):
+            shift = np.where(se > 0.0, -pinv @ (moved - base) / se, 0.0)
+        out[name] = dict(zip(problem.free, map(float, shift)))
+    return out
 
 
 SUBSTEP_SHIFT = 0.5   # a discretisation shift above this many standard errors refines [-]
