@@ -42,12 +42,13 @@ GENERATORS = ('own', 'independent')
 NOISE = 0.5            # load-cell noise of both benches [N]
 
 
-def recording(generator: str, seed: int):
-    """(recording, true parameters) of one generator at one seed."""
+def recording(generator: str, seed: int, law: str = 'set_valued'):
+    """(recording, true parameters) of one generator at one seed; `law` is the independent
+    plant's friction law (truth_plant.LAWS)."""
     from rths_nodes.validation import truth_plant as tp
     truth = tp.moved_parameters(seed)
     if generator == 'independent':
-        plant = tp.Plant(truth, {}, 'set_valued')
+        plant = tp.Plant(truth, {}, law)
         rec = tp.generate(f'independent_{seed}', plant, tp.BenchRun(seed=seed, moving=True,
                                                                      periods=3))
         return rec, truth
@@ -64,8 +65,8 @@ def fit_one(job):
     from dataclasses import replace
     from rths_nodes.sysid.adequacy import assess_form
     from rths_nodes.sysid.greybox import FitOptions, fit_greybox
-    generator, seed = job
-    rec, truth = recording(generator, seed)
+    generator, seed, law = job
+    rec, truth = recording(generator, seed, law)
     options = FitOptions(grid_points=3, progress=False)
     result = fit_greybox([rec], MotorCableParams(), options)
     form = assess_form(result, [rec], replace(options, substeps=result.substeps))
@@ -113,10 +114,13 @@ def main(argv=None) -> int:
     parser.add_argument('--seeds', type=int, default=8, help='seeds 1…N per generator')
     parser.add_argument('--jobs', type=int, default=2, help='fits in parallel (processes)')
     parser.add_argument('--generator', choices=GENERATORS + ('both',), default='both')
+    parser.add_argument('--law', default='set_valued',
+                        help='friction law of the independent plant: set_valued (Eq. 3\'s), '
+                             'tanh, dahl or lugre (the fit then has the wrong form)')
     parser.add_argument('--json', help='write every fit here')
     args = parser.parse_args(argv)
     gens = GENERATORS if args.generator == 'both' else (args.generator,)
-    jobs = [(g, s) for s in range(1, args.seeds + 1) for g in gens]
+    jobs = [(g, s, args.law) for s in range(1, args.seeds + 1) for g in gens]
     rows = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         for row in pool.map(fit_one, jobs):
