@@ -222,8 +222,8 @@ def _unpack(x, nominal, mechanisms, free):
 def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
         new: str | None = None, max_nfev: int = FIT_NFEV, hold_nominal: bool = False,
         seed: Fit | None = None) -> Fit:
-    """Bounded least squares of the re-estimated nominal (unless `hold_nominal`), the accepted
-    mechanisms and `new`.
+    """Bounded least squares of the re-estimated nominal (unless `hold_nominal`; then only
+    `new`'s screen partners, family.screen_partners), the accepted mechanisms and `new`.
 
     Starts: the family's initial guesses for `new` at `nominal` and, when the nominal is
     free, at the model file's values too.  The best start by its cost is refined (the best
@@ -231,8 +231,9 @@ def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
     term's parameters); `seed` (e.g. the screening fit of `new`) and each of its
     alternatives are refined as well."""
     datasets = split.estimation
-    free = [] if hold_nominal else [(None, s.name, s.scale, s.lower, s.upper)
-                                    for s in split.nominal_specs]
+    partners = family.screen_partners(new) if new else ()
+    free = [(None, s.name, s.scale, s.lower, s.upper) for s in split.nominal_specs
+            if not hold_nominal or s.name in partners]
     for mech in list(mechanisms) + ([new] if new else []):
         for s in family.parameter_specs(mech, datasets):
             free.append((mech, s.name, s.scale, s.lower, s.upper))

@@ -118,6 +118,13 @@ class ModelFamily:
         """Library mechanisms the nominal model already contains (e.g. coulomb_friction)."""
         return ()
 
+    def screen_partners(self, mechanism: str) -> tuple[str, ...]:
+        """Nominal parameters that a screening fit of `mechanism` re-estimates with it, the
+        rest held: those it trades with directly (a stiffening term changes the stiffness
+        at the operating point, which the calibration has already matched, so held there
+        the term cannot show)."""
+        return ()
+
     def can_reveal(self, mechanism: str, datasets: list[Dataset]) -> tuple[bool, str]:
         """Whether the recordings can show `mechanism` at all, and why not."""
         return mechanism in self.supported, '' if mechanism in self.supported else \

@@ -73,6 +73,8 @@ logger = logging.getLogger(__name__)
 MOTOR_KEYS = ('inertia', 'viscous_damping', 'coulomb_friction', 'cable_stiffness',
               'motor_stiffness', 'pulley_radius')
 Z_WINDOW = 41   # Savitzky–Golay window (cubic) smoothing/differentiating z [samples]
+# terms that change the cable's stiffness at the operating point (screened with k_cable)
+STIFFNESS_TERMS = ('slack', 'stiffness_hardening', 'cable_viscoelastic')
 EVENT_SUBSTEPS = 4  # substeps per sample with the set-valued law (stick instants, carriage)
 # smallest presliding angle τ_c/σ0 fitted [rad]: the load cell then moves by k·r·1e-5 ≈ 0.4 N
 # while presliding, the bench's noise
@@ -284,6 +286,9 @@ class ActuatorFamily(ModelFamily):
             'offset': [{'f0': 0.0}],
         }
         return guesses[mechanism]
+
+    def screen_partners(self, mechanism):
+        return ('cable_stiffness',) if mechanism in STIFFNESS_TERMS else ()
 
     def nominal_terms(self):
         terms = ['viscous_friction', 'offset']
