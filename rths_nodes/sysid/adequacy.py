@@ -197,8 +197,8 @@ def trust(result, adequate: bool, failed: list[str]) -> dict:
             out[n] = (f'cannot trust {sym} to 5 %: it depends on {SYMBOLS[worst]}, held at '
                       f'{getattr(result.params, worst):.4g}, not estimated; a '
                       f'{100 * HELD_DOUBT:g} % error there moves {sym} by {shift:.2g} SE '
-                      f'({100 * shift * rse:.2g} %; estimate {SYMBOLS[worst]} too, e.g. '
-                      f'--free-inertia, or measure it)')
+                      f'({100 * shift * rse:.2g} %; estimate {SYMBOLS[worst]} too'
+                      + (', --free-inertia' if worst == 'inertia' else '') + ', or measure it)')
         elif total > TRUST_RSE:
             out[n] = (f'cannot trust {sym} to 5 %: the data determine it only to '
                       f'{100 * rse:.2g} % (1 SE)')

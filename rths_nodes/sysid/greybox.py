@@ -187,12 +187,13 @@ CARRIAGE_SINES = 20     # the strongest carriage lines fitted as sines, not filt
 
 
 def carriage_input(z: np.ndarray, dt: float) -> np.ndarray:
-    """The measured carriage displacement z [m] as the model's input: low-passed (4th-order
-    Butterworth, zero phase) at CARRIAGE_MARGIN × the highest frequency where z's
-    Hann-windowed periodogram stands CARRIAGE_LINE above its noise level (the median above a
-    quarter of the sample rate).  The sensor's noise is an input error that k_cable
-    multiplies (2 µm is 0.8 N at Table 1's stiffness) and, left in, biases b and τ_c; the
-    carriage's own motion lies far below the cutoff.  Unchanged when the cutoff would pass
+    """The measured carriage displacement z [m] as the model's input: its strongest lines
+    fitted as sines, the rest low-passed (4th-order Butterworth, zero phase) at
+    CARRIAGE_MARGIN × the highest frequency where z's Hann-windowed periodogram stands
+    CARRIAGE_LINE above its noise level (the median above a quarter of the sample rate).
+    The sensor's noise is an input error that k_cable multiplies (2 µm is 0.8 N at Table 1's
+    stiffness) and, left in, biases b and τ_c; the carriage's own motion lies far below the
+    cutoff.  Unchanged when the cutoff would pass
     0.4 × the sample rate (nothing to remove) or the record is too short to filter."""
     from scipy.signal import butter, sosfiltfilt
     n = z.shape[0]
