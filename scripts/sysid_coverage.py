@@ -52,12 +52,9 @@ def recording(generator: str, seed: int, law: str = 'set_valued'):
         rec = tp.generate(f'independent_{seed}', plant, tp.BenchRun(seed=seed, moving=True,
                                                                      periods=3))
         return rec, truth
-    from rths_nodes.sysid.bench import MultisineDesign, SensorOptions, multisine_recordings
-    rec = multisine_recordings(MotorCableParams(**truth), 1000.0, np.random.default_rng(seed),
-                               MultisineDesign(realizations=1, periods=3, f0=0.2),
-                               SensorOptions(force_noise=NOISE), z_amplitude=0.02,
-                               path=f'own_{seed}')[0]
-    return rec, truth
+    from rths_nodes.sysid.bench import moved_multisine_recording
+    params, rec = moved_multisine_recording(seed, NOISE)
+    return rec, {n: getattr(params, n) for n in truth}
 
 
 def fit_one(job):

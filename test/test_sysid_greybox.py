@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rths_nodes.motor_model import MotorCableParams
-from rths_nodes.sysid.bench import multisine_recordings
+from rths_nodes.sysid.bench import moved_multisine_recording, multisine_recordings
 from rths_nodes.sysid.greybox import FitOptions, fit_greybox, metrics
 
 TRUTH = MotorCableParams()
@@ -144,18 +144,6 @@ def test_substeps_refined_until_the_estimates_hold(driven_bench, monkeypatch):
     assert abs(error_in_se(refined)) < 0.5 * abs(error_in_se(coarse))
 
 
-def moved_bench(seed):
-    """One recording of the own bench at Table 1 moved as truth_plant moves it (seeded):
-    1 kHz, a 5 s multisine period three times, the carriage at 0.5 Hz, 20 mm, 0.5 N."""
-    from rths_nodes.sysid.bench import MultisineDesign, SensorOptions
-    from rths_nodes.validation.truth_plant import moved_parameters
-    truth = MotorCableParams(**moved_parameters(seed))
-    rec = multisine_recordings(truth, 1000.0, np.random.default_rng(seed),
-                               MultisineDesign(realizations=1, periods=3, f0=0.2),
-                               SensorOptions(force_noise=0.5), z_amplitude=0.02)[0]
-    return truth, rec
-
-
 def test_rounds_reach_the_optimum_from_the_grid_corner():
     """The 3-point grid starts τ_c at prior/10 here; ±20 % per round needs 13 rounds only to
     get back.  With 12 rounds (the old default) the fit stopped on the way: τ_c 6.5 % low and
@@ -163,7 +151,7 @@ def test_rounds_reach_the_optimum_from_the_grid_corner():
     there (τ_c within 0.2 %; the inertia held 13 % off accounts for the rest), and a fit cut
     short says so."""
     from rths_nodes.sysid.adequacy import assess_form
-    truth, rec = moved_bench(23)
+    truth, rec = moved_multisine_recording(23)
     options = FitOptions(grid_points=3, progress=False)
     result = fit_greybox([rec], MotorCableParams(), options)
     assert result.grid_best['coulomb_friction'] == pytest.approx(0.0401)
@@ -185,7 +173,7 @@ def test_an_estimate_hostage_to_a_held_parameter_is_not_trusted():
     comes out tens of SE off with a small SE.  Its report says which held value it depends on;
     b and k_cable, which hardly depend on I, stay trusted and within 5 %."""
     from rths_nodes.sysid.adequacy import assess_form
-    truth, rec = moved_bench(11)
+    truth, rec = moved_multisine_recording(11)
     options = FitOptions(grid_points=3, progress=False)
     result = fit_greybox([rec], MotorCableParams(), options)
     assert truth.inertia / MotorCableParams().inertia - 1.0 == pytest.approx(0.141, abs=0.005)

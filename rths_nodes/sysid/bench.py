@@ -232,3 +232,17 @@ def multisine_recordings(params: MotorCableParams, sample_rate: float,
         out.append(run_bench(params, tau, sample_rate, rng, sensors, z=z, substeps=substeps,
                              path=f'{path}_r{j + 1}', mechanisms=mechanisms))
     return out
+
+
+def moved_multisine_recording(seed: int, force_noise: float = 0.5):
+    """(true parameters, recording) of the bench that the independent truth plant's runs are
+    compared with: Table 1 moved as validation.truth_plant.moved_parameters moves it (seeded,
+    ±15 %), 1 kHz, one 0.2–1.25 Hz multisine of 5 s period three times, the carriage driven
+    at 0.5 Hz with 20 mm, load-cell noise `force_noise` [N], the carriage measured exactly."""
+    from rths_nodes.validation.truth_plant import moved_parameters
+    truth = MotorCableParams(**moved_parameters(seed))
+    rec = multisine_recordings(truth, 1000.0, np.random.default_rng(seed),
+                               MultisineDesign(realizations=1, periods=3, f0=0.2),
+                               SensorOptions(force_noise=force_noise), z_amplitude=0.02,
+                               path=f'own_{seed}')[0]
+    return truth, rec

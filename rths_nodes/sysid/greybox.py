@@ -220,8 +220,9 @@ def carriage_input(z: np.ndarray, dt: float) -> np.ndarray:
     t = x * dt
     basis = [np.ones(n), t]
     for k in peaks:      # the line's frequency between bins (Gaussian interpolation)
-        lo, mid, hi = np.log(power[k - 1:k + 2])
-        f = (k + 0.5 * (lo - hi) / (lo - 2.0 * mid + hi)) / (n * dt)
+        lo, mid, hi = np.log(np.maximum(power[k - 1:k + 2], 1e-300))
+        curve = lo - 2.0 * mid + hi
+        f = (k + (0.5 * (lo - hi) / curve if curve < 0.0 else 0.0)) / (n * dt)
         basis += [np.sin(2.0 * np.pi * f * t), np.cos(2.0 * np.pi * f * t)]
     basis = np.array(basis).T
     sines = basis @ np.linalg.lstsq(basis, z, rcond=None)[0]
