@@ -13,12 +13,13 @@ up to ±15 %, truth_plant.moved_parameters) drive two generators, each with its 
                after a settled pretension, carriage 0.2/0.4/0.6 Hz 20 mm measured with
                2 µm noise, same load cell and encoder.
 
-Each recording is fitted from the Table-1 prior (config/actuator.yaml) with the defaults of
-`rths sysid fit` (grid of 3 points per parameter), as a user would.  Printed per generator and
-parameter: RMS and largest |error| / SE (≈ 1 and ≲ 2.5 when the SEs hold), the share of
-estimates within 2 SE (≈ 95 %), the largest relative error, the share the report trusts
-(model form adequate, 2 SE within 5 %, not hostage to a held parameter) and the largest
-relative error among those, then the verdicts with residual ÷ floor and plant substeps.
+Each recording is fitted from the Table-1 prior (config/actuator.yaml) as `rths sysid fit
+REC.csv --grid-points 3` fits it (the CLI's defaults but a 3-point grid, as the tests use).
+Printed per generator and parameter: RMS and largest |error| / SE (≈ 1 and ≲ 2.5 when the
+SEs hold), the share of estimates within 2 SE (≈ 95 %), the largest relative error, the
+share the report trusts (model form adequate, 2 SE within 5 %, not hostage to a held
+parameter) and the largest relative error among those, then the verdicts with residual ÷
+floor and plant substeps.
 About 5–10 s per fit on a shared 2-core host (40 seeds: 4–6 min).
 
     python scripts/sysid_coverage.py --seeds 8 --jobs 2 [--json FILE]
