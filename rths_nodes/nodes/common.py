@@ -17,6 +17,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from .. import cdr
 from .. import messages as msgs
@@ -190,22 +191,42 @@ STOPPED_BY: list[str] = []   # the signal that stopped this process ('SIGINT', '
 SHUTDOWN_GRACE_S = 15.0
 
 
-def prepare_process() -> None:
-    """A node process ends cleanly on Ctrl-C, on SIGTERM and when its launcher dies."""
+def start_process(args) -> None:
+    """Initialise rclpy for a node process that ends cleanly on Ctrl-C, on SIGTERM and when
+    its launcher dies.  rclpy's own signal handlers stay out: they would shut the context
+    down under the loop, so that the next publish of a callback still running raises."""
     _die_with_parent()
     signal.signal(signal.SIGINT, _stop_like_ctrl_c)
     signal.signal(signal.SIGTERM, _stop_like_ctrl_c)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
 
 
 def _stop_like_ctrl_c(signum, frame):
-    """SIGINT (Ctrl-C) and SIGTERM (the launcher's, or the parent-death signal) end a node
-    as Ctrl-C does; which one it was is kept in STOPPED_BY (the recorder records it).  Only
-    the first one interrupts: a second (Ctrl-C in a terminal reaches the node and the
-    launcher, which passes it on) must not break into the recorder closing its file."""
+    """SIGINT (Ctrl-C) and SIGTERM (the launcher's, or the parent-death signal) ask a node
+    to stop; which one it was is kept in STOPPED_BY (the recorder records it).  The request
+    is a flag that the spin loop reads between two turns of the executor, never an exception
+    raised wherever the signal lands: raised inside a callback it would cut the recorder's
+    MCAP writer between writing bytes and counting them, and the file closed afterwards
+    would point its summary at the wrong offset.  Before the loop spins (a node still
+    compiling its kernels) the signal interrupts at once: nothing is being recorded yet.
+    A second signal (Ctrl-C in a terminal reaches the node and the launcher, which passes it
+    on) changes nothing."""
     STOPPED_BY.append(signal.Signals(signum).name)
     if len(STOPPED_BY) == 1:
         faulthandler.dump_traceback_later(SHUTDOWN_GRACE_S, exit=True)
-        raise KeyboardInterrupt
+        if not _spinning:
+            raise KeyboardInterrupt
+
+
+_spinning = False      # the spin loop has begun: a stop signal is a request, not an exception
+
+
+def running(nodes) -> bool:
+    """The spin loop's condition: rclpy up, no stop requested, some node not finished.
+    From its first call on, stop signals are read here rather than raised."""
+    global _spinning
+    _spinning = True
+    return rclpy.ok() and not STOPPED_BY and not all(node.finished for node in nodes)
 
 
 def leave(executor, nodes) -> None:
@@ -222,8 +243,7 @@ def leave(executor, nodes) -> None:
 
 def spin_node(node_class, args=None) -> int:
     """Jazzy idiom: init, spin (EventsExecutor with a timeout) until the run ends, shut down."""
-    prepare_process()
-    rclpy.init(args=args)
+    start_process(args)
     node = executor = None
     code = 0
     try:
@@ -236,7 +256,7 @@ def spin_node(node_class, args=None) -> int:
         executor = EventsExecutor()
         executor.add_node(node)
         poll = getattr(node, 'poll', None)
-        while rclpy.ok() and not node.finished:
+        while running([node]):
             executor.spin_once(timeout_sec=getattr(node, 'spin_timeout', 0.1))
             if poll is not None:
                 poll()

@@ -10,7 +10,6 @@ bytes as the six-process graph in every case; used by `scripts/rths_launch.sh --
 import argparse
 import sys
 
-import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.utilities import remove_ros_args
@@ -18,7 +17,7 @@ from rclpy.utilities import remove_ros_args
 from ..config import ConfigError
 from .actuator_node import ActuatorNode
 from .clock_node import ClockNode
-from .common import leave, prepare_process
+from .common import leave, running, start_process
 from .intra_process import IntraProcessBus
 from .mooring_node import MooringNode
 from .rate_transition_node import RateTransitionNode
@@ -53,8 +52,7 @@ def main(args=None):
     parser.add_argument('--nodes', type=_node_list, default=list(NODE_CLASSES),
                         help='comma-separated nodes to run here (default: all six)')
     options = parser.parse_args(remove_ros_args(argv)[1:])
-    prepare_process()
-    rclpy.init(args=argv)
+    start_process(argv)
     nodes = []
     executor = None
     code = 0
@@ -69,7 +67,7 @@ def main(args=None):
         for node in nodes:
             executor.add_node(node)
         clock = nodes[-1]
-        while rclpy.ok() and not all(node.finished for node in nodes):
+        while running(nodes):
             if bus is not None and bus.deliver(DELIVERIES_PER_SPIN) == DELIVERIES_PER_SPIN:
                 executor.spin_once(timeout_sec=0.0)      # more to deliver: a turn for timers
             else:
