@@ -4,11 +4,30 @@ Inside numba, `a @ x` calls BLAS: about 0.2 µs per 6×6 product, most of it the
 the order of the sums is whatever the machine's BLAS kernel chooses (FMA or not, unrolled
 or not).  The loop costs a few ns and sums in index order on every machine, which is what
 the determinism contract wants of a kernel that runs 500 times per second of lab time.
+
+The fits (`rths diagnose`, `rths sysid fit`) run with BLAS on one thread (`one_blas_thread`).
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numba import njit
+
+
+def one_blas_thread(function):
+    """`function` run with BLAS (OpenBLAS, as numpy and scipy bundle it) on one thread.  The
+    fits' matrices are small (Jacobians of a few columns): a second BLAS thread buys nothing
+    there and spins against the fits' own threads (one diagnosis: 117 s with two BLAS
+    threads, 89 s with one), and BLAS sums in an order that depends on its thread count,
+    which is the machine's core count unless limited: one thread gives the same report on
+    every machine."""
+    @functools.wraps(function)
+    def limited(*args, **kwargs):
+        from threadpoolctl import threadpool_limits
+        with threadpool_limits(limits=1, user_api='blas'):
+            return function(*args, **kwargs)
+    return limited
 
 
 @njit(cache=True, inline='always')

@@ -7,8 +7,9 @@ colcon build (test_colcon_build.py), and the test command itself (.ci/run runs i
 first command on an empty numba cache).  The README's placeholders get real files: `RUN.mcap`
 a 2 s engine recording made here, `my_actuator.yaml` and `other_gains.yaml` small parameter files,
 `runs/rths_<date>_<time>.mcap` the recording the first command wrote.  The first command
-(the main job) runs for 10 s of lab time instead of 60, as `.ci/run` runs it too: 50 s more
-of the same loop cost a minute or two of the suite and test nothing else.  Synopsis lines
+(the main job) runs for 10 s of lab time instead of 60, as `.ci/run` runs it too, and the
+fidelity study's runs for 5 s instead of 20: more of the same loop costs minutes of the suite
+and tests nothing else.  Synopsis lines
 (`DATA...`, `[--validate FILE...]`) are skipped.  The one command the README shows finding a
 difference (`--verify … --config other_gains.yaml`) must exit 1 and name it, and the example
 study must exit 1 naming the point that trips the winch's torque limit."""
@@ -98,8 +99,7 @@ def newest_launch_recording(root):
 
 
 def run_line(line, root, env):
-    if line == MAIN_JOB:
-        line = line.replace('--duration 60', '--duration 10')
+    line = SHORTENED.get(line, line)
     if '<date>_<time>' in line:
         line = re.sub(r'runs/rths_<date>_<time>\.mcap', newest_launch_recording(root), line)
     start = time.monotonic()
@@ -117,6 +117,10 @@ def run_line(line, root, env):
 
 LINES = example_lines()
 MAIN_JOB = 'scripts/rths_launch.sh --duration 60'
+FIDELITY_STUDY = '.venv/bin/python scripts/fidelity_study.py'
+# commands run for less lab time than written: the same code, a shorter loop
+SHORTENED = {MAIN_JOB: 'scripts/rths_launch.sh --duration 10',
+             FIDELITY_STUDY: FIDELITY_STUDY + ' --duration 5'}
 
 
 def test_the_readme_has_its_examples():

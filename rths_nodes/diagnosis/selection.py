@@ -45,6 +45,7 @@ from scipy.optimize import least_squares
 from rths_nodes.diagnosis import calibration, locate, verdict as verdicts
 from rths_nodes.diagnosis.families import Dataset, ModelFamily
 from rths_nodes.diagnosis.mechanisms import LIBRARY, separating_experiment
+from rths_nodes.small_linalg import one_blas_thread
 
 logger = logging.getLogger(__name__)
 
@@ -180,6 +181,10 @@ def periodicity(ds: Dataset) -> locate.Periodicity | None:
 
 
 _POOL = ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1)))
+# the finite-difference columns of a fit's Jacobian, in threads of their own (a column's
+# datasets go to _POOL: one pool waiting on itself could deadlock); the same evaluations as
+# one after the other, so the same fit, bit for bit
+_COLUMNS = ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1)))
 
 
 def predictions(family, datasets, nominal, mechanisms) -> list:
@@ -286,7 +291,7 @@ def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
             x0 = np.where(np.isfinite(lo) & (x0 <= lo), lo + 1e-9 * np.maximum(1, abs(lo)), x0)
             x0 = np.where(np.isfinite(hi) & (x0 >= hi), hi - 1e-9 * np.maximum(1, abs(hi)), x0)
         sol = least_squares(resid, x0, bounds=(lo, hi), method='trf', diff_step=1e-3,
-                            max_nfev=max_nfev, x_scale='jac')
+                            max_nfev=max_nfev, x_scale='jac', workers=_COLUMNS.map)
         cost = float(sol.fun @ sol.fun)
         if cost > cost0:
             sol.x, cost = x0, cost0
@@ -448,6 +453,7 @@ def _contribution(family, datasets, fit_a: Fit, fit_b: Fit) -> np.ndarray:
     return np.concatenate(parts)
 
 
+@one_blas_thread
 def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] | None = None,
              max_terms: int = MAX_TERMS, candidates: list[str] | None = None) -> dict:
     """Run the whole diagnosis.  Returns a dict with the report content ('report') and the

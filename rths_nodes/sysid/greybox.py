@@ -47,6 +47,7 @@ from scipy.optimize import least_squares
 
 from rths_nodes.bench_io import BenchRecording
 from rths_nodes.motor_model import MotorCableParams, simulate
+from rths_nodes.small_linalg import one_blas_thread
 from rths_nodes.sysid.periods import periodic_part
 from rths_nodes.sysid.ramp import autocorrelation_inflation
 
@@ -397,6 +398,7 @@ def relative_se(problem: Problem, values: np.ndarray, step: float):
     return jac, covariance(jac, res), covariance(jac, res, blocks), blocks
 
 
+@one_blas_thread
 def fit_greybox(recordings: list[BenchRecording], prior: MotorCableParams,
                 options: FitOptions | None = None) -> GreyBoxResult:
     """Identify the free parameters of Eq. 3 from bench recordings (see module docstring)."""
