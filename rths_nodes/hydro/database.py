@@ -14,9 +14,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 DOFS = ('Surge', 'Sway', 'Heave', 'Roll', 'Pitch', 'Yaw')
 
@@ -86,6 +89,7 @@ def read(path: str | Path) -> HydroDatabase:
     if not path.is_file():
         raise FileNotFoundError(f'{path}: no such hydrodynamic database '
                                 '(scripts/hydro_database.py writes it)')
+    import xarray as xr          # here: every node imports this module, one reads a file
     with xr.open_dataset(path, engine='scipy') as ds:
         return from_dataset(ds.load())
 
