@@ -8,7 +8,10 @@ out.  Prints the wall time of `diagnose` (numba compilation excluded: warmed up 
 (rths_nodes/validation/truth_plant.py: parameters moved ±15 %, quantising encoder, settled
 pretension, so three 5 s periods without the ramp).
 
-Last run (commit 6ae98cf, session 6, idle 2-core machine): 34.4 s wall, verdict
+Last run (commit 13395e1, session 11, idle 2-core machine): 33.9 s, verdict missing_physics,
+findings ['cable_damping']; `--generator independent`: 35.8 s, the same findings (commit
+24fc9c5, before BLAS was held to one thread and the Jacobian columns ran in threads: 49.4 s).
+Earlier (commit 6ae98cf, session 6): 34.4 s wall, verdict
 missing_physics, findings ['cable_damping'] (target < 60 s); `--generator independent`: 33.0 s,
 verdict missing_physics, findings ['cable_damping'].  (Commit 6383840: 42.3 s and 37.8 s;
 since then the calibration restarts and the second screen from the model file's values added
