@@ -20,8 +20,8 @@ def one_blas_thread(function):
     fits' matrices are small (Jacobians of a few columns): a second BLAS thread buys nothing
     there and spins against the fits' own threads (one diagnosis: 117 s with two BLAS
     threads, 89 s with one), and BLAS sums in an order that depends on its thread count,
-    which is the machine's core count unless limited: one thread gives the same report on
-    every machine."""
+    which is the machine's core count unless limited: with one thread the report no longer
+    depends on how many cores ran it."""
     @functools.wraps(function)
     def limited(*args, **kwargs):
         from threadpoolctl import threadpool_limits
