@@ -20,7 +20,8 @@ SEs hold), the share of estimates within 2 SE (≈ 95 %), the largest relative e
 share the report trusts (model form adequate, 2 SE within 5 %, not hostage to a held
 parameter) and the largest relative error among those, then the verdicts with residual ÷
 floor and plant substeps.
-About 5–10 s per fit on a shared 2-core host (40 seeds: 4–6 min).
+`--seeds 40 --jobs 2 --generator both` (80 fits) took 99 s on a 2-core host at commit
+a07f9a9, 288 s at 24fc9c5 (before the fits held BLAS to one thread).
 
     python scripts/sysid_coverage.py --seeds 8 --jobs 2 [--json FILE]
 """
