@@ -57,11 +57,13 @@ class Mooring:
                  fail_on_tension: float = math.inf, workdir: str | os.PathLike | None = None):
         self.schedule = schedule
         self.fail_on_tension = fail_on_tension
-        self.workdir = Path(workdir) if workdir else Path(tempfile.mkdtemp(prefix='rths_moordyn_'))
-        self.workdir.mkdir(parents=True, exist_ok=True)
         source = Path(input_file)
         if not source.is_file():
             raise MooringError(f'MoorDyn input file {source} does not exist')
+        # a directory made here is this object's to remove on close(); a given one is the caller's
+        self._own_workdir = not workdir
+        self.workdir = Path(workdir) if workdir else Path(tempfile.mkdtemp(prefix='rths_moordyn_'))
+        self.workdir.mkdir(parents=True, exist_ok=True)
         self.input_file = self.workdir / source.name
         shutil.copyfile(source, self.input_file)
         self.log_file = self.workdir / 'moordyn.log'
@@ -149,7 +151,13 @@ class Mooring:
         return MooringAnswer(sample.step, j, (j + 1) * self.schedule.exchange_every, force)
 
     def close(self) -> None:
+        """Close MoorDyn; remove the working directory if this object made it.
+
+        Every error raised here already quotes MoorDyn's log, so nothing is lost with it.
+        """
         if self._system is not None:
             with _console_to(self.log_file):
                 moordyn.Close(self._system)
             self._system = None
+        if self._own_workdir:
+            shutil.rmtree(self.workdir, ignore_errors=True)

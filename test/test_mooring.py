@@ -96,6 +96,21 @@ def test_moordyn_never_writes_into_config(tmp_path):
     assert any(p.suffix == '.out' for p in (tmp_path / 'moordyn').iterdir())
 
 
+def test_a_working_directory_it_made_itself_is_removed_on_close():
+    mooring = Mooring(TETHER, Schedule())
+    mooring.start(FairleadSample(0, 0, np.zeros(3), np.zeros(3)))
+    made = mooring.workdir
+    assert (made / 'moordyn.log').exists()
+    mooring.close()
+    assert not made.exists()
+
+
+def test_a_given_working_directory_is_kept(tmp_path):
+    mooring, _ = start(tmp_path)
+    mooring.close()
+    assert (tmp_path / 'moordyn' / TETHER.name).exists()
+
+
 def test_fairlead_is_the_same_point_at_both_scales(default_config):
     md = read_moordyn_input(TETHER)
     coupled = [p for p in md.points.values() if p['attachment'] == 'Coupled'][0]
