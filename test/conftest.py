@@ -9,6 +9,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from rths_nodes.config import load_config  # noqa: E402
+from graph_tools import domain_id  # noqa: E402
 
 
 @pytest.fixture(scope='session')
@@ -26,7 +27,7 @@ def config_with(**sections):
 def ros_env(tmp_path):
     """Environment for a graph run that cannot hear any other test's run."""
     env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(100 + os.getpid() % 100)
+    env['ROS_DOMAIN_ID'] = str(domain_id(0))
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['AMENT_PREFIX_PATH'] = sys.prefix
     return env

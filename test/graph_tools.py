@@ -18,6 +18,23 @@ LAUNCHER = ROOT / 'scripts' / 'rths_launch.sh'
 NODES = ('clock', 'wec_body', 'rate_transition', 'mooring', 'actuator', 'recorder')
 
 
+DOMAIN_BLOCKS = 26        # blocks of DOMAIN_SLOTS ROS domain IDs from 100 (100 … 229)
+DOMAIN_SLOTS = 5
+
+
+def domain_id(slot: int) -> int:
+    """A ROS_DOMAIN_ID that no other test running at the same time uses: slot (0 …
+    DOMAIN_SLOTS − 1) of this test process's block.  The pytest-xdist workers of one session
+    get consecutive blocks (the session is their parent's PID), so they never share a domain;
+    another session on the machine gets a block from its own PID, the same in 1 of
+    DOMAIN_BLOCKS."""
+    worker = os.environ.get('PYTEST_XDIST_WORKER')
+    session = os.getppid() if worker else os.getpid()
+    index = int(worker[2:]) if worker else 0                 # 'gw0', 'gw1', ...
+    assert 0 <= slot < DOMAIN_SLOTS
+    return 100 + DOMAIN_SLOTS * ((session + index) % DOMAIN_BLOCKS) + slot
+
+
 def launch(out, env, *args, wait=True, timeout=180):
     cmd = ['bash', str(LAUNCHER), '--out', str(out), *map(str, args)]
     if not wait:

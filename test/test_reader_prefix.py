@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from graph_tools import domain_id
 from mcap.stream_reader import StreamReader
 from mcap.records import Channel, Message
 
@@ -77,7 +78,7 @@ def test_every_command_warns_alike_and_exits_non_zero_on_a_cut_file(cut, tmp_pat
     last = expected.last_complete_step()
     assert 0 < last < STEPS - 1 and f'the last complete step is {last} ' in warning
     prefix = prefix_counts(cut)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50),
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id(2)),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', AMENT_PREFIX_PATH=sys.prefix)
     commands = {
         'inspect': ['rths_nodes.cli', 'inspect', str(cut)],

@@ -21,7 +21,7 @@ import sys
 import time
 
 import pytest
-from graph_tools import ROOT, listening, readme_command_lines
+from graph_tools import ROOT, domain_id, listening, readme_command_lines
 
 from rths_nodes import topics as t
 
@@ -68,7 +68,7 @@ def scratch(tmp_path_factory, ros_domain):
 
 @pytest.fixture(scope='module')
 def ros_domain():
-    env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50),
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id(2)),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', AMENT_PREFIX_PATH=sys.prefix)
     saved = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
     os.environ.update({k: env[k] for k in saved})      # for the listener of this process

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from graph_tools import listening
+from graph_tools import domain_id, listening
 
 from rths_nodes import topics as t
 from rths_nodes.config import load_config
@@ -22,9 +22,10 @@ STEPS = 300
 
 @pytest.fixture(scope='module')
 def domain():
-    """A ROS_DOMAIN_ID of this test process only (200..231), localhost discovery."""
+    """A ROS_DOMAIN_ID of this test process only (graph_tools.domain_id), localhost
+    discovery."""
     saved = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
-    os.environ['ROS_DOMAIN_ID'] = str(200 + os.getpid() % 32)
+    os.environ['ROS_DOMAIN_ID'] = str(domain_id(4))
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     yield dict(os.environ, AMENT_PREFIX_PATH=sys.prefix)
     for k, v in saved.items():
