@@ -23,7 +23,8 @@ class Dataset:
     """One recording as the diagnosis sees it.
 
     measured: the outputs the model is compared with, by name (primary first), each [its unit];
-    inputs: whatever the family needs to predict them.  dt [s].
+    inputs: whatever the family needs to predict them.  dt [s].  preceded_by: for a slice
+    that starts inside its recording, (the whole recording, the slice's first sample in it).
     """
 
     name: str
@@ -32,6 +33,7 @@ class Dataset:
     measured: dict[str, np.ndarray]
     inputs: dict[str, np.ndarray]
     info: dict = field(default_factory=dict)
+    preceded_by: tuple['Dataset', int] | None = None
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -50,9 +52,11 @@ class Dataset:
             if every and v.shape[0] == (n - 1) * every + 1:
                 return v[start * every:(stop - 1) * every + 1].copy()
             return v
+        whole, offset = self.preceded_by or (self, 0)
         return Dataset(self.name + suffix, self.t[start:stop].copy(), self.dt,
                        {k: v[start:stop].copy() for k, v in self.measured.items()},
-                       {k: cut(v) for k, v in self.inputs.items()}, dict(self.info))
+                       {k: cut(v) for k, v in self.inputs.items()}, dict(self.info),
+                       (whole, offset + start) if offset + start > 0 else None)
 
 
 @dataclass
@@ -97,9 +101,29 @@ class ModelFamily:
     def load(self, path: str) -> Dataset:
         raise NotImplementedError
 
+    def simulate(self, ds: Dataset, nominal: dict[str, float],
+                 mechanisms: dict[str, dict]) -> Prediction:
+        """The model's outputs over the dataset, started from the dataset's first samples."""
+        raise NotImplementedError
+
+    # --- given ----------------------------------------------------------------------------
     def predict(self, ds: Dataset, nominal: dict[str, float],
                 mechanisms: dict[str, dict]) -> Prediction:
-        raise NotImplementedError
+        """The model's outputs over `ds`.  A slice that starts inside its recording (the
+        held-out end of a single file) is simulated from the recording's start and cut: the
+        model's internal states (the drum's speed, a Maxwell arm's stretch, the bristles)
+        enter it as the model carries them there.  Started afresh at the cut, a state the
+        outputs do not show starts wrong, and its transient (≈ 3·τ_v for a Maxwell arm)
+        would count as model error."""
+        if ds.preceded_by is None:
+            return self.simulate(ds, nominal, mechanisms)
+        whole, start = ds.preceded_by
+        stop = start + len(ds)
+        run = whole if stop == len(whole) else whole.slice(0, stop)
+        pred = self.simulate(run, nominal, mechanisms)
+        return Prediction({k: v[start:] for k, v in pred.outputs.items()},
+                          {k: v[start:] for k, v in pred.regressors.items()},
+                          {k: v[start:] for k, v in pred.contributions.items()})
 
     def parameter_specs(self, mechanism: str, datasets: list[Dataset]) -> list[ParameterSpec]:
         """Parameters of `mechanism` with physical bounds (may depend on the nominal)."""

@@ -163,7 +163,7 @@ class ActuatorFamily(ModelFamily):
                 'theta_recorded': rec.theta is not None}
         return Dataset(str(path), rec.t.copy(), dt, measured, inputs, info)
 
-    def predict(self, ds: Dataset, nominal, mechanisms) -> Prediction:
+    def simulate(self, ds: Dataset, nominal, mechanisms) -> Prediction:
         params = MotorCableParams(**{k: nominal[k] for k in MOTOR_KEYS})
         tau = np.ascontiguousarray(ds.inputs['tau_in'])
         z = ds.inputs['z']

@@ -439,7 +439,7 @@ class Mechanical1DofFamily(ModelFamily):
         return Dataset(path, t - t[0], dt, measured, inputs, {'external_force': ext is not None})
 
     # --- model ----------------------------------------------------------------------------
-    def predict(self, ds, nominal, mechanisms):
+    def simulate(self, ds, nominal, mechanisms):
         v = _terms(nominal, mechanisms)
         delay = float(mechanisms.get('time_delay', {}).get('delay', 0.0))
         u = _delayed(ds.inputs['u'], delay, ds.dt)
