@@ -1,7 +1,9 @@
 """Truth-plant generator: bench recordings of Eq. 3 with hidden mechanisms.
 
-The truth plant is the actuator family's augmented kernel (`families.actuator`) run with twice
-the substeps the diagnosis uses, from Table-1 parameters plus the hidden mechanisms.  The
+The truth plant is the actuator family's augmented kernel (`families.actuator`) run with
+TRUTH_SUBSTEPS = 8 substeps per sample, from Table-1 parameters plus the hidden mechanisms:
+twice the diagnosis's four for the set-valued law (for a speed-dependent friction law it
+takes more, `substeps_from_rate`).  The
 recording is what the bench would give: a torque command (a 3 s ramp-in from zero tension to
 the operating torque, then `periods` periods of a 0.2–1.2 Hz multisine spanning 24–28 N m, the
 paper's test), the carriage fixed (z = 0) or moving (a periodic 0.2/0.4/0.6 Hz multisine of
