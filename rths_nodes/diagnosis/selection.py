@@ -180,11 +180,12 @@ def periodicity(ds: Dataset) -> locate.Periodicity | None:
     return locate.repeating_part(per, [z]) if moving else per
 
 
-_POOL = ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1)))
+THREADS = max(1, min(4, os.cpu_count() or 1))     # per pool: one per core, at most 4
+_POOL = ThreadPoolExecutor(max_workers=THREADS)
 # the finite-difference columns of a fit's Jacobian, in threads of their own (a column's
 # datasets go to _POOL: one pool waiting on itself could deadlock); the same evaluations as
 # one after the other, so the same fit, bit for bit
-_COLUMNS = ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1)))
+_COLUMNS = ThreadPoolExecutor(max_workers=THREADS)
 
 
 def predictions(family, datasets, nominal, mechanisms) -> list:
