@@ -151,8 +151,8 @@ class Mooring:
         return MooringAnswer(sample.step, j, (j + 1) * self.schedule.exchange_every, force)
 
     def close(self) -> None:
-        """Close MoorDyn; remove the working directory if this object made it (every
-        MooringError this class raises quotes MoorDyn's log, so nothing is lost with it)."""
+        """Close MoorDyn; remove the working directory if this object made it (a failure of
+        MoorDyn's was raised with the last lines of its log, `_moordyn_says`)."""
         if self._system is not None:
             with _console_to(self.log_file):
                 moordyn.Close(self._system)
