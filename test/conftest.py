@@ -1,5 +1,4 @@
 """Shared fixtures: the default configuration and small variations of it."""
-import os
 import sys
 from pathlib import Path
 
@@ -9,7 +8,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from rths_nodes.config import load_config  # noqa: E402
-from graph_tools import domain_id  # noqa: E402
+from graph_tools import isolated_env  # noqa: E402
 
 
 @pytest.fixture(scope='session')
@@ -26,11 +25,7 @@ def config_with(**sections):
 @pytest.fixture
 def ros_env(tmp_path):
     """Environment for a graph run that cannot hear any other test's run."""
-    env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(domain_id(0))
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env['AMENT_PREFIX_PATH'] = sys.prefix
-    return env
+    return isolated_env(0)
 
 
 STEPS = 600   # steps of the `run` fixture

@@ -3,6 +3,7 @@ import os
 import re
 import signal
 import subprocess
+import sys
 import threading
 import time
 from collections import defaultdict
@@ -33,6 +34,33 @@ def domain_id(slot: int) -> int:
     index = int(worker[2:]) if worker else 0                 # 'gw0', 'gw1', ...
     assert 0 <= slot < DOMAIN_SLOTS
     return 100 + DOMAIN_SLOTS * ((session + index) % DOMAIN_BLOCKS) + slot
+
+
+ISOLATING = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+
+
+def isolated_env(slot: int) -> dict:
+    """os.environ for a graph run that cannot hear any other test's run: ROS_DOMAIN_ID from
+    `domain_id(slot)`, discovery on this host only, the venv as the ament prefix."""
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain_id(slot)),
+                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', AMENT_PREFIX_PATH=sys.prefix)
+
+
+@contextmanager
+def isolated_process(slot: int):
+    """The same isolation for rclpy in this test process (os.environ's ISOLATING variables
+    set, put back afterwards); yields `isolated_env(slot)`."""
+    env = isolated_env(slot)
+    saved = {k: os.environ.get(k) for k in ISOLATING}
+    os.environ.update({k: env[k] for k in ISOLATING})
+    try:
+        yield env
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def launch(out, env, *args, wait=True, timeout=180):

@@ -5,7 +5,7 @@ import signal
 import pytest
 
 from conftest import config_with
-from graph_tools import (ROOT, domain_id, launch, node_processes, payloads, signal_group,
+from graph_tools import (ROOT, isolated_env, launch, node_processes, payloads, signal_group,
                          wait_for)
 from rths_nodes.engine import Engine
 from rths_nodes.recording.reader import read_messages
@@ -18,8 +18,7 @@ pytestmark = pytest.mark.graph
 @pytest.fixture(scope='module')
 def two_graph_runs(tmp_path_factory):
     base = tmp_path_factory.mktemp('graph')
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id(1)),
-               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env = isolated_env(1)
     runs = []
     for name in ('a', 'b'):
         proc = launch(base / f'{name}.mcap', env, '--duration', 2, '--seed', 3)

@@ -1,7 +1,6 @@
 """Every reader shares one MCAP reader: a cut file gives its readable prefix, the same warning
 and the same exit status from every command; arguments are checked before any reading; an
 interrupted run's summary says so."""
-import os
 import subprocess
 import sys
 import warnings
@@ -9,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from graph_tools import domain_id
+from graph_tools import isolated_env
 from mcap.stream_reader import StreamReader
 from mcap.records import Channel, Message
 
@@ -78,8 +77,7 @@ def test_every_command_warns_alike_and_exits_non_zero_on_a_cut_file(cut, tmp_pat
     last = expected.last_complete_step()
     assert 0 < last < STEPS - 1 and f'the last complete step is {last} ' in warning
     prefix = prefix_counts(cut)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id(2)),
-               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', AMENT_PREFIX_PATH=sys.prefix)
+    env = isolated_env(2)
     commands = {
         'inspect': ['rths_nodes.cli', 'inspect', str(cut)],
         'verify': ['rths_nodes.cli', 'replay', '--verify', str(cut)],

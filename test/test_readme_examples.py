@@ -13,15 +13,13 @@ and tests nothing else.  Synopsis lines
 (`DATA...`, `[--validate FILE...]`) are skipped.  The one command the README shows finding a
 difference (`--verify … --config other_gains.yaml`) must exit 1 and name it, and the example
 study must exit 1 naming the point that trips the winch's torque limit."""
-import os
 import re
 import shlex
 import subprocess
-import sys
 import time
 
 import pytest
-from graph_tools import ROOT, domain_id, listening, readme_command_lines
+from graph_tools import ROOT, isolated_process, listening, readme_command_lines
 
 from rths_nodes import topics as t
 
@@ -68,16 +66,8 @@ def scratch(tmp_path_factory, ros_domain):
 
 @pytest.fixture(scope='module')
 def ros_domain():
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id(2)),
-               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', AMENT_PREFIX_PATH=sys.prefix)
-    saved = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
-    os.environ.update({k: env[k] for k in saved})      # for the listener of this process
-    yield env
-    for k, v in saved.items():
-        if v is None:
-            os.environ.pop(k, None)
-        else:
-            os.environ[k] = v
+    with isolated_process(2) as env:                   # the listener is in this process
+        yield env
 
 
 def outputs_of(words):

@@ -1,13 +1,12 @@
 """rths replay republishes every recorded message on its topic, in step order, with its
 original bytes; and a six-process graph run verifies clean."""
-import os
 import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-from graph_tools import domain_id, listening
+from graph_tools import isolated_process, listening
 
 from rths_nodes import topics as t
 from rths_nodes.config import load_config
@@ -24,15 +23,8 @@ STEPS = 300
 def domain():
     """A ROS_DOMAIN_ID of this test process only (graph_tools.domain_id), localhost
     discovery."""
-    saved = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
-    os.environ['ROS_DOMAIN_ID'] = str(domain_id(4))
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    yield dict(os.environ, AMENT_PREFIX_PATH=sys.prefix)
-    for k, v in saved.items():
-        if v is None:
-            os.environ.pop(k, None)
-        else:
-            os.environ[k] = v
+    with isolated_process(4) as env:
+        yield env
 
 
 @pytest.fixture(scope='module')

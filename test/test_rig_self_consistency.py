@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from conftest import config_with
-from graph_tools import domain_id, launch
+from graph_tools import isolated_env, launch
 from rths_nodes.actuator_mechanisms import mechanism_vector
 from rths_nodes.actuator_mechanisms import simulate as simulate_augmented
 from rths_nodes.bench_io import BenchRecording, read_bench_recording, write_bench_recording_mcap
@@ -110,10 +110,8 @@ def test_sysid_fit_recovers_the_engine_rigs_parameters(engine_run, tmp_path):
 @pytest.fixture(scope='module')
 def composed_run(tmp_path_factory):
     """The same run by the node graph composed in one process."""
-    import os
     base = tmp_path_factory.mktemp('composed')
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id(3)),
-               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env = isolated_env(3)
     run = base / 'composed.mcap'
     proc = launch(run, env, '--composed', '--duration', DURATION, '--seed', 5)
     assert proc.returncode == 0, proc.stdout + proc.stderr
