@@ -231,6 +231,34 @@ def quantisation_step(y: np.ndarray) -> float:
     return step if np.all(np.abs(multiples - np.round(multiples)) < 0.01) else 0.0
 
 
+QUANTISER_SMOOTH = 101     # samples of the local cubic that recovers a quantised signal's path
+QUANTISER_MAX_LAG = 2000   # [samples] longest lag of a quantiser's error autocorrelation
+
+
+def quantisation_autocorrelation(y: np.ndarray, step: float, lags: int) -> np.ndarray:
+    """Autocorrelation ρ_k, k = 0 … lags − 1 (fewer when it falls below 0.05 first), of the
+    error of a quantiser of `step` reading the signal behind the quantised record y.
+
+    The error e = Q(x) − x is a sawtooth of the signal, with the phase of x against the grid
+    unknown (uniform): E[e(t) e(t+k)] = σ²·B(frac(Δx/step)), Δx = x(t+k) − x(t), with
+    B(u) = 1 − 6u(1 − u) (the sawtooth's autocorrelation).  A signal that dwells on one count
+    keeps its error (ρ = 1); one that crosses many counts per sample has white error.  The
+    path x is the record smoothed by a local cubic over QUANTISER_SMOOTH samples.  Where the
+    error is known (test_diagnosis_fixed_carriage_encoder) τ_int = 1 + 2 Σ ρ_k is within 2.5×
+    of the error's own; on the independent plant's fixed-carriage θ it is 1.1–3.9× that of
+    the true path's formula, so θ's evidence is counted on the cautious side."""
+    from scipy.signal import savgol_filter
+    x = savgol_filter(y, QUANTISER_SMOOTH, 3) if y.size > 2 * QUANTISER_SMOOTH else y
+    rho = [1.0]
+    for k in range(1, min(lags, x.size // 4)):
+        u = np.mod((x[k:] - x[:-k]) / step, 1.0)
+        r = float(np.mean(1.0 - 6.0 * u * (1.0 - u)))
+        if r < 0.05:
+            break
+        rho.append(r)
+    return np.array(rho)
+
+
 def estimate_floor(y: np.ndarray, periodic: Periodicity | None,
                    u: np.ndarray | None = None) -> NoiseFloor:
     """Noise floor of a measured output by two methods (see the module text).  `u` is the
@@ -261,13 +289,18 @@ def estimate_floor(y: np.ndarray, periodic: Periodicity | None,
                      'high-order smooth fit (Savitzky–Golay residual)': smooth_fit_floor(y)}
         tau, acf = 1.0, np.eye(1, ACF_LAGS + 1)[0]
     # a quantised record is never known better than its step: a settled plant read by an
-    # encoder repeats the same counts every period, and its period spread is exactly zero
+    # encoder repeats the same counts every period, and its period spread is exactly zero.
+    # The error follows the signal: white where it crosses many counts per sample, one value
+    # for as long as it dwells on a count (a fixed carriage's θ spends most samples so)
     step = quantisation_step(y)
     if step > 0:
         estimates['quantisation (step / √12)'] = step / np.sqrt(12.0)
         if sigma < step / np.sqrt(12.0):
             sigma, method = step / np.sqrt(12.0), 'quantisation (step / √12)'
-            tau, acf = 1.0, np.eye(1, ACF_LAGS + 1)[0]
+            rho = quantisation_autocorrelation(y, step, QUANTISER_MAX_LAG)
+            tau = float(1.0 + 2.0 * np.sum(rho[1:]))
+            acf = np.zeros(ACF_LAGS + 1)
+            acf[:min(rho.size, ACF_LAGS + 1)] = rho[:ACF_LAGS + 1]
             dof = float(y.size)
     return with_warning(NoiseFloor(max(sigma, 1e-300), method, tau, dof, estimates, acf))
 
