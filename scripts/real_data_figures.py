@@ -47,6 +47,7 @@ def figures(name, model, est, val) -> dict:
     b = r['baseline']
     return {'set': name, 'output': out, 'unit': r['units'].get(out, ''),
             'verdict': r['verdict'], 'found': [f['mechanism'] for f in r['findings']],
+            'held': [k for k, h in b['held_at_model_value'].items() if not h['released_with']],
             'as_given': b['validation_rmse_nominal_as_given'][out],
             'calibrated': b['validation_rmse'][out],
             'final': r['final']['validation_rmse'][out], 'floor': r['noise_floor_primary'],
@@ -67,7 +68,9 @@ def main(argv=None) -> int:
     print('|---|---|---|---|---|---|---|')
     for x in rows:
         print(f'| {x["set"]} | {x["output"]} [{x["unit"]}] | {x["verdict"]} | '
-              f'{", ".join(x["found"]) or "—"} | {x["as_given"]:.4g} → {x["calibrated"]:.4g} '
+              f'{", ".join(x["found"]) or "—"}'
+              f'{"; held at the model value: " + ", ".join(x["held"]) if x["held"] else ""} | '
+              f'{x["as_given"]:.4g} → {x["calibrated"]:.4g} '
               f'→ {x["final"]:.4g} | {x["final"] / x["floor"]:.2f} (floor {x["floor"]:.3g}) | '
               f'{x["seconds"]:.0f} s |')
     return 0

@@ -80,6 +80,11 @@ def run(args) -> int:
     print(f'verdict: {r["verdict"]}')
     for w in r['warnings']:
         print(f'  warning: {w}')
+    for name, h in r['baseline'].get('held_at_model_value', {}).items():
+        again = (f'; re-estimated again once {h["released_with"]} was in'
+                 if h['released_with'] else '')
+        print(f'  held at the model value: {name} {h["model_value"]:.4g} (the fit pushed it '
+              f'to {h["pushed_to"]:.4g}, the edge of its range{again})')
     for c in r['parameter_changes']:
         print(f'  parameter_change: {c["text"]} {c["unit"]}')
     for f in r['findings']:

@@ -18,10 +18,12 @@ COLLINEAR·λ_max drops the parameter that dominates it, else the parameter with
 if it exceeds RSE_MAX; reference quantities (a gain, a pulley radius) go first either way.
 
 A re-estimated parameter is bounded to [p_0/RANGE, p_0·RANGE] within its physical bounds (for
-a signed one ±RANGE·|p_0| about p_0).  After the fit, a parameter whose change exceeds
-MOVED_SIGMAS standard errors is a `parameter_change` finding ("b 20.0 → 18.3 ± 0.4"), never a
-mechanism; a library mechanism that is the same term as a re-estimated nominal parameter
-(viscous friction and b) is not tried, since the parameter already is it.
+a signed one ±RANGE·|p_0| about p_0); one the fit pushes to an edge of that range is held at
+the model file's value instead and reported (`range_edges`: it stands in for missing
+physics).  After the fit, a parameter whose change exceeds MOVED_SIGMAS standard errors is a
+`parameter_change` finding ("b 20.0 → 18.3 ± 0.4"), never a mechanism; a library mechanism
+that is the same term as a re-estimated nominal parameter (viscous friction and b) is not
+tried, since the parameter already is it.
 """
 from __future__ import annotations
 
@@ -103,6 +105,23 @@ def specs(family, names: list[str]) -> list[ParameterSpec]:
         if not hi > lo:
             lo, hi = s.lower, s.upper
         out.append(ParameterSpec(n, s.unit, lo, hi, max(abs(p0), s.scale)))
+    return out
+
+
+def range_edges(family, specs_: list[ParameterSpec], nominal: dict) -> list[str]:
+    """Re-estimated parameters in `nominal` that sit at an edge of the RANGE about the model
+    file's value (not at a physical bound, e.g. a friction at zero): a value RANGE times off
+    is no parameter error; the fit pushed it there to stand in for something else (a delay
+    taken for ten times the inertia)."""
+    out = []
+    for s in specs_:
+        p0 = float(family.nominal[s.name])
+        edges = ((p0 / RANGE, p0 * RANGE) if p0 > 0 and s.lower >= 0 else
+                 (p0 - RANGE * abs(p0), p0 + RANGE * abs(p0)))
+        binding = [e for e in edges
+                   if np.isclose(e, s.lower, rtol=1e-9) or np.isclose(e, s.upper, rtol=1e-9)]
+        if any(np.isclose(nominal[s.name], e, rtol=1e-6) for e in binding):
+            out.append(s.name)
     return out
 
 

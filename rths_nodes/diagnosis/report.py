@@ -166,6 +166,11 @@ def _parameter_lines(r: dict) -> list[str]:
     for name, v in r['baseline'].get('identifiability', {}).items():
         lines.append(f'- {name}: {"re-estimated" if v["identifiable"] else "not re-estimated"}'
                      f' ({v["why"]})')
+    for name, h in r['baseline'].get('held_at_model_value', {}).items():
+        again = (f'; re-estimated again once {h["released_with"]} was in'
+                 if h['released_with'] else '')
+        lines.append(f'- **held at the model value**: {name} {h["model_value"]:.4g} (the fit '
+                     f'pushed it to {h["pushed_to"]:.4g}: {h["why"]}{again})')
     for c in r.get('parameter_changes', []):
         lines.append(f'- **parameter_change**: {c["text"]} {c["unit"]}')
     for c in r.get('re_estimated_unchanged', []):

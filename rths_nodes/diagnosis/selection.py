@@ -3,7 +3,9 @@
     1. Noise floor per recording and output (`locate.noise_floor`).
     2. Baseline: the nominal model, with the nominal parameters listed under `calibrate`
        re-estimated on the estimation data (a parameter error is not missing physics;
-       `calibrate`, with restarts).
+       `calibrate`, with restarts).  One the fit pushes to the edge of its range is held at
+       the model file's value (it stands in for missing physics) until a term is accepted
+       with which it stays inside (`_release_held`).
     3. Locate the baseline residual (time, frequency, regime; `locate`).
     4. Forward selection: every library mechanism the family can represent is fitted on top of
        the current model (bounded least squares on the residual normalised by the noise floor,
@@ -74,6 +76,7 @@ class Split:
     periodic: dict = field(default_factory=dict)
     floors: dict = field(default_factory=dict)          # (dataset, output) → NoiseFloor
     nominal_specs: list = field(default_factory=list)   # re-estimated nominal parameters
+    held: dict = field(default_factory=dict)            # name → value the fit pushed it to
     whole: dict = field(default_factory=dict)           # dataset name → uncut recording
 
 
@@ -479,6 +482,11 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
         if m in revealable:
             revealable.remove(m)
     base = calibrate(family, split, nominal0, mech0)
+    held = {k: {'model_value': family.nominal[k], 'pushed_to': v, 'released_with': None,
+                'why': f'the fit pushed it to the edge of its range ({calibration.RANGE:g}× '
+                       'the model value either way): no parameter error, a stand-in for '
+                       'something the model lacks'}
+            for k, v in split.held.items()}
     res_est = normalised_residuals(family, split.estimation, split, base.nominal,
                                    base.mechanisms)
     res_val = normalised_residuals(family, split.validation, split, base.nominal,
@@ -489,7 +497,9 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
     baseline = {'rmse': rmse(family, split.estimation, base.nominal, base.mechanisms),
                 'validation_rmse': rmse(family, split.validation, base.nominal, base.mechanisms),
                 'validation_rmse_nominal_as_given': raw_val,
-                'calibrated': {k: base.nominal[k] for k in ident.chosen},
+                'calibrated': {k: base.nominal[k] for k in ident.chosen
+                               if k not in split.held},
+                'held_at_model_value': held,
                 'identifiability': ident.table,
                 'normalised_rms_estimation': float(np.sqrt(_stack(res_est) @ _stack(res_est) /
                                                            _stack(res_est).size)),
@@ -607,7 +617,7 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
             'step': len(steps),
         })
         steps.append({'model': best, 'nominal': fbest.nominal, 'mechanisms': fbest.mechanisms})
-        current = fbest
+        current = _release_held(family, split, fbest, best, held)
         rss_current = _rss(normalised_residuals(family, split.estimation, split,
                                                 current.nominal, current.mechanisms))
         remaining.remove(best)
@@ -797,7 +807,48 @@ def calibrate(family, split: Split, nominal: dict, mechanisms: dict,
     then re-started from the fit with the parameters it moved by more than ABSORBED_MOVE put
     back at the file's values, while that start is better than the fit (a least-squares
     fit that wandered far can end in a poorer minimum than the way back offers).  The
-    restarts are logged; no case of the quick list was shown to need one yet."""
+    restarts are logged; no case of the quick list was shown to need one yet.  A parameter
+    the fit pushes to an edge of its range (calibration.range_edges) leaves the re-estimated
+    set (split.nominal_specs) for the rest of the diagnosis, held at the model file's value,
+    and the others are fitted again; split.held records where the fit had put it."""
+    base = _calibrate_within(family, split, nominal, mechanisms, restarts)
+    edges = calibration.range_edges(family, split.nominal_specs, base.nominal)
+    while edges:
+        for name in edges:
+            split.held[name] = base.nominal[name]
+            logger.info('calibration pushed %s to the edge of its range (%.6g, model %.6g): '
+                        'held at the model value', name, base.nominal[name],
+                        family.nominal[name])
+        split.nominal_specs = [s for s in split.nominal_specs if s.name not in edges]
+        base = _calibrate_within(family, split, nominal, mechanisms, restarts)
+        edges = calibration.range_edges(family, split.nominal_specs, base.nominal)
+    return base
+
+
+def _release_held(family, split: Split, current: Fit, accepted: str, held: dict) -> Fit:
+    """Once a term is accepted, the parameters held at the model value (`calibrate`) are
+    re-estimated again with it: when they all stay inside their ranges and the fit improves,
+    the term was what they stood in for, and they are re-estimated from then on (marked
+    released_with `accepted` in `held`); otherwise they stay held."""
+    if not split.held:
+        return current
+    saved = list(split.nominal_specs)
+    split.nominal_specs = saved + calibration.specs(family, list(split.held))
+    trial = fit(family, split, current.nominal, current.mechanisms)
+    if calibration.range_edges(family, split.nominal_specs, trial.nominal) or \
+            not trial.cost < current.cost:
+        split.nominal_specs = saved
+        return current
+    for name in split.held:
+        held[name]['released_with'] = accepted
+    logger.info('re-estimated again with %s: %s', accepted, ', '.join(split.held))
+    split.held = {}
+    return trial
+
+
+def _calibrate_within(family, split: Split, nominal: dict, mechanisms: dict,
+                      restarts: int) -> Fit:
+    """`calibrate`'s fit and restarts over the current split.nominal_specs."""
     base = fit(family, split, nominal, mechanisms)
     for _ in range(restarts):
         start = _given_nominal(family, split, base)
