@@ -81,6 +81,34 @@ EVENT_SUBSTEPS = 4  # substeps per sample with the set-valued law (stick instant
 PRESLIDING_MIN_ANGLE = 1e-5
 
 
+
+START_WINDOWS = (21, 41, 81, 161, 321, 641)   # [samples] line fits to the record's start
+START_SPREAD = 1.3      # a longer line is kept while its residual stays this near the first's
+
+
+def start_state(theta: np.ndarray, dt: float) -> tuple[float, float]:
+    """θ [rad] and θ̇ [rad/s] at the record's first sample: a straight line through its start,
+    over the longest of START_WINDOWS whose residual RMS is within START_SPREAD of the
+    21-sample line's (the noise): a plant at rest (sticking, or before the excitation) is
+    placed to the mean of many samples, not of 21.  A start error that friction holds on to
+    never decays (a sticking plant has a continuum of rest positions), and 21 samples of
+    2 µrad noise leave ±0.9 µrad, which a fit then buys back with a term of the library."""
+    best, first = None, None
+    for w in START_WINDOWS:
+        if w > theta.size:
+            break
+        t = np.arange(w) * dt
+        coef = np.polyfit(t, theta[:w], 1)
+        rms = float(np.sqrt(np.mean((theta[:w] - np.polyval(coef, t)) ** 2)))
+        if first is None:
+            first = rms
+        elif rms > START_SPREAD * first:
+            break
+        best = coef
+    if best is None:
+        return float(theta[0]), 0.0
+    return float(best[1]), float(best[0])
+
 class ActuatorFamily(ModelFamily):
     """Eq. 3 actuator on the bench: τ_in [N m] (and z [m]) in, f_out [N] (and θ [rad]) out."""
 
@@ -171,10 +199,8 @@ class ActuatorFamily(ModelFamily):
         if 'tau_fine' in ds.inputs and 'theta' in ds.measured:   # the rig's recorded state
             theta0 = float(ds.measured['theta'][0])
             theta_dot0 = float(ds.inputs['theta_dot'][0])
-        elif 'theta' in ds.measured:     # start where the encoder says (line through 21)
-            head = ds.measured['theta'][:21]
-            slope, icpt = np.polyfit(np.arange(head.size) * ds.dt, head, 1)
-            theta0, theta_dot0 = float(icpt), float(slope)
+        elif 'theta' in ds.measured:     # start where the encoder says
+            theta0, theta_dot0 = start_state(ds.measured['theta'], ds.dt)
         else:
             theta0 = params.equilibrium_angle(float(ds.measured['f_out'][0]), float(z[0]))
         p, m = params.as_array(), mechanism_vector(mechanisms)
