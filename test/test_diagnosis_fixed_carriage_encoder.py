@@ -1,0 +1,114 @@
+"""The fixed carriage read by an encoder, on recordings of the independent truth plant
+(rths_nodes.validation.truth_plant: its own RK4 and set-valued friction, Table 1 moved by up
+to ±15 %, 0.5 N load-cell noise, θ from a 2²⁰-count encoder with no noise above it).
+
+With the carriage fixed, θ spans only about a hundred counts and dwells on one for most
+samples, so its quantisation error keeps one value for hundreds of samples and repeats with
+the periodic excitation.  Counting θ's samples as independent (τ_int = 1) let terms that follow
+that error pattern through ΔBIC and the held-out test: the strong Coulomb step got
+cable_viscoelastic, stribeck_friction and offset on top of a baseline already at its floor.
+And a delay can be taken for ten times the inertia (the low-frequency expansion of e^(−sT)
+is an added damping and inertia); a calibration that pushes the inertia to the edge of its
+range has found no parameter error.
+
+Measured (session 13): strong Coulomb step — findings 3 → 1 (the offset, 0.05 N); strong 10 ms
+delay — the calibration put the inertia at 10× (the edge of its range), so it was held at the
+model value; `time_delay` 10.8 ms named, no other term, and with the delay in the inertia was
+re-estimated again: 0.061 ± 0.012 against the plant's 0.042.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rths_nodes.diagnosis import calibration, locate
+from rths_nodes.diagnosis.families import load_model
+from rths_nodes.diagnosis.mechanisms import ParameterSpec
+from rths_nodes.diagnosis.selection import diagnose
+from rths_nodes.validation import truth_plant as tp
+
+STEP = 2 * np.pi / 2 ** 20        # encoder count [rad]
+
+
+def _path(amplitude: float) -> np.ndarray:
+    """θ [rad] that moves with a two-line multisine of `amplitude` counts and stands still
+    wherever its speed would be below 0.8 of a thousandth of its largest (a sticking plant),
+    15 000 samples."""
+    t = np.arange(15_000) * 1e-3
+    s = np.sin(2 * np.pi * 0.2 * t) + 0.3 * np.sin(2 * np.pi * 1.4 * t + 1.0)
+    g = np.gradient(s)
+    return amplitude * STEP * np.cumsum(np.maximum(np.abs(g) - 8e-4, 0) * np.sign(g)) \
+        + 0.37 * STEP
+
+
+@pytest.mark.parametrize('amplitude', [30, 100, 300])
+def test_quantiser_error_correlation_follows_the_signal_path(amplitude):
+    """τ_int of the floor of a quantised record, from the record alone, against τ_int of the
+    quantisation error itself (known here: the unquantised path is), within a factor 2.5;
+    a path sweeping many counts per sample has white error."""
+    x = _path(amplitude)
+    y = np.round(x / STEP) * STEP
+    e = y - x
+    truth = locate.integrated_autocorrelation(e - e.mean(), 4000)
+    floor = locate.estimate_floor(y, None)
+    assert floor.method.startswith('quantisation')
+    assert truth > 5
+    assert truth / 2.5 < floor.tau < truth * 2.5
+    assert floor.acf[1] == pytest.approx(locate.autocorrelation(e, 2)[1], abs=0.1)
+    fast = np.round(100 * _path(amplitude) / STEP) * STEP
+    assert locate.quantisation_step(fast) == pytest.approx(STEP, rel=1e-6)
+    assert locate.estimate_floor(fast, None).tau < 1.5
+
+
+def test_range_edge_is_not_a_physical_bound():
+    """A parameter at p₀·RANGE or p₀/RANGE is at the edge of its range; one at a physical
+    bound (a friction at zero) or inside is not."""
+    family = load_model('config/actuator.yaml')
+    specs = calibration.specs(family, ['inertia', 'coulomb_friction'])
+    i0 = family.nominal['inertia']
+    values = dict(family.nominal, inertia=i0 * calibration.RANGE)
+    assert calibration.range_edges(family, specs, values) == ['inertia']
+    values['inertia'] = i0 / calibration.RANGE
+    assert calibration.range_edges(family, specs, values) == ['inertia']
+    values['inertia'] = 3 * i0
+    assert calibration.range_edges(family, specs, values) == []
+    physical = [ParameterSpec('coulomb_friction', 'N m', 0.0, 1.0)]
+    assert calibration.range_edges(family, physical, dict(values, coulomb_friction=0.0)) == []
+
+
+def _report(tmp_path, name, hidden):
+    family = load_model('config/actuator.yaml')
+    plant = tp.case_plant(hidden, seed=0)
+    path = tp.write(name, plant, tp.BenchRun(seed=0), str(tmp_path))
+    return diagnose(family, [family.load(path)])['report']
+
+
+def test_strong_coulomb_step_gets_no_term_that_follows_the_encoder(tmp_path):
+    r = _report(tmp_path, 'coulomb', {'coulomb_friction': {'delta_tau_c': 0.3}})
+    theta = next(v for k, v in r['noise_floor'].items() if k.endswith(':theta'))
+    assert theta['method'].startswith('quantisation') and theta['tau_int'] > 20
+    names = [f['mechanism'] for f in r['findings']]
+    assert not set(names) & {'cable_viscoelastic', 'stribeck_friction', 'time_delay'}, names
+    assert len(names) <= 1
+    assert 'coulomb_friction' in [c['parameter'] for c in r['parameter_changes']]
+    assert r['verdict'] in ('adequate', 'missing_physics')
+
+
+def test_delay_is_named_not_taken_for_ten_times_the_inertia(tmp_path):
+    r = _report(tmp_path, 'delay', {'time_delay': {'delay': 0.01}})
+    held = r['baseline']['held_at_model_value']
+    assert 'inertia' in held
+    assert held['inertia']['pushed_to'] == pytest.approx(
+        calibration.RANGE * held['inertia']['model_value'], rel=1e-6)
+    assert [f['mechanism'] for f in r['findings']] == ['time_delay']
+    # the delay is what the inertia stood in for: with it in, the inertia is re-estimated
+    # again, and the plant's value is within three of the standard errors reported for it
+    assert held['inertia']['released_with'] == 'time_delay'
+    entry = next(c for c in r['parameter_changes'] + r['re_estimated_unchanged']
+                 if c['parameter'] == 'inertia')
+    plant = tp.moved_parameters(0)['inertia']
+    assert abs(entry['estimate'] - plant) < 3 * entry['standard_error'], entry
+    delay = r['findings'][0]['parameters']['delay']['value']
+    assert delay == pytest.approx(0.01, rel=0.15)
+    assert r['verdict'] == 'missing_physics'
+    assert max(r['final']['residual_over_floor'].values()) < 1.1
