@@ -12,7 +12,8 @@ from rths_nodes.cli import main as rths_main
 from rths_nodes.diagnosis import locate
 from rths_nodes.diagnosis.concealed import Case, MAGNITUDES, write_case
 from rths_nodes.diagnosis.families import load_model
-from rths_nodes.diagnosis.families.actuator import mechanism_vector, simulate_augmented
+from rths_nodes.diagnosis.families.actuator import (mechanism_vector, simulate_augmented,
+                                                    start_state)
 from rths_nodes.diagnosis.selection import _pattern_search, held_out_test
 from rths_nodes.motor_model import MotorCableParams, simulate
 
@@ -319,3 +320,23 @@ def test_a_parameter_whose_model_output_is_not_finite_is_not_re_estimated():
     assert chosen.chosen == ['a']
     assert 'no finite output' in chosen.table['b']['why']
     assert 'no finite output' in chosen.table['c']['why']
+
+
+def test_start_state_of_a_resting_plant_averages_the_rest_and_follows_a_moving_one():
+    """A plant at rest for 0.4 s (2 µrad noise) is placed from hundreds of samples: over 200
+    seeds the RMS start error is below half of the 21-sample line's; a plant that accelerates
+    from the first sample keeps the 21-sample line (a longer one would bend off)."""
+    rng = np.random.default_rng(4)
+    dt, n = 1e-3, 2000
+    t = np.arange(n) * dt
+    rest = np.where(t < 0.4, 0.0, 0.05 * (t - 0.4) ** 2)
+    moving = 0.02 * t + 2.0 * t ** 2
+    err, short = [], []
+    for _ in range(200):
+        y = rest + 2e-6 * rng.standard_normal(n)
+        err.append(start_state(y, dt)[0])
+        short.append(np.polyfit(t[:21], y[:21], 1)[1])
+    assert np.sqrt(np.mean(np.square(err))) < 0.5 * np.sqrt(np.mean(np.square(short)))
+    y = moving + 2e-6 * rng.standard_normal(n)
+    slope, icpt = np.polyfit(t[:21], y[:21], 1)
+    assert start_state(y, dt) == pytest.approx((icpt, slope), rel=1e-9, abs=1e-12)
