@@ -14,7 +14,8 @@ range has found no parameter error.
 Measured (session 13): strong Coulomb step — findings 3 → 1 (the offset, 0.05 N); strong 10 ms
 delay — the calibration put the inertia at 10× (the edge of its range), so it was held at the
 model value; `time_delay` 10.8 ms named, no other term, and with the delay in the inertia was
-re-estimated again: 0.061 ± 0.012 against the plant's 0.042.
+re-estimated again (0.082 ± 0.49 against the plant's 0.042: the fixed carriage hardly
+determines it) and τ_c came out 0.439 ± 0.004 N m against the plant's 0.434.
 """
 from __future__ import annotations
 
@@ -102,12 +103,15 @@ def test_delay_is_named_not_taken_for_ten_times_the_inertia(tmp_path):
         calibration.RANGE * held['inertia']['model_value'], rel=1e-6)
     assert [f['mechanism'] for f in r['findings']] == ['time_delay']
     # the delay is what the inertia stood in for: with it in, the inertia is re-estimated
-    # again, and the plant's value is within three of the standard errors reported for it
+    # again; the plant's values are within three of the standard errors reported (with θ's
+    # rows counted as correlated as its floor is, the Coulomb level's error is 0.004 N m,
+    # not 0.0001, which excluded the plant's by 39 of them)
     assert held['inertia']['released_with'] == 'time_delay'
-    entry = next(c for c in r['parameter_changes'] + r['re_estimated_unchanged']
-                 if c['parameter'] == 'inertia')
-    plant = tp.moved_parameters(0)['inertia']
-    assert abs(entry['estimate'] - plant) < 3 * entry['standard_error'], entry
+    plant = tp.moved_parameters(0)
+    for entry in r['parameter_changes'] + r['re_estimated_unchanged']:
+        if entry['parameter'] in ('inertia', 'coulomb_friction', 'viscous_damping'):
+            assert abs(entry['estimate'] - plant[entry['parameter']]) < \
+                3 * entry['standard_error'], entry
     delay = r['findings'][0]['parameters']['delay']['value']
     assert delay == pytest.approx(0.01, rel=0.15)
     assert r['verdict'] == 'missing_physics'

@@ -136,13 +136,25 @@ def jacobian(residual, x0: np.ndarray, steps: np.ndarray) -> tuple[np.ndarray, n
     return J, r0
 
 
-def covariance(J: np.ndarray, r: np.ndarray | None, tau: float) -> np.ndarray:
-    """s²·τ̄·(JᵀJ)⁻¹ (pseudo-inverse where singular) in the units of the columns of J, with
-    s² = max(1, rᵀr/(n − p)) for residuals r normalised by the floor, or s² = 1 (the floor)
-    when r is None."""
+def covariance(J: np.ndarray, r: np.ndarray | None, tau: float | np.ndarray) -> np.ndarray:
+    """Covariance of the least-squares estimate in the units of the columns of J, for
+    residuals r normalised by the floor (s² = 1, the floor, when r is None).
+
+    `tau` one τ̄ for all rows: s²·τ̄·(JᵀJ)⁻¹, s² = max(1, rᵀr/(n − p)).  `tau` per row (each
+    row's series τ_int): the sandwich s²·A⁻¹(Jᵀ diag(τ) J)A⁻¹, A = JᵀJ, s² = max(1,
+    Σ r²/τ / (n_eff − p)), n_eff = Σ 1/τ: a series whose noise is correlated over τ samples
+    informs a parameter τ times less than as many independent samples, however many rows it
+    has (one τ̄ for all would let the most correlated series set the errors).
+    Pseudo-inverses where singular."""
     n, p = J.shape
-    s2 = 1.0 if r is None else max(1.0, float(r @ r) / max(n - p, 1))
-    return s2 * tau * np.linalg.pinv(J.T @ J)
+    if np.ndim(tau) == 0:
+        s2 = 1.0 if r is None else max(1.0, float(r @ r) / max(n - p, 1))
+        return s2 * float(tau) * np.linalg.pinv(J.T @ J)
+    tau = np.asarray(tau, dtype=float)
+    s2 = 1.0 if r is None else max(1.0, float(np.sum(r ** 2 / tau)) /
+                                   max(float(np.sum(1.0 / tau)) - p, 1.0))
+    inv = np.linalg.pinv(J.T @ J)
+    return s2 * inv @ (J.T @ (tau[:, None] * J)) @ inv
 
 
 def select(J: np.ndarray, r: np.ndarray, names: list[str], tau: float,

@@ -749,7 +749,8 @@ def identify(family, split: Split, nominal: dict, mechanisms: dict
 
 def standard_errors(family, split: Split, fit_: Fit) -> dict:
     """Standard errors [their units] of the re-estimated nominal parameters at `fit_` (the
-    mechanism parameters free too), from the Jacobian (calibration.covariance)."""
+    mechanism parameters free too), from the Jacobian (calibration.covariance, each series'
+    rows with its own τ_int)."""
     free = [(None, s.name, s.scale, s.lower, s.upper) for s in split.nominal_specs]
     if not free:
         return {}
@@ -761,7 +762,10 @@ def standard_errors(family, split: Split, fit_: Fit) -> dict:
     residual = _residual_function(family, split, fit_.nominal, fit_.mechanisms, free)
     x0 = _pack(fit_.nominal, fit_.mechanisms, free)
     J, r0 = calibration.jacobian(residual, x0, 1e-3 * np.maximum(np.abs(x0), 1.0))
-    C = calibration.covariance(J, r0, _mean_tau(split))
+    rows = normalised_residuals(family, split.estimation, split, fit_.nominal,
+                                fit_.mechanisms)
+    tau = np.concatenate([np.full(v.size, split.tau[key]) for key, v in rows.items()])
+    C = calibration.covariance(J, r0, tau)
     return {f[1]: float(np.sqrt(max(C[i, i], 0.0)) * f[2])
             for i, f in enumerate(free) if f[0] is None}
 
