@@ -16,9 +16,10 @@ Floor test, per output o over its held-out series (residual z = (measured − mo
                ALPHA_EACH or max |ρ̂| ≤ √TOLERANCE_SHARE.
 An output whose floor is its quantisation step (step/√12, an encoder read with no noise
 above its resolution) is at the floor when its level passes: the error of a quantiser that
-follows a slow signal is a sawtooth, correlated over many samples and with the input, so the
-whiteness and input tests have no noise model to compare with (they are reported, marked
-`quantisation_limited`).
+follows a slow signal is a sawtooth, correlated over many samples and with the input.  Its
+autocorrelation (locate.quantisation_autocorrelation) is known only as well as the smoothed
+record places the signal within a count, and its correlation with the input not at all, so
+the whiteness and input tests are reported, marked `quantisation_limited`, and not used.
 TOLERANCE_SHARE = 1 − 1/FLOOR_TOLERANCE²: a structured part that raises the RMS by no more
 than the level tolerance; both shares are taken against the floor's power (the residual's own
 share times its mean square), so a residual far below the floor passes.
