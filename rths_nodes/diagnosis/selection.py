@@ -762,9 +762,8 @@ def standard_errors(family, split: Split, fit_: Fit) -> dict:
     residual = _residual_function(family, split, fit_.nominal, fit_.mechanisms, free)
     x0 = _pack(fit_.nominal, fit_.mechanisms, free)
     J, r0 = calibration.jacobian(residual, x0, 1e-3 * np.maximum(np.abs(x0), 1.0))
-    rows = normalised_residuals(family, split.estimation, split, fit_.nominal,
-                                fit_.mechanisms)
-    tau = np.concatenate([np.full(v.size, split.tau[key]) for key, v in rows.items()])
+    tau = np.concatenate([np.full(len(ds), split.tau[(ds.name, o)])    # r0's row order
+                          for ds in split.estimation for o in ds.measured])
     C = calibration.covariance(J, r0, tau)
     return {f[1]: float(np.sqrt(max(C[i, i], 0.0)) * f[2])
             for i, f in enumerate(free) if f[0] is None}

@@ -80,8 +80,6 @@ EVENT_SUBSTEPS = 4  # substeps per sample with the set-valued law (stick instant
 # while presliding, the bench's noise
 PRESLIDING_MIN_ANGLE = 1e-5
 
-
-
 START_WINDOWS = (21, 41, 81, 161, 321, 641)   # [samples] line fits to the record's start
 START_SPREAD = 1.3      # a longer line is kept while its residual stays this near the first's
 
@@ -108,6 +106,7 @@ def start_state(theta: np.ndarray, dt: float) -> tuple[float, float]:
     if best is None:
         return float(theta[0]), 0.0
     return float(best[1]), float(best[0])
+
 
 class ActuatorFamily(ModelFamily):
     """Eq. 3 actuator on the bench: τ_in [N m] (and z [m]) in, f_out [N] (and θ [rad]) out."""
