@@ -19,6 +19,8 @@ determines it) and τ_c came out 0.439 ± 0.004 N m against the plant's 0.434.
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -29,6 +31,7 @@ from rths_nodes.diagnosis.selection import diagnose
 from rths_nodes.validation import truth_plant as tp
 
 STEP = 2 * np.pi / 2 ** 20        # encoder count [rad]
+ACTUATOR = os.path.join(os.path.dirname(__file__), '..', 'config', 'actuator.yaml')
 
 
 def _path(amplitude: float) -> np.ndarray:
@@ -64,7 +67,7 @@ def test_quantiser_error_correlation_follows_the_signal_path(amplitude):
 def test_range_edge_is_not_a_physical_bound():
     """A parameter at p₀·RANGE or p₀/RANGE is at the edge of its range; one at a physical
     bound (a friction at zero) or inside is not."""
-    family = load_model('config/actuator.yaml')
+    family = load_model(ACTUATOR)
     specs = calibration.specs(family, ['inertia', 'coulomb_friction'])
     i0 = family.nominal['inertia']
     values = dict(family.nominal, inertia=i0 * calibration.RANGE)
@@ -78,7 +81,7 @@ def test_range_edge_is_not_a_physical_bound():
 
 
 def _report(tmp_path, name, hidden):
-    family = load_model('config/actuator.yaml')
+    family = load_model(ACTUATOR)
     plant = tp.case_plant(hidden, seed=0)
     path = tp.write(name, plant, tp.BenchRun(seed=0), str(tmp_path))
     return diagnose(family, [family.load(path)])['report']
