@@ -259,9 +259,11 @@ def test_realtime_mode_paces_steps_at_the_control_rate(tmp_path, ros_env, layout
     latency = dict(item.split('=') for item in host.reason.split())
     assert 0 <= int(latency['host_latency_steps_min']) <= int(latency['host_latency_steps_max'])
     # the barrier holds the target until the host has reported exchange j by step jN + N - 1;
-    # the answer itself travels on another topic and may reach the rate transition a few
-    # steps later on a busy machine, but not a whole exchange period more
-    assert int(latency['host_latency_steps_max']) < 2 * 5 and int(latency['exchanges']) >= 90
+    # the answer itself travels on another topic and may reach the rate transition later on
+    # a busy machine: 10 steps (two exchange periods) were measured twice while the other
+    # test worker ran diagnoses, never on an idle machine or beside two CPU hogs; three
+    # periods late would mean the answers queue up
+    assert int(latency['host_latency_steps_max']) < 3 * 5 and int(latency['exchanges']) >= 90
 
 
 @pytest.mark.parametrize('split', [('--composed',), ('--composed', '--dds'),
