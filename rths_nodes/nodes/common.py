@@ -14,6 +14,7 @@ import signal
 import sys
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -29,6 +30,10 @@ from ..recording.cdr import stamp_and_step
 from .intra_process import IntraProcessBus
 
 READY = 2 ** 64 - 1          # StepDone.step of the readiness handshake
+# How long a node that has ended its run waits for the subscribers of its events (the
+# recorder) to acknowledge them before its process goes [s]; the recorder closes 0.5 s after
+# the end event, so nothing later than that is recorded anyway.
+END_ACK_TIMEOUT_S = 2.0
 
 LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=t.QOS_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
@@ -61,6 +66,7 @@ class RthsNode(Node):
         self.participants = self.config.sections[GLOBAL]['participants']
         self.finished = False
         self.ready = False
+        self.process_nodes = 1               # nodes spun by this process (composed: more)
         self._publishers_by_topic = {}
         self._rejected = False               # a fault for a rejected message is sent once
         self.step_done_pub = self._loop_publisher(t.STEP_DONE)
@@ -178,6 +184,14 @@ class RthsNode(Node):
             self.on_end(msg)
 
     def on_end(self, msg) -> None:
+        self.finish()
+
+    def finish(self) -> None:
+        """Done with the run, once the events published on the way (the end-of-run
+        'timing' reports) are acknowledged by their subscribers: a process that leaves
+        straight after publishing takes samples still in flight with it, and a six-process
+        run on a busy machine lost the rate transition's timing event that way."""
+        self.event_pub.wait_for_all_acked(Duration(seconds=END_ACK_TIMEOUT_S))
         self.finished = True
 
     def close(self) -> None:

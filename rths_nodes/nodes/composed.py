@@ -65,6 +65,7 @@ def main(args=None):
             return 2
         executor = EventsExecutor()
         for node in nodes:
+            node.process_nodes = len(nodes)
             executor.add_node(node)
         clock = nodes[-1]
         while running(nodes):

@@ -48,8 +48,9 @@ class LoopPublisher:
         """Subscribers in this process plus those outside, like rclpy's publisher."""
         return self._bus.subscriber_count(self.topic) + self.dds.get_subscription_count()
 
-    def wait_for_all_acked(self) -> bool:
-        return self.dds.wait_for_all_acked() if self.outside else True
+    def wait_for_all_acked(self, *timeout) -> bool:
+        """Like rclpy's (optional timeout, a Duration): the bus delivers in this process."""
+        return self.dds.wait_for_all_acked(*timeout) if self.outside else True
 
 
 class IntraProcessBus:

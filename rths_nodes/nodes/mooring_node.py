@@ -44,7 +44,7 @@ class MooringNode(RthsNode):
         if self.core.exchanges:
             self.event(msg.step, 'timing', f'moordyn_exchanges={self.core.exchanges} '
                        f'moordyn_s_per_exchange={self.core.solve_time / self.core.exchanges:.9f}')
-        self.finished = True
+        self.finish()
 
     def close(self):
         self.core.close()

@@ -90,7 +90,7 @@ class RateTransitionNode(RthsNode):
                        f'host_latency_steps_p50={np.median(lat):g} '
                        f'host_latency_steps_max={lat.max()} exchanges={lat.size} '
                        f'host_late_steps={self.late_steps} late_host={self.late_host}')
-        self.finished = True
+        self.finish()
 
 
 def main(args=None):

@@ -16,6 +16,11 @@ from ..run_metadata import run_metadata
 from .common import READY, STOPPED_BY, RthsNode, spin_node
 
 FLUSH_EVERY = 500   # steps
+# The file closes END_GRACE_S after the end event, so that the end-of-run reports of the other
+# nodes get in; while a node in another process has not left yet (its event publisher is
+# still there), it waits on, up to END_WAIT_MAX_S [s].
+END_GRACE_S = 0.5
+END_WAIT_MAX_S = 3.0
 
 
 class RecorderNode(RthsNode):
@@ -52,13 +57,23 @@ class RecorderNode(RthsNode):
                 self.writer.flush()
 
     def on_end(self, msg):
-        # let the end event itself (and stragglers of a faulted step) arrive, then close
+        # let the end event itself, the others' end-of-run reports (and stragglers of a
+        # faulted step) arrive, then close
         if self.closing_at is None:
-            self.closing_at = time.monotonic() + 0.5
-            self.create_timer(0.55, self._finish)
+            self.closing_at = time.monotonic()
+            self._closing_timer = self.create_timer(0.05, self._finish_when_others_left)
 
-    def _finish(self):
-        self.finished = True
+    def _finish_when_others_left(self):
+        waited = time.monotonic() - self.closing_at
+        if waited >= END_WAIT_MAX_S or (waited >= END_GRACE_S
+                                        and not self.nodes_outside_still_running()):
+            self._closing_timer.cancel()
+            self.finished = True
+
+    def nodes_outside_still_running(self) -> bool:
+        """True while a node of another process still has its event publisher (every node
+        has one, and loses it on the way out)."""
+        return self.count_publishers(t.EVENT) > self.process_nodes
 
     def close(self):
         """Close the file; a run stopped by a signal before its end event says so in the
