@@ -13,9 +13,11 @@ range has found no parameter error.
 
 Measured (session 13): strong Coulomb step — findings 3 → 1 (the offset, 0.05 N); strong 10 ms
 delay — the calibration put the inertia at 10× (the edge of its range), so it was held at the
-model value; `time_delay` 10.8 ms named, no other term, and with the delay in the inertia was
-re-estimated again (0.082 ± 0.49 against the plant's 0.042: the fixed carriage hardly
-determines it) and τ_c came out 0.439 ± 0.004 N m against the plant's 0.434.
+model value; `time_delay` 10.8 ms named, no other term.  Session 14: which parameters are
+re-estimated is decided with each series' own τ_int too, and the fixed carriage's θ then
+leaves the inertia undetermined (relative standard error 29 % > 10 %): it is not
+re-estimated; `time_delay` 10.8 ms, τ_c 0.439 ± 0.004 N m against the plant's 0.434, b
+11.7 ± 56 against 18.8 (the delay and b share the low-frequency phase).
 """
 from __future__ import annotations
 
@@ -100,16 +102,16 @@ def test_strong_coulomb_step_gets_no_term_that_follows_the_encoder(tmp_path):
 
 def test_delay_is_named_not_taken_for_ten_times_the_inertia(tmp_path):
     r = _report(tmp_path, 'delay', {'time_delay': {'delay': 0.01}})
-    held = r['baseline']['held_at_model_value']
-    assert 'inertia' in held
-    assert held['inertia']['pushed_to'] == pytest.approx(
-        calibration.RANGE * held['inertia']['model_value'], rel=1e-6)
+    # θ's rows count as correlated as its floor is: the fixed carriage hardly determines the
+    # inertia, which is therefore not re-estimated, and cannot stand in for the delay
+    inertia = r['baseline']['identifiability']['inertia']
+    assert not inertia['identifiable'] and inertia['relative_standard_error'] > \
+        calibration.RSE_MAX
+    assert 'inertia' not in r['baseline']['calibrated']
     assert [f['mechanism'] for f in r['findings']] == ['time_delay']
-    # the delay is what the inertia stood in for: with it in, the inertia is re-estimated
-    # again; the plant's values are within three of the standard errors reported (with θ's
-    # rows counted as correlated as its floor is, the Coulomb level's error is 0.004 N m,
-    # not 0.0001, which excluded the plant's by 39 of them)
-    assert held['inertia']['released_with'] == 'time_delay'
+    # the plant's values are within three of the standard errors reported (with θ's rows
+    # counted as correlated, the Coulomb level's error is 0.004 N m, not 0.0001, which
+    # excluded the plant's by 39 of them)
     plant = tp.moved_parameters(0)
     for entry in r['parameter_changes'] + r['re_estimated_unchanged']:
         if entry['parameter'] in ('inertia', 'coulomb_friction', 'viscous_damping'):

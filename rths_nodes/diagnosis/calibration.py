@@ -6,9 +6,10 @@ under `calibrate` are always re-estimated.  The others are re-estimated when the
 data determine them: from the Jacobian J of the normalised residual with respect to the
 relative parameter change x_i = p_i/|p_i,0| at the nominal, the covariance
 
-    C = s²·τ̄·(JᵀJ)⁻¹,   s² = 1,   τ̄ = n / Σ_s n_s/τ_int,s
+    C = s²·A⁻¹(Jᵀ diag(τ) J)A⁻¹,   A = JᵀJ,   s² = 1
 
-(noise at the floor has unit variance in these units; τ̄ counts correlated samples once) gives
+(noise at the floor has unit variance in these units; τ, each row's series τ_int, counts
+correlated samples once: a fixed carriage's quantised θ, τ_int ~ 10³, determines little) gives
 the relative standard error RSE_i = √C_ii the parameter would have if the model fitted to the
 floor.  (The standard errors reported after the fit use s² = max(1, RSS/(n − p)) at the fitted
 point instead; at the nominal, before re-estimation, the RSS is the very misfit that the
@@ -157,10 +158,11 @@ def covariance(J: np.ndarray, r: np.ndarray | None, tau: float | np.ndarray) -> 
     return s2 * inv @ (J.T @ (tau[:, None] * J)) @ inv
 
 
-def select(J: np.ndarray, r: np.ndarray, names: list[str], tau: float,
+def select(J: np.ndarray, r: np.ndarray, names: list[str], tau: float | np.ndarray,
            forced: list[str]) -> Identifiability:
     """Drop the parameters the data do not determine (see the module text).  J's columns are
-    the derivatives with respect to the relative changes of `names`."""
+    the derivatives with respect to the relative changes of `names`; `tau` the rows' τ_int
+    (one for all, or one per row: covariance)."""
     with np.errstate(invalid='ignore'):     # a diverged column: inf or beyond JᵀJ's range
         finite = np.all(np.isfinite(J), axis=0) & (np.max(np.abs(J), axis=0) < DIVERGED)
     active = [i for i, n in enumerate(names)

@@ -724,12 +724,10 @@ def _residual_function(family, split: Split, nominal: dict, mechanisms: dict, fr
     return residual
 
 
-def _mean_tau(split: Split) -> float:
-    """τ̄ = n / n_eff over the estimation series."""
-    n = sum(len(ds) for ds in split.estimation for _ in ds.measured)
-    n_eff = sum(len(ds) / split.tau[(ds.name, o)] for ds in split.estimation
-                for o in ds.measured)
-    return n / n_eff
+def _row_tau(split: Split) -> np.ndarray:
+    """Each row's τ_int, in the order _stack puts the estimation residuals."""
+    return np.concatenate([np.full(len(ds), split.tau[(ds.name, o)])
+                           for ds in split.estimation for o in ds.measured])
 
 
 def identify(family, split: Split, nominal: dict, mechanisms: dict
@@ -744,7 +742,7 @@ def identify(family, split: Split, nominal: dict, mechanisms: dict
     residual = _residual_function(family, split, nominal, mechanisms, free)
     x0 = _pack(nominal, mechanisms, free)
     J, r0 = calibration.jacobian(residual, x0, 1e-3 * np.maximum(np.abs(x0), 1.0))
-    return calibration.select(J, r0, names, _mean_tau(split), list(family.calibrate))
+    return calibration.select(J, r0, names, _row_tau(split), list(family.calibrate))
 
 
 def standard_errors(family, split: Split, fit_: Fit) -> dict:
@@ -762,9 +760,7 @@ def standard_errors(family, split: Split, fit_: Fit) -> dict:
     residual = _residual_function(family, split, fit_.nominal, fit_.mechanisms, free)
     x0 = _pack(fit_.nominal, fit_.mechanisms, free)
     J, r0 = calibration.jacobian(residual, x0, 1e-3 * np.maximum(np.abs(x0), 1.0))
-    tau = np.concatenate([np.full(len(ds), split.tau[(ds.name, o)])    # r0's row order
-                          for ds in split.estimation for o in ds.measured])
-    C = calibration.covariance(J, r0, tau)
+    C = calibration.covariance(J, r0, _row_tau(split))
     return {f[1]: float(np.sqrt(max(C[i, i], 0.0)) * f[2])
             for i, f in enumerate(free) if f[0] is None}
 
