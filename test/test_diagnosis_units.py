@@ -13,7 +13,7 @@ from rths_nodes.diagnosis import locate
 from rths_nodes.diagnosis.concealed import Case, MAGNITUDES, write_case
 from rths_nodes.diagnosis.families import load_model
 from rths_nodes.diagnosis.families.actuator import (mechanism_vector, simulate_augmented,
-                                                    start_state)
+                                                    start_state, load_cell_start)
 from rths_nodes.diagnosis.selection import _pattern_search, held_out_test
 from rths_nodes.motor_model import MotorCableParams, simulate
 
@@ -320,6 +320,28 @@ def test_a_parameter_whose_model_output_is_not_finite_is_not_re_estimated():
     assert chosen.chosen == ['a']
     assert 'no finite output' in chosen.table['b']['why']
     assert 'no finite output' in chosen.table['c']['why']
+
+
+def test_load_cell_start_weighs_the_encoder_against_the_load_cell():
+    """f_out = k·r·θ(0) + 0.5 N noise over 641 samples of a plant at rest (k·r = 38 kN/rad):
+    the load cell alone places θ(0) to 0.5 µrad.  A quantised encoder's line (a count, 6 µrad,
+    variance step²/12) gives way to it but stays within half a count; a fine one (2 µrad white
+    noise over 641 samples, 0.08 µrad) is hardly moved."""
+    kr, truth, step = 38216.0, 5.9042e-3, 2 * np.pi / 2 ** 20
+    rng = np.random.default_rng(11)
+    f = kr * truth + 0.5 * rng.standard_normal(641)
+
+    def simulate_start(theta0):
+        return np.full(641, kr * theta0)
+    coarse = step * np.round(truth / step)
+    placed = load_cell_start(f, simulate_start, coarse, step ** 2 / 12, step)
+    assert abs(placed - truth) < 0.1 * step < abs(coarse - truth)
+    # a load cell that disagrees by more than a count is held to the encoder's count
+    far = load_cell_start(f + 3 * kr * step, simulate_start, coarse, step ** 2 / 12, step)
+    assert far == pytest.approx(coarse + 0.5 * step, rel=1e-12)
+    fine = truth + 1e-6
+    moved = load_cell_start(f, simulate_start, fine, (2e-6) ** 2 / 641, 0.0)
+    assert abs(moved - fine) < 0.05 * 1e-6
 
 
 def test_start_state_of_a_resting_plant_averages_the_rest_and_follows_a_moving_one():

@@ -62,6 +62,7 @@ from scipy.signal import savgol_filter
 
 from rths_nodes.bench_io import read_bench_recording
 from rths_nodes.diagnosis.families import Dataset, ModelFamily, Prediction
+from rths_nodes.diagnosis.locate import quantisation_step
 from rths_nodes.diagnosis.mechanisms import ParameterSpec
 from rths_nodes.actuator_mechanisms import (KAPPA, MAX_SUBSTEPS, PARAMS, mechanism_vector,
                                             smooth_friction_rate, substeps_from_rate)
@@ -84,14 +85,15 @@ START_WINDOWS = (21, 41, 81, 161, 321, 641)   # [samples] line fits to the recor
 START_SPREAD = 1.3      # a longer line is kept while its residual stays this near the first's
 
 
-def start_state(theta: np.ndarray, dt: float) -> tuple[float, float]:
+def start_line(theta: np.ndarray, dt: float) -> tuple[float, float, int, float]:
     """θ [rad] and θ̇ [rad/s] at the record's first sample: a straight line through its start,
     over the longest of START_WINDOWS whose residual RMS is within START_SPREAD of the
     21-sample line's (the noise): a plant at rest (sticking, or before the excitation) is
     placed to the mean of many samples, not of 21.  A start error that friction holds on to
     never decays (a sticking plant has a continuum of rest positions), and 21 samples of
-    2 µrad noise leave ±0.9 µrad, which a fit then buys back with a term of the library."""
-    best, first = None, None
+    2 µrad noise leave ±0.9 µrad, which a fit then buys back with a term of the library.
+    Also returns the samples the line spans and its residual RMS [rad]."""
+    best, first, samples, spread = None, None, 1, 0.0
     for w in START_WINDOWS:
         if w > theta.size:
             break
@@ -102,10 +104,41 @@ def start_state(theta: np.ndarray, dt: float) -> tuple[float, float]:
             first = rms
         elif rms > START_SPREAD * first:
             break
-        best = coef
+        best, samples, spread = coef, w, rms
     if best is None:
-        return float(theta[0]), 0.0
-    return float(best[1]), float(best[0])
+        return float(theta[0]), 0.0, 1, 0.0
+    return float(best[1]), float(best[0]), samples, spread
+
+
+def start_state(theta: np.ndarray, dt: float) -> tuple[float, float]:
+    """θ [rad] and θ̇ [rad/s] at the record's first sample from θ alone (start_line)."""
+    return start_line(theta, dt)[:2]
+
+
+def load_cell_start(f_out: np.ndarray, simulate_start, theta0: float, variance: float,
+                    step: float) -> float:
+    """θ(0) [rad] placed by the load cell as well as by the encoder.  An encoder places a
+    plant at rest only within one count (`step` [rad], 6 µrad for 2²⁰ counts), and friction
+    keeps that error: k·r·6 µrad is 0.2 N of f_out for the whole record, which a fit buys back
+    with an `offset`.  The load cell's first samples see the start too: one Gauss–Newton
+    step on them, f(θ0 + δ) ≈ f(θ0) + s·δ with s from simulate_start (θ0 ↦ f_out over those
+    samples, the model as it stands), and δ weighted against the encoder's `variance`
+    [rad²] by its own, then kept within half a count when θ is quantised."""
+    f0 = simulate_start(theta0)
+    h = max(step, np.sqrt(variance), 1e-9)
+    with np.errstate(invalid='ignore', over='ignore'):   # a fit's trial may diverge
+        s = (simulate_start(theta0 + h) - f0) / h
+        gain = float(s @ s)
+    if not np.isfinite(gain) or gain <= 0.0 or s.size < 3:
+        return theta0
+    r = f_out[:s.size] - f0
+    delta = float(s @ r) / gain
+    rest = r - s * delta
+    variance_f = float(rest @ rest) / (s.size - 1) / gain
+    delta *= variance / (variance + variance_f)
+    if step > 0:
+        delta = float(np.clip(delta, -0.5 * step, 0.5 * step))
+    return theta0 + delta
 
 
 class ActuatorFamily(ModelFamily):
@@ -187,21 +220,14 @@ class ActuatorFamily(ModelFamily):
         inputs = {'tau_in': rec.tau_in.copy(), 'z': np.ascontiguousarray(z),
                   'z_dot': np.ascontiguousarray(z_dot)}
         info = {'moving_carriage': bool(rec.z is not None and np.ptp(rec.z) > 1e-4),
-                'theta_recorded': rec.theta is not None}
+                'theta_recorded': rec.theta is not None,
+                'theta_step': quantisation_step(rec.theta) if rec.theta is not None else 0.0}
         return Dataset(str(path), rec.t.copy(), dt, measured, inputs, info)
 
     def simulate(self, ds: Dataset, nominal, mechanisms) -> Prediction:
         params = MotorCableParams(**{k: nominal[k] for k in MOTOR_KEYS})
         tau = np.ascontiguousarray(ds.inputs['tau_in'])
         z = ds.inputs['z']
-        theta_dot0 = 0.0
-        if 'tau_fine' in ds.inputs and 'theta' in ds.measured:   # the rig's recorded state
-            theta0 = float(ds.measured['theta'][0])
-            theta_dot0 = float(ds.inputs['theta_dot'][0])
-        elif 'theta' in ds.measured:     # start where the encoder says
-            theta0, theta_dot0 = start_state(ds.measured['theta'], ds.dt)
-        else:
-            theta0 = params.equilibrium_angle(float(ds.measured['f_out'][0]), float(z[0]))
         p, m = params.as_array(), mechanism_vector(mechanisms)
         substeps = self.substeps
         if substeps == 'auto':
@@ -209,6 +235,22 @@ class ActuatorFamily(ModelFamily):
             speed = float(np.max(np.abs(ds.inputs['z_dot']))) / params.pulley_radius + 0.01
             substeps = substeps_from_rate(smooth_friction_rate(p, m, speed), ds.dt,
                                           EVENT_SUBSTEPS)
+        theta_dot0 = 0.0
+        if 'tau_fine' in ds.inputs and 'theta' in ds.measured:   # the rig's recorded state
+            theta0 = float(ds.measured['theta'][0])
+            theta_dot0 = float(ds.inputs['theta_dot'][0])
+        elif 'theta' in ds.measured:     # start where the encoder and the load cell say
+            theta0, theta_dot0, samples, spread = start_line(ds.measured['theta'], ds.dt)
+            step = ds.info.get('theta_step', 0.0)
+            start = slice(0, samples)
+
+            def simulate_start(th0):
+                return simulate_augmented(tau[start], z[start], ds.inputs['z_dot'][start],
+                                          ds.dt, substeps, p, m, th0, theta_dot0, True)[2]
+            theta0 = load_cell_start(ds.measured['f_out'], simulate_start, theta0,
+                                     spread ** 2 / samples + step ** 2 / 12.0, step)
+        else:
+            theta0 = params.equilibrium_angle(float(ds.measured['f_out'][0]), float(z[0]))
         if 'tau_fine' in ds.inputs:       # a rig recording: one plant substep per controller
             every = ds.info['substeps_recorded']          # substep, as the actuator ran it
             theta, theta_dot, f_out, stretch = (
