@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 from rths_nodes.diagnosis import calibration, locate
-from rths_nodes.diagnosis.families import load_model
+from rths_nodes.diagnosis.families import actuator as actuator_family, load_model
 from rths_nodes.diagnosis.mechanisms import ParameterSpec
 from rths_nodes.diagnosis.selection import diagnose
 from rths_nodes.validation import truth_plant as tp
@@ -93,11 +93,39 @@ def test_strong_coulomb_step_gets_no_term_that_follows_the_encoder(tmp_path):
     r = _report(tmp_path, 'coulomb', {'coulomb_friction': {'delta_tau_c': 0.3}})
     theta = next(v for k, v in r['noise_floor'].items() if k.endswith(':theta'))
     assert theta['method'].startswith('quantisation') and theta['tau_int'] > 20
-    names = [f['mechanism'] for f in r['findings']]
-    assert not set(names) & {'cable_viscoelastic', 'stribeck_friction', 'time_delay'}, names
-    assert len(names) <= 1
-    assert 'coulomb_friction' in [c['parameter'] for c in r['parameter_changes']]
-    assert r['verdict'] in ('adequate', 'missing_physics')
+    # no term at all: neither one that follows the encoder's error nor the `offset` that
+    # bought back a start placed only to within a count (0.049 N before the load cell
+    # placed it too); the step is the Coulomb level's change, the plant's total recovered
+    assert [f['mechanism'] for f in r['findings']] == []
+    change = {c['parameter']: c for c in r['parameter_changes']}['coulomb_friction']
+    total = tp.moved_parameters(0)['coulomb_friction'] + 0.3
+    assert change['estimate'] == pytest.approx(total, rel=0.05)
+    assert r['verdict'] == 'adequate'
+
+
+def test_load_cell_places_a_sticking_start_within_a_tenth_of_a_count(tmp_path):
+    """The plant sticks for the record's first 3 s; the encoder reads one count there, a third
+    of a count from the true θ(0).  With the load cell's first samples as well, the model
+    starts within a tenth of a count, with the plant's own parameters."""
+    hidden = {'coulomb_friction': {'delta_tau_c': 0.3}}
+    plant = tp.case_plant(hidden, 0)
+    run = tp.BenchRun(seed=0)
+    tau, amp, freq, phase, start = tp.excitation(run)
+    theta = tp.simulate(tau, tp.DT, tp.substeps_for(plant, tp.DT, 0.05), plant.vector(), amp,
+                        freq, phase, 0.0, 0.0)[0]
+    family = load_model(ACTUATOR)
+    ds = family.load(tp.write('coulomb', plant, run, str(tmp_path)))
+    assert ds.info['theta_step'] == pytest.approx(STEP, rel=1e-6)
+    encoder_only = actuator_family.start_state(ds.measured['theta'], ds.dt)[0]
+    assert abs(encoder_only - theta[start]) > 0.25 * STEP
+    placed = []
+    original = actuator_family.load_cell_start
+    try:
+        actuator_family.load_cell_start = lambda *a: placed.append(original(*a)) or placed[-1]
+        family.simulate(ds, plant.params, hidden)
+    finally:
+        actuator_family.load_cell_start = original
+    assert abs(placed[0] - theta[start]) < 0.1 * STEP
 
 
 def test_delay_is_named_not_taken_for_ten_times_the_inertia(tmp_path):
@@ -120,4 +148,17 @@ def test_delay_is_named_not_taken_for_ten_times_the_inertia(tmp_path):
     delay = r['findings'][0]['parameters']['delay']['value']
     assert delay == pytest.approx(0.01, rel=0.15)
     assert r['verdict'] == 'missing_physics'
+    assert max(r['final']['residual_over_floor'].values()) < 1.1
+
+
+def test_maxwell_arm_is_screened_from_the_model_values_of_a_moderately_moved_level(tmp_path):
+    """The calibration puts the Coulomb level 26 % above the model file's and so takes part
+    of the arm's force; screened with it held there the arm lost to the baseline, and a
+    stiffness hardening was taken first, the arm after it.  Screened from the file's τ_c too
+    (moved by more than 10 %), the arm alone is named, near the plant's 80 kN/m and 0.5 s."""
+    r = _report(tmp_path, 'arm', {'cable_viscoelastic': {'k2': 8.0e4, 'tau_v': 0.5}})
+    assert [f['mechanism'] for f in r['findings']] == ['cable_viscoelastic']
+    arm = r['findings'][0]['parameters']
+    assert arm['k2']['value'] == pytest.approx(8.0e4, rel=0.1)
+    assert arm['tau_v']['value'] == pytest.approx(0.5, rel=0.1)
     assert max(r['final']['residual_over_floor'].values()) < 1.1

@@ -11,9 +11,9 @@
        the current model (bounded least squares on the residual normalised by the noise floor,
        all earlier terms and the calibrated nominal re-fitted with it; screened with the
        nominal held where the calibration left it and, when the calibration moved a parameter
-       by more than ABSORBED_MOVE, also with those parameters where the model file gives
-       them, since a distorted calibration can hide the term it absorbed).  The best by the
-       Bayesian information criterion with the effective sample count,
+       by more than ABSORBED_MOVE (or 10 %), also with those parameters where the model file
+       gives them, since a distorted calibration can hide the term it absorbed).  The best by
+       the Bayesian information criterion with the effective sample count,
            ΔBIC = Σ_s n_eff,s·ln(RSS_s,before / RSS_s,after) − k·ln Σ_s n_eff,s,
        n_eff,s = n_s / τ_int,s per series s (dataset, output): a series whose floor is
        correlated counts for fewer independent samples without discounting the others,
@@ -61,6 +61,11 @@ JOINT_REFITS = 2        # screened candidates re-fitted with the nominal paramet
 FIT_NFEV = 60           # model evaluations of a least-squares fit
 SCREEN_NFEV = 24        # ... of a screening fit (nominal held): enough to rank candidates
 ABSORBED_MOVE = 0.3     # a calibration that moved a parameter this much may hide a mechanism
+# candidates are screened from the model file's values of the parameters the calibration
+# moved by more than each of these, too: a Coulomb level 26 % up took part of a Maxwell arm's
+# force (the arm, screened with it held there, lost to the baseline), while with b moved 89 %
+# and τ_c 12 % a stiffness hardening showed only with b put back alone
+GIVEN_MOVES = (ABSORBED_MOVE, 0.1)
 CALIBRATION_RESTARTS = 2
 
 
@@ -522,24 +527,29 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
         # calibration may have absorbed the missing term into distorted parameters (a delay
         # taken for ten times the inertia), and then only the given values let it show
         # (the best few of each screen are re-fitted: held at the given values, a term cannot
-        # beat the calibration, and only the re-fit shows what it is worth)
-        given = _given_nominal(family, split, current)
-        from_given = {}
+        # beat the calibration, and only the re-fit shows what it is worth); which parameters
+        # took the term's part is not known, so each of GIVEN_MOVES gives a start
+        givens = []
+        for move in GIVEN_MOVES:
+            given = _given_nominal(family, split, current, move)
+            if given is not None and all(given.nominal != g.nominal for g in givens):
+                givens.append(given)
+        from_given = [{} for _ in givens]
         for m in remaining:
             if set(LIBRARY[m].requires) <= present:
                 _try_candidate(family, split, current, m, rss_current, n_eff, cand, True)
-                if given is not None:
-                    _try_candidate(family, split, given, m, rss_current, n_eff, from_given,
-                                   True)
+                for given, screen in zip(givens, from_given):
+                    _try_candidate(family, split, given, m, rss_current, n_eff, screen, True)
+        screens = [cand, *from_given]
         if split.nominal_specs:
-            for screen in (cand, from_given):
+            for screen in screens:
                 for m in _best(screen, JOINT_REFITS):
                     _try_candidate(family, split, current, m, rss_current, n_eff, screen,
                                    False, seed=screen[m][1])
-        # each term's fits from the two screens, the better first (by ΔBIC): when the better
-        # one does not hold on the held-out data, the other is tried
-        fits = {m: sorted([c[m] for c in (cand, from_given) if m in c], key=lambda f: -f[0])
-                for m in set(cand) | set(from_given)}
+        # each term's fits from the screens, the better first (by ΔBIC): when the better
+        # one does not hold on the held-out data, the next is tried
+        fits = {m: sorted([c[m] for c in screens if m in c], key=lambda f: -f[0])
+                for m in set().union(*screens)}
         cand = {m: f[0] for m, f in fits.items()}
         if not cand:
             break
@@ -880,14 +890,15 @@ def _at_bounds(family, split: Split, m: str, fit_: Fit) -> list[str]:
                    if side != s.resolution)]
 
 
-def _given_nominal(family, split: Split, current: Fit) -> Fit | None:
-    """`current` with the re-estimated nominal parameters that moved by more than
-    ABSORBED_MOVE (relative) back at the model file's values, the others where the
-    calibration put them (a stiffness a few per cent off would swamp θ); None when none moved
-    that far (a parameter error of a few per cent absorbs no mechanism)."""
+def _given_nominal(family, split: Split, current: Fit, move: float = ABSORBED_MOVE
+                   ) -> Fit | None:
+    """`current` with the re-estimated nominal parameters that moved by more than `move`
+    (relative) back at the model file's values, the others where the calibration put them
+    (a stiffness a few per cent off would swamp θ); None when none moved that far (a
+    parameter error of a few per cent absorbs no mechanism)."""
     reset = {s.name: family.nominal[s.name] for s in split.nominal_specs
              if abs(current.nominal[s.name] - family.nominal[s.name]) >
-             ABSORBED_MOVE * abs(family.nominal[s.name])}
+             move * abs(family.nominal[s.name])}
     if not reset:
         return None
     return Fit(dict(current.nominal, **reset), current.mechanisms, math.inf, current.n)
