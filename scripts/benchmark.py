@@ -14,7 +14,9 @@
 For each: real-time factor (lab time / wall time of the stepping), per-step wall time
 p50/p99, and MoorDyn's cost per exchange; the engine's step 0 (MoorDyn's initial static
 solve, numba's cached-code load) is listed apart.  Targets on an idle 2-core machine:
-separate >= 2x (>= 1x on a busy one), composed >= 20x, engine >= 50x.  Then the graphs in
+separate >= 2x (>= 1x on a busy one), composed >= 20x, engine >= 150x (issue 13; >= 50x with
+the radiation memory on, issue 11), and recording to MCAP costing <= 25 % of the engine's
+speed.  Then the graphs in
 real-time mode: overruns of the 2 ms slots, p99 and longest step, and the host latency the
 rate transition measured; six processes also under SCHED_FIFO (--rt-priority 10) where that
 is permitted; and, in the same run, a bare Python loop paced like the clock with 0.2 ms of
@@ -185,7 +187,7 @@ def main():
     paced = []
     with tempfile.TemporaryDirectory() as workdir:
         engine_row(0.1, False, workdir)    # compiles numba's cache if a change emptied it
-        rows.append(('engine (no recording)', 50, engine_row(args.duration, False, workdir)))
+        rows.append(('engine (no recording)', 150, engine_row(args.duration, False, workdir)))
         rows.append(('engine (MCAP)', 0, engine_row(args.duration, True, workdir)))
         rows.append(('engine, constant radiation', 0,
                      engine_row(args.duration, False, workdir, CONSTANT)))
@@ -232,6 +234,9 @@ def main():
               f'{r["moordyn"]:16.1f} {r["start"]:10.1f}')
     print('RTF = lab time / wall time of the stepping (engine: sum of step times; graph: the '
           "clock's wall time from releasing step 0 to the end); p50/p99: wall time per step.")
+    bare, recorded = rows[0][2]['rtf'], rows[1][2]['rtf']
+    print(f'recording costs {100 * (1 - recorded / bare):.0f} % of the engine\'s speed '
+          '(target <= 25 %, issue 13)')
     print('body per control step: ' + ', '.join(f'{name} {us:.1f} us'
                                                  for name, us in costs.items()))
     if paced:
