@@ -8,7 +8,10 @@ out.  Prints the wall time of `diagnose` (numba compilation excluded: warmed up 
 (rths_nodes/validation/truth_plant.py: parameters moved ±15 %, quantising encoder, settled
 pretension, so three 5 s periods without the ramp).
 
-Last run (commit 13395e1, session 11, idle 2-core machine): 33.9 s, verdict missing_physics,
+Last run (session 15, idle 2-core machine, with the screens from both GIVEN_MOVES): 43.7 s,
+findings ['cable_damping']; `--generator independent`: 22.9 s, the same (48.6 s and 21.0 s
+at 2e6f9c8 in the same session).
+Commit 13395e1 (session 11): 33.9 s, verdict missing_physics,
 findings ['cable_damping']; `--generator independent`: 35.8 s, the same findings (commit
 24fc9c5, before BLAS was held to one thread and the Jacobian columns ran in threads: 49.4 s).
 Earlier (commit 6ae98cf, session 6): 34.4 s wall, verdict
