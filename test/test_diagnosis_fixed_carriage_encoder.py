@@ -17,7 +17,10 @@ model value; `time_delay` 10.8 ms named, no other term.  Session 14: which param
 re-estimated is decided with each series' own τ_int too, and the fixed carriage's θ then
 leaves the inertia undetermined (relative standard error 29 % > 10 %): it is not
 re-estimated; `time_delay` 10.8 ms, τ_c 0.439 ± 0.004 N m against the plant's 0.434, b
-11.7 ± 56 against 18.8 (the delay and b share the low-frequency phase).
+11.7 ± 56 against 18.8 (the delay and b share the low-frequency phase).  Session 15: θ(0) is
+placed by the load cell too (0.334 → 0.011 counts from the plant's), and the Coulomb step's
+offset is gone: no finding, `adequate`; the Maxwell arm, screened from the model file's τ_c as
+well (calibrated 26 % up), is named alone.
 """
 from __future__ import annotations
 
