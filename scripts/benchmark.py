@@ -234,7 +234,8 @@ def main():
               f'{r["moordyn"]:16.1f} {r["start"]:10.1f}')
     print('RTF = lab time / wall time of the stepping (engine: sum of step times; graph: the '
           "clock's wall time from releasing step 0 to the end); p50/p99: wall time per step.")
-    bare, recorded = rows[0][2]['rtf'], rows[1][2]['rtf']
+    rtf = {name: r['rtf'] for name, _, r in rows if r is not None}
+    bare, recorded = rtf['engine (no recording)'], rtf['engine (MCAP)']
     print(f'recording costs {100 * (1 - recorded / bare):.0f} % of the engine\'s speed '
           '(target <= 25 %, issue 13)')
     print('body per control step: ' + ', '.join(f'{name} {us:.1f} us'

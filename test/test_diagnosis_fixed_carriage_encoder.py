@@ -119,7 +119,7 @@ def test_load_cell_places_a_sticking_start_within_a_tenth_of_a_count(tmp_path):
     family = load_model(ACTUATOR)
     ds = family.load(tp.write('coulomb', plant, run, str(tmp_path)))
     assert ds.info['theta_step'] == pytest.approx(STEP, rel=1e-6)
-    encoder_only = actuator_family.start_state(ds.measured['theta'], ds.dt)[0]
+    encoder_only = actuator_family.start_line(ds.measured['theta'], ds.dt)[0]
     assert abs(encoder_only - theta[start]) > 0.25 * STEP
     placed = []
     original = actuator_family.load_cell_start

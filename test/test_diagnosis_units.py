@@ -13,7 +13,7 @@ from rths_nodes.diagnosis import locate
 from rths_nodes.diagnosis.concealed import Case, MAGNITUDES, write_case
 from rths_nodes.diagnosis.families import load_model
 from rths_nodes.diagnosis.families.actuator import (mechanism_vector, simulate_augmented,
-                                                    start_state, load_cell_start)
+                                                    start_line, load_cell_start)
 from rths_nodes.diagnosis.selection import _pattern_search, held_out_test
 from rths_nodes.motor_model import MotorCableParams, simulate
 
@@ -344,7 +344,7 @@ def test_load_cell_start_weighs_the_encoder_against_the_load_cell():
     assert abs(moved - fine) < 0.05 * 1e-6
 
 
-def test_start_state_of_a_resting_plant_averages_the_rest_and_follows_a_moving_one():
+def test_start_line_of_a_resting_plant_averages_the_rest_and_follows_a_moving_one():
     """A plant at rest for 0.4 s (2 µrad noise) is placed from hundreds of samples: over 200
     seeds the RMS start error is below half of the 21-sample line's; a plant that accelerates
     from the first sample keeps the 21-sample line (a longer one would bend off)."""
@@ -356,9 +356,9 @@ def test_start_state_of_a_resting_plant_averages_the_rest_and_follows_a_moving_o
     err, short = [], []
     for _ in range(200):
         y = rest + 2e-6 * rng.standard_normal(n)
-        err.append(start_state(y, dt)[0])
+        err.append(start_line(y, dt)[0])
         short.append(np.polyfit(t[:21], y[:21], 1)[1])
     assert np.sqrt(np.mean(np.square(err))) < 0.5 * np.sqrt(np.mean(np.square(short)))
     y = moving + 2e-6 * rng.standard_normal(n)
     slope, icpt = np.polyfit(t[:21], y[:21], 1)
-    assert start_state(y, dt) == pytest.approx((icpt, slope), rel=1e-9, abs=1e-12)
+    assert start_line(y, dt)[:2] == pytest.approx((icpt, slope), rel=1e-9, abs=1e-12)

@@ -110,11 +110,6 @@ def start_line(theta: np.ndarray, dt: float) -> tuple[float, float, int, float]:
     return float(best[1]), float(best[0]), samples, spread
 
 
-def start_state(theta: np.ndarray, dt: float) -> tuple[float, float]:
-    """θ [rad] and θ̇ [rad/s] at the record's first sample from θ alone (start_line)."""
-    return start_line(theta, dt)[:2]
-
-
 def load_cell_start(f_out: np.ndarray, simulate_start, theta0: float, variance: float,
                     step: float) -> float:
     """θ(0) [rad] placed by the load cell as well as by the encoder.  An encoder places a
