@@ -14,6 +14,7 @@ Each mechanism has named parameters, as written in a model YAML under
     cable_damping       coefficient [N s/m]   f_line += c·ė, e = z + r·θ
     cable_viscoelastic  k2 [N/m], tau_v [s]   Maxwell arm k2·(e − e_v), ė_v = (e − e_v)/τ_v
     slack               length [m]            tension-only line, no force while e <= δ
+                                              or while its damping would make it push
     stiffness_hardening k3 [N/m³]             f_line += k3·e³
     time_delay          delay [s]             τ_in(t − d)
     input_saturation    tau_max [N m]         τ_in clipped at ±τ_max
@@ -72,6 +73,17 @@ POSITIVE = {('stribeck_friction', 'v_s'), ('cable_viscoelastic', 'tau_v'),
             ('input_saturation', 'tau_max'), ('presliding_friction', 'stiffness'),
             ('regularised_friction', 'speed')}
 KAPPA = 0.2             # largest |pole|·h of a substep with an explicitly held force [rad]
+# largest |pole|·h of the taut line while a moving carriage's z and ż are held at each
+# substep's midpoint: measured on the strong cable damping (c = 20 kN s/m, pole 6964 1/s),
+# the load cell then departs from a converged simulation by 0.04 of its noise RMS (0.57 at
+# the 4 substeps of the set-valued law, |pole|·h = 1.7)
+CARRIAGE_KAPPA = 0.5
+# largest Stribeck slope·h (`stribeck_rate`).  Measured on the strong Stribeck step (τ_s 0.5
+# N m, v_s 5 mrad/s, fixed carriage): at KAPPA (11 substeps) θ departs from a converged
+# simulation by 0.35 of the encoder's noise, and on the own generator (22 substeps) a fit
+# buys that back with a quadratic friction term the plant does not have; at 0.1 (22
+# substeps) by 0.07, and it does not
+STRIBECK_KAPPA = 0.1
 MAX_SUBSTEPS = 64
 SIGNED = {('offset', 'f0'), ('coulomb_friction', 'delta_tau_c'),
           ('viscous_friction', 'delta_b')}
@@ -100,29 +112,42 @@ def mechanism_vector(mechanisms: dict[str, dict]) -> np.ndarray:
     return m
 
 
-def substeps_from_rate(rate: float, dt: float, floor: int) -> int:
-    """Substeps per sample interval dt [s] so that rate·h ≤ KAPPA for the fastest rate
+def substeps_from_rate(rate: float, dt: float, floor: int, kappa: float = KAPPA) -> int:
+    """Substeps per sample interval dt [s] so that rate·h ≤ kappa for the fastest rate
     [1/s] a held force must follow; at least `floor`, at most MAX_SUBSTEPS."""
-    n = int(np.ceil(dt * rate / KAPPA)) if np.isfinite(rate) else MAX_SUBSTEPS
+    n = int(np.ceil(dt * rate / kappa)) if np.isfinite(rate) else MAX_SUBSTEPS
     return int(min(max(n, floor, 1), MAX_SUBSTEPS))
 
 
+def taut_line_rate(p: np.ndarray, m: np.ndarray) -> float:
+    """Fastest pole [1/s] of the taut line's linear part, I·s² + (b + Δb + r²c)·s + K_θ:
+    with the carriage held at each substep's midpoint, the substep must resolve it
+    (CARRIAGE_KAPPA)."""
+    r = p[5]
+    poles = np.roots([p[0], p[1] + m[3] + r * r * m[5], r * r * p[3] + r * p[4]])
+    return float(np.max(np.abs(poles)))
+
+
 def smooth_friction_rate(p: np.ndarray, m: np.ndarray, speed: float = 0.0) -> float:
-    """Fastest rate [1/s] of the speed-dependent friction on Eq. 3's drum: the bristle poles
-    of I·s² + (b + σ1)·s + (K_θ + σ0) and its relaxation rate σ0·|θ̇|/τ_c at the largest
-    speed [rad/s] expected, or the tanh slope τ_c/(ω_r·I), and the Stribeck drop's steepest
-    slope τ_s·√2·e^(−1/2)/(v_s·I) (at |θ̇| = v_s/√2: the level held over a substep must
-    follow it, or the break-away is smeared); 0 without them."""
+    """Fastest rate [1/s] of a smooth friction law on Eq. 3's drum: the bristle poles of
+    I·s² + (b + σ1)·s + (K_θ + σ0) and its relaxation rate σ0·|θ̇|/τ_c at the largest speed
+    [rad/s] expected, or the tanh slope τ_c/(ω_r·I); 0 without them."""
     inertia, b, r = p[0], p[1] + m[3], p[5]
     k = r * r * p[3] + r * p[4]
     level = max(p[2] + m[0] + m[1], 0.0)
-    stribeck = m[1] * np.sqrt(2.0) * np.exp(-0.5) / (m[2] * inertia) if m[1] > 0.0 else 0.0
     if m[14] > 0.0 and level > 0.0:
         poles = float(np.max(np.abs(np.roots([inertia, b + m[15], k + m[14]]))))
-        return max(poles, m[14] * abs(speed) / level, stribeck)
+        return max(poles, m[14] * abs(speed) / level)
     if m[16] > 0.0 and level > 0.0:
-        return max(level / (m[16] * inertia), stribeck)
-    return stribeck
+        return level / (m[16] * inertia)
+    return 0.0
+
+
+def stribeck_rate(p: np.ndarray, m: np.ndarray) -> float:
+    """The Stribeck drop's steepest slope on the drum, τ_s·√2·e^(−1/2)/(v_s·I) [1/s] (at
+    |θ̇| = v_s/√2): the level held over a substep must follow it (STRIBECK_KAPPA), or the
+    break-away is smeared; 0 without it."""
+    return m[1] * np.sqrt(2.0) * np.exp(-0.5) / (m[2] * p[0]) if m[1] > 0.0 else 0.0
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -183,35 +208,67 @@ def _linear_substep(theta, theta_dot, drive, z_line, table, row, level):
 @njit(cache=True, inline='always', error_model='numpy')
 def line_force(theta, theta_dot, e_v, z, z_dot, p, m):
     """True line force [N] (without the load cell's offset) for the augmented model."""
-    r, k = p[5], p[3]
+    r = p[5]
     e = z + r * theta - m[8]
-    if m[SLACK_ON] > 0.5 and e <= 0.0:
+    f = taut_force(e, e_v, z_dot + r * theta_dot, p, m)
+    if m[SLACK_ON] > 0.5 and (e <= 0.0 or f < 0.0):
         return 0.0
-    return k * e + m[5] * (z_dot + r * theta_dot) + m[6] * (e - e_v) + m[9] * e * e * e
+    return f
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def taut_force(e, e_v, e_dot, p, m):
+    """Force [N] of the line at stretch e [m] and stretch rate ė [m/s] while taut: the
+    cable's spring and damping, the Maxwell arm and the hardening."""
+    return p[3] * e + m[5] * e_dot + m[6] * (e - e_v) + m[9] * e * e * e
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def is_taut(e, e_v, e_dot, p, m):
+    """Whether the line pulls: always without slack; with it (a tension-only line), while
+    stretched and pulling, e > 0 and f_line > 0 (a damped line that unloads faster than its
+    spring can follow goes slack before its stretch reaches zero: it cannot push)."""
+    return m[SLACK_ON] < 0.5 or (e > 0.0 and taut_force(e, e_v, e_dot, p, m) > 0.0)
 
 
 @njit(cache=True, inline='always', error_model='numpy')
 def augmented_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, table, relax):
     """One substep of Eq. 3 with the mechanisms m; τ [N m] already delayed and saturated;
-    `table` and `relax` from `plant_tables`.  Returns θ, θ̇ and the Maxwell arm state e_v [m]."""
+    z [m] and ż [m/s] the carriage's at the substep's midpoint; `table` and `relax` from
+    `plant_tables`.  Returns θ, θ̇ and the Maxwell arm state e_v [m].
+
+    Second order in the substep for the terms held explicitly: the line stretch that the
+    Maxwell arm, the hardening and the slack test see is taken at the substep's midpoint
+    (θ + θ̇·h/2 with z there; θ at the start with z at the midpoint would be off by ż·h/2),
+    a speed-dependent level (Stribeck, quadratic) at the midpoint speed of a predictor
+    substep, and the Maxwell arm relaxes towards a stretch moving linearly over the
+    substep.  `scripts/bench_kernel.py --convergence` prints the orders measured."""
     r = p[5]
     delta = m[8]
-    e = z + r * theta - delta
-    level = p[2] + m[0] + m[4] * theta_dot * theta_dot
-    if m[1] > 0.0:
-        level += m[1] * np.exp(-(theta_dot / m[2]) ** 2)
-    if level < 0.0:
-        level = 0.0
+    e0 = z + r * theta - delta
+    e = e0 + 0.5 * r * theta_dot * m[SUBSTEP]
+    level = friction_level(theta_dot, p, m)
     if m[14] > 0.0 or m[16] > 0.0:
         return _smooth_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, table, relax, level)
-    if m[13] < 0.5 or e > 0.0:
+    if is_taut(e, e_v, z_dot + r * theta_dot, p, m):
         ext = r * m[6] * (e - e_v) + r * m[9] * e * e * e + r * m[5] * z_dot
-        theta, theta_dot = _linear_substep(theta, theta_dot, tau - ext, z - delta, table, TAUT,
-                                           level)
+        drive, z_line, row = tau - ext, z - delta, TAUT
     else:
-        theta, theta_dot = _linear_substep(theta, theta_dot, tau, 0.0, table, SLACK, level)
-    e_new = z + r * theta - delta
-    return theta, theta_dot, e_new + (e_v - e_new) * relax
+        drive, z_line, row = tau, 0.0, SLACK
+    if m[1] > 0.0 or m[4] > 0.0:
+        _, predicted = _linear_substep(theta, theta_dot, drive, z_line, table, row, level)
+        level = friction_level(0.5 * (theta_dot + predicted), p, m)
+    theta, theta_dot = _linear_substep(theta, theta_dot, drive, z_line, table, row, level)
+    return theta, theta_dot, maxwell_relax(e_v, e0, z + r * theta - delta, relax,
+                                           m[7] / m[SUBSTEP])
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def maxwell_relax(e_v, e_start, e_end, relax, tau_over_h):
+    """The Maxwell arm's state e_v [m] after a substep h over which the stretch moves
+    linearly from e_start to e_end [m]: exact for ė_v = (e − e_v)/τ_v, with
+    relax = exp(−h/τ_v) and tau_over_h = τ_v/h."""
+    return e_end + (e_v - e_start) * relax - (e_end - e_start) * (1.0 - relax) * tau_over_h
 
 
 @njit(cache=True, error_model='numpy')
@@ -223,8 +280,9 @@ def _smooth_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, table, relax, le
     r = p[5]
     delta = m[8]
     h = m[SUBSTEP]
-    e = z + r * theta - delta
-    taut = m[SLACK_ON] < 0.5 or e > 0.0
+    e0 = z + r * theta - delta
+    e = e0 + 0.5 * r * theta_dot * h
+    taut = is_taut(e, e_v, z_dot + r * theta_dot, p, m)
     row = TAUT if taut else SLACK
     drive = tau
     if taut:
@@ -240,8 +298,8 @@ def _smooth_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, table, relax, le
     if m[14] > 0.0:
         m[BRISTLE] = bristle_relax(m[BRISTLE], theta - start, level, m[14]) if level > 0.0 \
             else 0.0
-    e_new = z + r * theta - delta
-    return theta, theta_dot, e_new + (e_v - e_new) * relax
+    return theta, theta_dot, maxwell_relax(e_v, e0, z + r * theta - delta, relax,
+                                           m[7] / m[SUBSTEP])
 
 
 @njit(cache=True, inline='always', error_model='numpy')

@@ -7,13 +7,16 @@ import os
 import numpy as np
 import pytest
 import yaml
+from scipy.signal import savgol_filter
 
 from rths_nodes.cli import main as rths_main
 from rths_nodes.diagnosis import locate
-from rths_nodes.diagnosis.concealed import Case, MAGNITUDES, write_case
+from rths_nodes.diagnosis.concealed import DT, Case, MAGNITUDES, NOISE, excitation, write_case
 from rths_nodes.diagnosis.families import load_model
-from rths_nodes.diagnosis.families.actuator import (mechanism_vector, simulate_augmented,
-                                                    start_line, load_cell_start)
+from rths_nodes.diagnosis.families.actuator import (Z_WINDOWS, auto_substeps,
+                                                    carriage_track, mechanism_vector,
+                                                    simulate_augmented, start_line,
+                                                    load_cell_start)
 from rths_nodes.diagnosis.selection import _pattern_search, held_out_test
 from rths_nodes.motor_model import MotorCableParams, simulate
 
@@ -61,6 +64,66 @@ def test_slack_delays_tension_by_the_slack_length():
                                      mechanism_vector({'slack': {'length': 1e-3}}), 0.0)
     assert np.all(f[p.pulley_radius * th < 1e-3 - 1e-9] == 0.0)   # no tension while slack
     assert f[-1] > 200.0
+
+
+def test_a_slack_capable_damped_line_never_pushes():
+    """A tension-only line whose damping would push while it unloads fast (c·ė < −k·e) goes
+    slack: the load cell reads no negative force (a line without slack does push)."""
+    p = MotorCableParams()
+    t = np.arange(4000) * 1e-3
+    z = 0.02 * np.sin(2 * np.pi * 2.0 * t)
+    z_dot = np.gradient(z, 1e-3)
+    tau = np.full(t.size, 5.0)
+    damping = {'cable_damping': {'coefficient': 20000.0}}
+    th0 = p.equilibrium_angle(5.0 / p.pulley_radius, z[0])
+    pushing = simulate_augmented(tau, z, z_dot, 1e-3, 16, p.as_array(),
+                                 mechanism_vector(damping), th0, 0.0, True)[2]
+    slack = simulate_augmented(tau, z, z_dot, 1e-3, 16, p.as_array(),
+                               mechanism_vector({**damping, 'slack': {'length': 1e-7}}),
+                               th0, 0.0, True)[2]
+    assert pushing.min() < -100.0
+    assert slack.min() >= 0.0 and slack.max() > 40.0
+
+
+@pytest.mark.parametrize('mech, moving, theta_bound', [
+    # each was off by more than the bench's noise before (session 16, bench_kernel.py
+    # --convergence): θ 3.3 σ, θ 8.1 σ, f 0.57 σ, θ 0.89 σ
+    ('cable_viscoelastic', True, 0.2), ('stribeck_friction', False, 0.2),
+    ('cable_damping', True, 0.2), ('stiffness_hardening', True, 0.2)])
+def test_automatic_substeps_simulate_the_strong_mechanisms_to_a_fraction_of_the_noise(
+        mech, moving, theta_bound):
+    p = MotorCableParams()
+    tau, z = excitation(3, np.random.default_rng(7), moving)
+    z_dot = np.gradient(z, DT)
+    m = mechanism_vector({mech: MAGNITUDES[mech][1]})
+    theta0 = -z[0] / p.pulley_radius
+    n = auto_substeps(p.as_array(), m, DT, z_dot, moving)
+    got = simulate_augmented(tau, z, z_dot, DT, n, p.as_array(), m, theta0, 0.0, True)
+    ref = simulate_augmented(tau, z, z_dot, DT, 512, p.as_array(), m, theta0, 0.0, True)
+    assert np.sqrt(np.mean((got[2] - ref[2]) ** 2)) < 0.1 * NOISE['f_out']
+    assert np.sqrt(np.mean((got[0] - ref[0]) ** 2)) < theta_bound * NOISE['theta']
+
+
+@pytest.mark.parametrize('frequency', [0.6, 8.0])
+def test_carriage_velocity_from_the_longest_window_the_motion_allows(frequency):
+    """ż of a noisy carriage: a slow motion gets a long window and a far less noisy ż than
+    the shortest window gives; a fast one keeps a short window (a long one would bend it)."""
+    t = np.arange(15000) * 1e-3
+    w = 2 * np.pi * frequency
+    z_true, z_dot_true = 0.02 * np.sin(w * t), 0.02 * w * np.cos(w * t)
+    z = z_true + 2e-6 * np.random.default_rng(3).standard_normal(t.size)
+    _, z_dot, window = carriage_track(z, 1e-3)
+    inner = slice(1000, -1000)
+
+    def error(v):
+        return np.sqrt(np.mean((v - z_dot_true)[inner] ** 2))
+    shortest = savgol_filter(z, Z_WINDOWS[0], 3, deriv=1, delta=1e-3)
+    if frequency < 1.0:
+        assert window >= 161
+        assert error(z_dot) < 0.25 * error(shortest)
+    else:
+        assert window <= 81
+        assert error(z_dot) <= error(shortest) * 1.01
 
 
 def test_detect_period_and_noise_floor():

@@ -1,9 +1,9 @@
 """Truth-plant generator: bench recordings of Eq. 3 with hidden mechanisms.
 
 The truth plant is the actuator family's augmented kernel (`families.actuator`) run with
-TRUTH_SUBSTEPS = 8 substeps per sample, from Table-1 parameters plus the hidden mechanisms:
-twice the diagnosis's four for the set-valued law (for a speed-dependent friction law it
-takes more, `substeps_from_rate`).  The
+TRUTH_SUBSTEPS = 8 substeps per sample, from Table-1 parameters plus the hidden mechanisms,
+or twice the diagnosis's `auto_substeps` when that is more (a speed-dependent friction law,
+strong cable damping on a moving carriage).  The
 recording is what the bench would give: a torque command (a 3 s ramp-in from zero tension to
 the operating torque, then `periods` periods of a 0.2–1.2 Hz multisine spanning 24–28 N m, the
 paper's test), the carriage fixed (z = 0) or moving (a periodic 0.2/0.4/0.6 Hz multisine of
@@ -31,7 +31,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rths_nodes.bench_io import BenchRecording, write_bench_recording_csv
-from rths_nodes.diagnosis.families.actuator import mechanism_vector, simulate_augmented
+from rths_nodes.diagnosis.families.actuator import (auto_substeps, mechanism_vector,
+                                                    simulate_augmented)
 from rths_nodes.diagnosis.selection import HELD_OUT_ALPHA, MAX_BLOCKS
 from rths_nodes.motor_model import MotorCableParams
 from rths_nodes.sysid.bench import smoothstep
@@ -151,8 +152,9 @@ def generate(case: Case, params: MotorCableParams | None = None) -> BenchRecordi
     z_dot = np.gradient(z, DT)
     theta0 = -z[0] / params.pulley_radius      # line just taut at zero torque
     delivered = tau + case.torque_curvature * np.minimum((tau - TAU_MEAN) ** 2, TAU_SPAN ** 2)
-    theta, _, f_out, _ = simulate_augmented(delivered, z, z_dot, DT, TRUTH_SUBSTEPS,
-                                            params.as_array(), mechanism_vector(case.hidden),
+    p, m = params.as_array(), mechanism_vector(case.hidden)
+    substeps = max(TRUTH_SUBSTEPS, 2 * auto_substeps(p, m, DT, z_dot, case.moving))
+    theta, _, f_out, _ = simulate_augmented(delivered, z, z_dot, DT, substeps, p, m,
                                             float(theta0), 0.0, True)
     t = np.arange(tau.size) * DT
     return BenchRecording(case.name, t, tau,

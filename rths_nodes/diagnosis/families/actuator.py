@@ -14,7 +14,8 @@ written here runs unchanged in the virtual rig:
     viscous_friction    Δb [N m s/rad] added to b (total ≥ 0), exact in the ZOH
     cable_damping       c [N s/m]: f_line = k·e + c·ė, e = z + r·θ; r²c enters the ZOH
     cable_viscoelastic  k_2 [N/m], τ_v [s]: Maxwell arm k_2·(e − e_v), ė_v = (e − e_v)/τ_v
-    slack               δ [m]: tension-only line, f_line = 0 while e ≤ δ (a second ZOH, k = 0)
+    slack               δ [m]: tension-only line, f_line = 0 while e ≤ δ or while its damping
+                        would push (a second ZOH, k = 0)
     stiffness_hardening k_3 [N/m³]: f_line += k_3·e³
     time_delay          d [s]: τ_in(t − d), linear interpolation
     input_saturation    τ_max [N m]: τ_in clipped at ±τ_max
@@ -24,7 +25,9 @@ Substeps per sample (`substeps: auto`, the default under `diagnosis`): the linea
 exact in the ZOH, so four substeps resolve the set-valued law's stick instants; a bench
 carriage moves on within each sample (z and ż interpolated to each substep's midpoint); a
 speed-dependent friction law held over a substep adds its rate (the bristle or tanh poles,
-a Stribeck drop's steepest slope: `actuator_mechanisms.substeps_from_rate`).
+a Stribeck drop's steepest slope: `actuator_mechanisms.substeps_from_rate`), and a moving
+carriage, held at each substep's midpoint, the taut line's fastest pole (strong cable
+damping makes it fast): `auto_substeps`.
 
 Backlash is not represented: with the line in pretension the drum is always pulled against one
 side of any play, so the bench cannot reveal it (`can_reveal`).
@@ -64,8 +67,10 @@ from rths_nodes.bench_io import read_bench_recording
 from rths_nodes.diagnosis.families import Dataset, ModelFamily, Prediction
 from rths_nodes.diagnosis.locate import quantisation_step
 from rths_nodes.diagnosis.mechanisms import ParameterSpec
-from rths_nodes.actuator_mechanisms import (KAPPA, MAX_SUBSTEPS, PARAMS, mechanism_vector,
-                                            smooth_friction_rate, substeps_from_rate)
+from rths_nodes.actuator_mechanisms import (CARRIAGE_KAPPA, KAPPA, MAX_SUBSTEPS, PARAMS,
+                                            STRIBECK_KAPPA, mechanism_vector,
+                                            smooth_friction_rate, stribeck_rate,
+                                            substeps_from_rate, taut_line_rate)
 from rths_nodes.actuator_mechanisms import simulate as simulate_augmented
 from rths_nodes.motor_model import MotorCableParams
 
@@ -73,7 +78,10 @@ logger = logging.getLogger(__name__)
 
 MOTOR_KEYS = ('inertia', 'viscous_damping', 'coulomb_friction', 'cable_stiffness',
               'motor_stiffness', 'pulley_radius')
-Z_WINDOW = 41   # Savitzky–Golay window (cubic) smoothing/differentiating z [samples]
+# Savitzky–Golay windows (cubic) tried for smoothing and differentiating z [samples], and how
+# near the shortest's residual RMS the longest kept must stay (`carriage_track`)
+Z_WINDOWS = (41, 81, 161, 321, 641)
+Z_SPREAD = 1.05
 # terms that change the cable's stiffness at the operating point (screened with k_cable)
 STIFFNESS_TERMS = ('slack', 'stiffness_hardening', 'cable_viscoelastic')
 EVENT_SUBSTEPS = 4  # substeps per sample with the set-valued law (stick instants, carriage)
@@ -83,6 +91,49 @@ PRESLIDING_MIN_ANGLE = 1e-5
 
 START_WINDOWS = (21, 41, 81, 161, 321, 641)   # [samples] line fits to the record's start
 START_SPREAD = 1.3      # a longer line is kept while its residual stays this near the first's
+
+
+def auto_substeps(p: np.ndarray, m: np.ndarray, dt: float, z_dot: np.ndarray,
+                  moving: bool) -> int:
+    """Substeps per sample interval dt [s] for motor parameters p and mechanisms m:
+    EVENT_SUBSTEPS for the set-valued law's stick instants, more for a smooth friction law
+    (its rate at the largest drum speed expected: the drum follows the carriage,
+    |θ̇| ≲ max|ż|/r, plus the fixed carriage's creep), for a Stribeck drop
+    (`actuator_mechanisms.STRIBECK_KAPPA`) and, on a moving carriage, for the taut line's
+    fastest pole (`actuator_mechanisms.CARRIAGE_KAPPA`)."""
+    speed = float(np.max(np.abs(z_dot))) / p[5] + 0.01
+    n = max(substeps_from_rate(smooth_friction_rate(p, m, speed), dt, EVENT_SUBSTEPS),
+            substeps_from_rate(stribeck_rate(p, m), dt, EVENT_SUBSTEPS, STRIBECK_KAPPA))
+    if moving:
+        n = max(n, substeps_from_rate(taut_line_rate(p, m), dt, EVENT_SUBSTEPS,
+                                      CARRIAGE_KAPPA))
+    return n
+
+
+def carriage_track(z: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """The carriage position z [m] and velocity ż [m/s] a bench recording implies, by cubic
+    Savitzky–Golay fits.  ż over the longest of Z_WINDOWS whose position residual RMS stays
+    within Z_SPREAD of the shortest window's (the position noise), so that ż is as little
+    noisy as the carriage's motion allows: a strongly damped line turns ż's noise into force
+    (c·ż).  On the independent cable damping + slack pair (c = 20 kN s/m) ż from 41 samples
+    is off by 6.7e-5 m/s RMS and the plant's own parameters leave 1.036× the load cell's
+    noise; from 161, 8e-6 m/s and 0.990×.  z over the shortest window: the drum follows
+    the carriage (θ ≈ −z/r), and a longer window turns z's noise into a slow wander that a
+    fit buys back with the inertia (an independent null then went `unexplained`, inertia
+    +31 %).  Also returns ż's window [samples]."""
+    best = None
+    first = None
+    for w in Z_WINDOWS:
+        if w > z.size:
+            break
+        smooth = savgol_filter(z, w, 3, mode='interp')
+        spread = float(np.sqrt(np.mean((z - smooth) ** 2)))
+        if first is None:
+            first, position = spread, smooth
+        elif spread > Z_SPREAD * first:
+            break
+        best = w
+    return position, savgol_filter(z, best, 3, deriv=1, delta=dt, mode='interp'), best
 
 
 def start_line(theta: np.ndarray, dt: float) -> tuple[float, float, int, float]:
@@ -206,16 +257,16 @@ class ActuatorFamily(ModelFamily):
                     'substeps_recorded': rec.tau_sub.shape[1], 'substep_dt': h}
             inputs['theta_dot'] = rec.theta_dot.copy()       # the recorded motor speed
             return Dataset(str(path), rec.t.copy(), dt, measured, inputs, info)
-        if rec.z is not None and len(rec.z) > Z_WINDOW:
-            z = savgol_filter(rec.z, Z_WINDOW, 3, mode='interp')
-            z_dot = savgol_filter(rec.z, Z_WINDOW, 3, deriv=1, delta=dt, mode='interp')
+        window = 0
+        if rec.z is not None and len(rec.z) > Z_WINDOWS[0]:
+            z, z_dot, window = carriage_track(rec.z, dt)
         else:
             z = np.zeros_like(rec.t)
             z_dot = np.zeros_like(rec.t)
         inputs = {'tau_in': rec.tau_in.copy(), 'z': np.ascontiguousarray(z),
                   'z_dot': np.ascontiguousarray(z_dot)}
         info = {'moving_carriage': bool(rec.z is not None and np.ptp(rec.z) > 1e-4),
-                'theta_recorded': rec.theta is not None,
+                'theta_recorded': rec.theta is not None, 'carriage_window': window,
                 'theta_step': quantisation_step(rec.theta) if rec.theta is not None else 0.0}
         return Dataset(str(path), rec.t.copy(), dt, measured, inputs, info)
 
@@ -226,10 +277,8 @@ class ActuatorFamily(ModelFamily):
         p, m = params.as_array(), mechanism_vector(mechanisms)
         substeps = self.substeps
         if substeps == 'auto':
-            # the drum follows the carriage: |θ̇| ≲ max|ż|/r (+ the fixed-carriage creep)
-            speed = float(np.max(np.abs(ds.inputs['z_dot']))) / params.pulley_radius + 0.01
-            substeps = substeps_from_rate(smooth_friction_rate(p, m, speed), ds.dt,
-                                          EVENT_SUBSTEPS)
+            substeps = auto_substeps(p, m, ds.dt, ds.inputs['z_dot'],
+                                     bool(ds.info.get('moving_carriage')))
         theta_dot0 = 0.0
         if 'tau_fine' in ds.inputs and 'theta' in ds.measured:   # the rig's recorded state
             theta0 = float(ds.measured['theta'][0])
