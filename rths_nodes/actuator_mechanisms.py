@@ -75,8 +75,8 @@ POSITIVE = {('stribeck_friction', 'v_s'), ('cable_viscoelastic', 'tau_v'),
 KAPPA = 0.2             # largest |pole|·h of a substep with an explicitly held force [rad]
 # largest |pole|·h of the taut line while a moving carriage's z and ż are held at each
 # substep's midpoint: measured on the strong cable damping (c = 20 kN s/m, pole 6964 1/s),
-# the load cell then departs from a converged simulation by 0.04 of its noise RMS (0.57 at
-# the 4 substeps of the set-valued law, |pole|·h = 1.7)
+# the load cell then departs from a converged simulation by 0.048 of its noise RMS at 14
+# substeps (0.57 at the 4 substeps of the set-valued law, |pole|·h = 1.7)
 CARRIAGE_KAPPA = 0.5
 # largest Stribeck slope·h (`stribeck_rate`).  Measured on the strong Stribeck step (τ_s 0.5
 # N m, v_s 5 mrad/s, fixed carriage): at KAPPA (11 substeps) θ departs from a converged

@@ -257,16 +257,15 @@ class ActuatorFamily(ModelFamily):
                     'substeps_recorded': rec.tau_sub.shape[1], 'substep_dt': h}
             inputs['theta_dot'] = rec.theta_dot.copy()       # the recorded motor speed
             return Dataset(str(path), rec.t.copy(), dt, measured, inputs, info)
-        window = 0
         if rec.z is not None and len(rec.z) > Z_WINDOWS[0]:
-            z, z_dot, window = carriage_track(rec.z, dt)
+            z, z_dot, _ = carriage_track(rec.z, dt)
         else:
             z = np.zeros_like(rec.t)
             z_dot = np.zeros_like(rec.t)
         inputs = {'tau_in': rec.tau_in.copy(), 'z': np.ascontiguousarray(z),
                   'z_dot': np.ascontiguousarray(z_dot)}
         info = {'moving_carriage': bool(rec.z is not None and np.ptp(rec.z) > 1e-4),
-                'theta_recorded': rec.theta is not None, 'carriage_window': window,
+                'theta_recorded': rec.theta is not None,
                 'theta_step': quantisation_step(rec.theta) if rec.theta is not None else 0.0}
         return Dataset(str(path), rec.t.copy(), dt, measured, inputs, info)
 
