@@ -272,6 +272,13 @@ class Actuator:
         length = math.sqrt(to_pulley[0] ** 2 + to_pulley[1] ** 2 + to_pulley[2] ** 2)
         return length - self.rest_length, to_pulley / length
 
+    def interlock_reason(self, f_command: float, requested: float) -> str:
+        """Why the interlock trips on a step that commanded f_command [N] and asked for
+        |τ| = requested [N m], the tracking error's count already updated; '' if it does
+        not."""
+        return self._interlock(f_command, requested,
+                               self.over_limit_steps >= self.tracking_steps)
+
     def _interlock(self, f_cmd: float, tau: float, error_tripped: bool) -> str:
         if not math.isfinite(f_cmd):
             return f'force command {f_cmd} is not finite'
@@ -295,6 +302,42 @@ class Actuator:
         acceleration = (v - self._tracked[slot]) / (VELOCITY_LEAD_BASE * self.schedule.dt_con)
         self._tracked[slot] = v
         return acceleration
+
+    def loop_arrays(self) -> tuple:
+        """The arrays and constants rths_nodes.engine_loop's C(k) works on (the state, the
+        torque history and the tracked-velocity ring are advanced in place), after the first
+        step (which sets the start)."""
+        if self.previous_command is None:
+            raise ValueError('actuator: the compiled loop starts after step 0')
+        track = bool(self.velocity_lead > 0 or self.model_feedforward)
+        if self._tracked is None:
+            self._tracked = np.zeros((VELOCITY_LEAD_BASE, 3))
+        return (self._state, self._history, self._p, self._m, self._tables, self._pc, self._mc,
+                self._gains, self.pulley, self.fairlead, self.rest_length, self.fairlead_from_g,
+                self.schedule.dt_con, self.dt_sub, self._lag, self.torque_limit,
+                bool(self.velocity_feedforward), bool(self.friction_compensation),
+                bool(self.model_feedforward), float(self.velocity_lead), self._tracked, track)
+
+    def loop_limits(self) -> tuple:
+        """(load-cell rating [N], tracking-error bound [N], steps it may last [-])."""
+        return (float(self.load_cell_rating), float(self.tracking_limit),
+                int(self.tracking_steps))
+
+    def loop_carried(self) -> np.ndarray:
+        """[previous command [N], steps over the tracking bound], for engine_loop."""
+        return np.array([self.previous_command, float(self.over_limit_steps)])
+
+    def after_loop(self, last_step: int, carried: np.ndarray) -> None:
+        """Take back what engine_loop carried after commanding up to last_step."""
+        self.previous_command = float(carried[0])
+        self.over_limit_steps = int(carried[1])
+        self.last_step = last_step
+
+    def output(self, step: int, f_command: float, row: np.ndarray, taus: np.ndarray,
+               reason: str) -> ActuatorOutput:
+        """The ActuatorOutput of a step engine_loop ran, from its actuator_out row."""
+        return ActuatorOutput(step, f_command, row[0], row[1], row[2], row[3], row[4], row[5],
+                              row[6:12], reason, taus, row[12])
 
     def step(self, step: int, f_command: float, fairlead_displacement: np.ndarray,
              fairlead_velocity: np.ndarray, measured_fairlead_velocity: np.ndarray,
@@ -330,12 +373,10 @@ class Actuator:
             self.fairlead_from_g, self.schedule.dt_con, self.dt_sub, self._lag,
             self.torque_limit, self.velocity_feedforward, self.friction_compensation,
             self.model_feedforward, taus)
-        reason = self._interlock(f_command, requested, False)
         theta, theta_dot = self._state[0], self._state[1]
         error = f_command - f_out
         self.over_limit_steps = self.over_limit_steps + 1 if abs(error) > self.tracking_limit \
             else 0
-        if not reason and self.over_limit_steps >= self.tracking_steps:
-            reason = self._interlock(f_command, 0.0, True)
+        reason = self.interlock_reason(f_command, requested)
         return ActuatorOutput(step, f_command, tau, theta, theta_dot, f_out, z_end, error,
                               wrench, reason, taus, z_rate)

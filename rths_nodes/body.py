@@ -45,7 +45,6 @@ from .hydro import database as hydro_database
 from .hydro import radiation
 from .noise import NormalRows
 from .rigid_body import point_kinematics, rotate
-from .small_linalg import matvec
 from .timing import NS_PER_S, Schedule
 from .waves import ExcitationTable, WaveExcitation, sea_from_params
 
@@ -63,6 +62,20 @@ class BodyOutput(NamedTuple):
     measured_fairlead_position: np.ndarray  # (3,)
     measured_fairlead_velocity: np.ndarray  # (3,)
     wave_elevation: float             # [m]
+
+
+def body_output(step: int, observed: np.ndarray, elevation: float) -> BodyOutput:
+    """The BodyOutput of step k from what _observe wrote (OBSERVED,) and η [m]."""
+    o = observed
+    return BodyOutput(step, o[0:6], o[6:12], o[12:18], o[18:24], o[24:27], o[27:30],
+                      o[30:33], o[33:36], float(elevation))
+
+
+def observed(out: BodyOutput) -> np.ndarray:
+    """The (OBSERVED,) row of a BodyOutput, as _observe wrote it."""
+    return np.concatenate([out.position, out.velocity, out.measured_position,
+                           out.measured_velocity, out.fairlead_position, out.fairlead_velocity,
+                           out.measured_fairlead_position, out.measured_fairlead_velocity])
 
 
 def rigid_body_mass(mass: float, z_g: float, inertia_g: np.ndarray) -> np.ndarray:
@@ -110,19 +123,28 @@ def _wave_block(t0, dt_half, n, omega, phase, amplitude, re, im, ramp_time):
     rs = np.sin(omega * dt_half)
     force = np.zeros((n, 6))
     eta = np.zeros(n)
+    re0, re1, re2, re3, re4, re5 = re[0], re[1], re[2], re[3], re[4], re[5]
+    im0, im1, im2, im3, im4, im5 = im[0], im[1], im[2], im[3], im[4], im[5]
     for j in range(n):
         t = t0 + j * dt_half
         ramp = 1.0
         if ramp_time > 0.0 and t < ramp_time:
             ramp = 0.5 * (1.0 - np.cos(np.pi * t / ramp_time))
+        # the sums in scalars (registers): the same order as into force[j, d], faster
+        f0 = f1 = f2 = f3 = f4 = f5 = e = 0.0
         for i in range(m):
-            for d in range(6):
-                force[j, d] += re[d, i] * c[i] + im[d, i] * s[i]
-            eta[j] += amplitude[i] * c[i]
-            c[i], s[i] = c[i] * rc[i] - s[i] * rs[i], s[i] * rc[i] + c[i] * rs[i]
-        for d in range(6):
-            force[j, d] *= ramp
-        eta[j] *= ramp
+            ci, si = c[i], s[i]
+            f0 += re0[i] * ci + im0[i] * si
+            f1 += re1[i] * ci + im1[i] * si
+            f2 += re2[i] * ci + im2[i] * si
+            f3 += re3[i] * ci + im3[i] * si
+            f4 += re4[i] * ci + im4[i] * si
+            f5 += re5[i] * ci + im5[i] * si
+            e += amplitude[i] * ci
+            c[i], s[i] = ci * rc[i] - si * rs[i], si * rc[i] + ci * rs[i]
+        force[j, 0], force[j, 1], force[j, 2] = f0 * ramp, f1 * ramp, f2 * ramp
+        force[j, 3], force[j, 4], force[j, 5] = f3 * ramp, f4 * ramp, f5 * ramp
+        eta[j] = e * ramp
     return force, eta
 
 
@@ -178,15 +200,38 @@ def _flow_block(t0, dt_half, n, omega, phase, amplitude, decay, ramp_time):
 
 
 @njit(cache=True)
-def _memory_acceleration(f_exc, x, v, f_rad, u_flow, w_o, inv_mass, damping, stiffness,
-                         net_buoyancy, quadratic):
-    """(M + A∞)⁻¹ [F_exc − F_rad − B_lin v − C x + W − quadratic |v − u|(v − u)] + buoyancy."""
-    force = f_exc - f_rad - matvec(damping, v) - matvec(stiffness, x) + w_o
+def _acceleration_into(out, f_exc, x, v, f_rad, u_flow, w_o, inv_mass, damping, stiffness,
+                       net_buoyancy, quadratic, force):
+    """out = (M + A∞)⁻¹ [F_exc − F_rad − B_lin v − C x + W − quadratic |v − u|(v − u)]
+    + buoyancy, written into out (6,) with force (6,) as scratch; the sums in index order
+    (small_linalg.matvec's), without allocating."""
+    for i in range(6):
+        damped = 0.0
+        restored = 0.0
+        for j in range(6):
+            damped += damping[i, j] * v[j]
+        for j in range(6):
+            restored += stiffness[i, j] * x[j]
+        force[i] = f_exc[i] - f_rad[i] - damped - restored + w_o[i]
     force[2] += net_buoyancy
     for d in range(6):
         u = v[d] - u_flow[d]
         force[d] -= quadratic[d] * abs(u) * u
-    return matvec(inv_mass, force)
+    for i in range(6):
+        acc = 0.0
+        for j in range(6):
+            acc += inv_mass[i, j] * force[j]
+        out[i] = acc
+
+
+@njit(cache=True)
+def _memory_acceleration(f_exc, x, v, f_rad, u_flow, w_o, inv_mass, damping, stiffness,
+                         net_buoyancy, quadratic):
+    """(M + A∞)⁻¹ [F_exc − F_rad − B_lin v − C x + W − quadratic |v − u|(v − u)] + buoyancy."""
+    out = np.empty(6)
+    _acceleration_into(out, f_exc, x, v, f_rad, u_flow, w_o, inv_mass, damping, stiffness,
+                       net_buoyancy, quadratic, np.empty(6))
+    return out
 
 
 @njit(cache=True)
@@ -198,25 +243,22 @@ def _line_about_o(w, cg, x):
 
 
 @njit(cache=True)
-def _memory_rate(z, v, a_r, index, gain):
-    """ż = A_r z + B_r ẋ of the radiation states, A_r block diagonal and B_r one entry per
-    state (index, gain as StateSpaceRadiation.per_state gives them)."""
-    rate = np.empty(z.shape[0])
+def _memory_rate_into(rate, z, v, a_r, index, gain):
+    """rate = ż = A_r z + B_r ẋ of the radiation states, A_r block diagonal and B_r one
+    entry per state (index, gain as StateSpaceRadiation.per_state gives them)."""
     for s in range(z.shape[0]):
         acc = 0.0
         for t in range(index[s, 0], index[s, 1]):
             acc += a_r[s, t] * z[t]
         rate[s] = acc + gain[s, 0] * v[index[s, 2]]
-    return rate
 
 
 @njit(cache=True)
-def _memory_force(z, index, gain):
-    """F_rad = C_r z [N, N m], C_r one entry per state."""
-    force = np.zeros(6)
+def _memory_force_into(force, z, index, gain):
+    """force = F_rad = C_r z [N, N m], C_r one entry per state."""
+    force[:] = 0.0
     for s in range(z.shape[0]):
         force[index[s, 3]] += gain[s, 1] * z[s]
-    return force
 
 
 @njit(cache=True)
@@ -226,32 +268,50 @@ def _step_rows(f, u, row):
 
 
 @njit(cache=True)
+def _stage(dt_stage, x, v, z, dx, dv, dz, xs, vs, zs):
+    """xs, vs, zs = x + dt_stage·dx, v + dt_stage·dv, z + dt_stage·dz (an RK4 stage's
+    state)."""
+    for i in range(6):
+        xs[i] = x[i] + dt_stage * dx[i]
+        vs[i] = v[i] + dt_stage * dv[i]
+    for i in range(z.shape[0]):
+        zs[i] = z[i] + dt_stage * dz[i]
+
+
+@njit(cache=True)
 def _rk4_state_space(dt, x, v, z, line_wrench_g, cg, f, u, row, inv_mass, damping, stiffness,
                      net_buoyancy, quadratic, a_r, index, gain):
     """One RK4 step of body and radiation states together (ż = A_r z + B_r v); x, v, z
     advanced in place.  f, u: excitation and flow at half steps, rows row .. row + 2 the
-    step's start, middle and end."""
+    step's start, middle and end.  Two scratch allocations per step (this runs 500 times
+    per second of lab time, and small arrays cost more to allocate than to fill)."""
     f_start, f_mid, f_end, u_start, u_mid, u_end = _step_rows(f, u, row)
-    common = (inv_mass, damping, stiffness, net_buoyancy, quadratic)
-    a1 = _memory_acceleration(f_start, x, v, _memory_force(z, index, gain), u_start,
-                              _line_about_o(line_wrench_g, cg, x), *common)
-    k1 = _memory_rate(z, v, a_r, index, gain)
-    x2, v2, z2 = x + 0.5 * dt * v, v + 0.5 * dt * a1, z + 0.5 * dt * k1
-    a2 = _memory_acceleration(f_mid, x2, v2, _memory_force(z2, index, gain), u_mid,
-                              _line_about_o(line_wrench_g, cg, x2), *common)
-    k2 = _memory_rate(z2, v2, a_r, index, gain)
-    x3, v3, z3 = x + 0.5 * dt * v2, v + 0.5 * dt * a2, z + 0.5 * dt * k2
-    a3 = _memory_acceleration(f_mid, x3, v3, _memory_force(z3, index, gain), u_mid,
-                              _line_about_o(line_wrench_g, cg, x3), *common)
-    k3 = _memory_rate(z3, v3, a_r, index, gain)
-    x4, v4, z4 = x + dt * v3, v + dt * a3, z + dt * k3
-    a4 = _memory_acceleration(f_end, x4, v4, _memory_force(z4, index, gain), u_end,
-                              _line_about_o(line_wrench_g, cg, x4), *common)
-    k4 = _memory_rate(z4, v4, a_r, index, gain)
-    x_new = x + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-    v[:] = v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    z[:] = z + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    x[:] = x_new
+    w = np.empty((14, 6))      # stage x, v (2..4), accelerations (1..4), F_rad, W_O, force
+    xs, vs = w[0:3], w[3:6]
+    acc, f_rad, w_o, force = w[6:10], w[10], w[11], w[12]
+    nz = z.shape[0]
+    m = np.empty((5, nz))      # stage z (2..4), then k1..k4 in rows 0..3 of m[1:]
+    zs, k = m[0:1], m[1:5]
+    stage_x, stage_v, stage_z = x, v, z
+    f_stage = (f_start, f_mid, f_mid, f_end)
+    u_stage = (u_start, u_mid, u_mid, u_end)
+    for n in range(4):
+        if n > 0:
+            _stage((0.5 if n < 3 else 1.0) * dt, x, v, z, stage_v, acc[n - 1], k[n - 1],
+                   xs[n - 1], vs[n - 1], zs[0])
+            stage_x, stage_v, stage_z = xs[n - 1], vs[n - 1], zs[0]
+        _memory_force_into(f_rad, stage_z, index, gain)
+        w_o[:] = _line_about_o(line_wrench_g, cg, stage_x)
+        _acceleration_into(acc[n], f_stage[n], stage_x, stage_v, f_rad, u_stage[n], w_o,
+                           inv_mass, damping, stiffness, net_buoyancy, quadratic, force)
+        _memory_rate_into(k[n], stage_z, stage_v, a_r, index, gain)
+    sixth = dt / 6.0
+    for i in range(6):
+        x_new = x[i] + sixth * (v[i] + 2.0 * vs[0, i] + 2.0 * vs[1, i] + vs[2, i])
+        v[i] = v[i] + sixth * (acc[0, i] + 2.0 * acc[1, i] + 2.0 * acc[2, i] + acc[3, i])
+        x[i] = x_new
+    for i in range(nz):
+        z[i] = z[i] + sixth * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
 
 
 @njit(cache=True)
@@ -425,8 +485,7 @@ class WecBody:
                                      params['sensor.lowpass_cutoff'], self.dt,
                                      np.concatenate([self.x, self.v]))
         self.last_step: int | None = None
-        self._block_index = -1                  # which block of wave excitation is cached
-        self._wave_force = self._wave_elevation = self._flow = None
+        self._blocks: dict = {}                 # wave_block's cache
 
     @classmethod
     def from_config(cls, config) -> 'WecBody':
@@ -441,35 +500,39 @@ class WecBody:
         """The line wrench about G that holds the body at rest in calm water [N, N m]."""
         return np.array([0.0, 0.0, -self.net_buoyancy, 0.0, 0.0, 0.0])
 
-    def _wave(self, half_step: int) -> int:
-        """Make sure the cached block of wave excitation and elevation covers half steps
-        half_step .. half_step + 2 (lab time h·Δt_con/2, from integer nanoseconds); returns
-        the row of half_step in it.  Blocks hold EXCITATION_BLOCK + 3 half steps, so one
-        step never straddles two."""
-        block = half_step // EXCITATION_BLOCK
-        if block != self._block_index:
+    def wave_block(self, block: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Wave excitation F (EXCITATION_BLOCK + 3, 6) [N, N m], elevation η [m] and flow
+        (rows, 6) [m/s] at half steps block·EXCITATION_BLOCK + j (lab time h·Δt_con/2, from
+        integer nanoseconds).  Blocks hold EXCITATION_BLOCK + 3 half steps, so one step never
+        straddles two; the last two blocks asked for are kept."""
+        cached = self._blocks.get(block)
+        if cached is None:
             e = self.excitation
             first = block * EXCITATION_BLOCK
             t0 = (first * self.schedule.dt_con_ns) / (2 * NS_PER_S)
             dt_half = self.schedule.dt_con_ns / (2 * NS_PER_S)
-            self._wave_force, self._wave_elevation = _wave_block(
-                t0, dt_half, EXCITATION_BLOCK + 3, e.sea.omega, e.sea.phase, e.sea.amplitude,
-                e.re, e.im, e.ramp_time)
+            force, eta = _wave_block(t0, dt_half, EXCITATION_BLOCK + 3, e.sea.omega,
+                                     e.sea.phase, e.sea.amplitude, e.re, e.im, e.ramp_time)
             if self.relative_velocity:
-                self._flow = _flow_block(t0, dt_half, EXCITATION_BLOCK + 3, e.sea.omega,
-                                         e.sea.phase, e.sea.amplitude, self._flow_decay,
-                                         e.ramp_time)
+                flow = _flow_block(t0, dt_half, EXCITATION_BLOCK + 3, e.sea.omega,
+                                   e.sea.phase, e.sea.amplitude, self._flow_decay,
+                                   e.ramp_time)
             else:
-                self._flow = np.zeros((EXCITATION_BLOCK + 3, 6))
-            self._block_index = block
-        return half_step - block * EXCITATION_BLOCK
+                flow = np.zeros((EXCITATION_BLOCK + 3, 6))
+            self._blocks = {k: v for k, v in self._blocks.items() if k == block - 1}
+            cached = self._blocks[block] = (force, eta, flow)
+        return cached
+
+    def _wave(self, half_step: int):
+        """(row of half_step, F, η, flow) of the block that holds half steps half_step ..
+        half_step + 2."""
+        block = half_step // EXCITATION_BLOCK
+        return (half_step - block * EXCITATION_BLOCK, *self.wave_block(block))
 
     def advance(self, line_wrench_g: np.ndarray, step: int) -> None:
         """Integrate one Δt_con from step k−1 to step k with the line wrench about G held."""
-        row = self._wave(2 * (step - 1))
-        f = self._wave_force
+        row, f, _, u = self._wave(2 * (step - 1))
         w = np.asarray(line_wrench_g, dtype=float)
-        u = self._flow
         common = (w, self.centre_of_gravity, f, u, row, self.inverse_mass, self.damping,
                   self.stiffness, self.net_buoyancy, self.quadratic)
         if self.radiation == 'state_space':
@@ -485,6 +548,40 @@ class WecBody:
             self._count = min(self._count + 1, self.history.shape[1])
         else:                                   # constant: a memory of order 0
             _rk4_state_space(self.dt, self.x, self.v, NO_MEMORY[0], *common, *NO_MEMORY[1:])
+
+    @property
+    def compiled(self) -> bool:
+        """Whether rths_nodes.engine_loop can step this body (all but the convolution)."""
+        return self.radiation != 'convolution'
+
+    def loop_arrays(self) -> tuple:
+        """The arrays and constants engine_loop's B(k) works on, this body's own state
+        included (x, v, z and the tracker's ring and output are advanced in place; the
+        tracker's sample count is the 1-element array `count`, read back by
+        `after_loop`)."""
+        tracker = self.filter
+        if self.radiation == 'state_space':
+            memory = (self.z, self.memory.a, *self._per_state)
+        else:
+            memory = NO_MEMORY
+        self._loop_count = np.array([tracker.count], dtype=np.int64)
+        return (self.dt, self.x, self.v, memory[0], self.centre_of_gravity, self.inverse_mass,
+                self.damping, self.stiffness, self.net_buoyancy, self.quadratic, *memory[1:],
+                self.noise_sigma, tracker.ring, self._loop_count, tracker.y, tracker.alpha,
+                self.fairlead)
+
+    def loop_waves(self, first: int, last: int) -> tuple:
+        """The excitation blocks B(first + 1) .. B(last) read: (index of the first, its F,
+        η and flow, the next block's F, η and flow)."""
+        block = 2 * first // EXCITATION_BLOCK
+        if 2 * last // EXCITATION_BLOCK > block + 1:
+            raise ValueError(f'wec_body: steps {first}..{last} span more than two blocks')
+        return (block, *self.wave_block(block), *self.wave_block(block + 1))
+
+    def after_loop(self, last_step: int) -> None:
+        """Take back the tracker's count after engine_loop stepped the body to last_step."""
+        self.filter.count = int(self._loop_count[0])
+        self.last_step = last_step
 
     def radiation_force(self) -> np.ndarray:
         """The radiation memory force ∫K(t − τ)ẋ(τ)dτ at the current state [N, N m] (for
@@ -513,6 +610,5 @@ class WecBody:
         _observe(self.x, self.v, self.noise.next(), self.noise_sigma,
                  tracker.ring, tracker.count, tracker.y, tracker.alpha, self.fairlead, o)
         tracker.count += 1
-        row = self._wave(2 * step)
-        return BodyOutput(step, o[0:6], o[6:12], o[12:18], o[18:24], o[24:27], o[27:30],
-                          o[30:33], o[33:36], float(self._wave_elevation[row]))
+        row, _, eta, _ = self._wave(2 * step)
+        return body_output(step, o, eta[row])

@@ -8,7 +8,8 @@ against `startup_timeout`, which is meant for it.  With a warm cache this costs 
 
 `warm_up(config, node)` steps a throwaway copy of the node's core for two steps with
 arguments of the types a run passes, so that every specialisation a run needs is compiled
-(or loaded from the cache) now.  Nothing of the run's own cores, random streams or files is
+(or loaded from the cache) now; `warm_up(config, 'engine')` does the same for the engine's
+compiled loop.  Nothing of the run's own cores, random streams or files is
 touched.
 """
 from __future__ import annotations
@@ -35,7 +36,20 @@ def _warm_actuator(config: RunConfig) -> None:
         actuator.step(k, 200.0, zero, zero, zero, zero)     # a command of 200 N
 
 
-WARM_UP = {'wec_body': _warm_body, 'actuator': _warm_actuator}
+def _warm_engine(config: RunConfig) -> None:
+    """Two steps of the engine: its compiled loop (rths_nodes.engine_loop) and the
+    recording's (rths_nodes.message_rows) loaded or compiled."""
+    import dataclasses
+    import tempfile
+
+    from .engine import Engine
+    short = dataclasses.replace(config, sections={
+        **config.sections, 'clock': {**config.sections['clock'], 'duration': 0.004}})
+    with tempfile.TemporaryDirectory(prefix='rths_warm_') as directory:
+        Engine(short, f'{directory}/warm.mcap', directory).run()
+
+
+WARM_UP = {'wec_body': _warm_body, 'actuator': _warm_actuator, 'engine': _warm_engine}
 
 
 def warm_up(config: RunConfig, node: str) -> float:

@@ -24,6 +24,8 @@ from pathlib import Path
 import moordyn
 import numpy as np
 
+from . import moordyn_c
+from .predictor import magnitude
 from .rate_transition import FairleadSample, MooringAnswer
 from .timing import Schedule
 
@@ -91,7 +93,7 @@ class Mooring:
         if force.shape != (3,) or not np.all(np.isfinite(force)):
             raise MooringError(f'MoorDyn returned a non-finite fairlead force {force} at {what}; '
                                f'MoorDyn: {self._moordyn_says()}')
-        tension = math.hypot(*force)           # no overflow on a diverging line
+        tension = magnitude(force)             # as the engine's compiled loop checks it
         if tension > self.fail_on_tension:
             raise MooringError(f'fairlead tension {tension:.6g} N at {what} exceeds '
                                f'mooring.fail_on_tension = {self.fail_on_tension:.6g} N '
@@ -143,12 +145,30 @@ class Mooring:
             force = moordyn.Step(self._system, x, v, self.schedule.host_time(j),
                                  self.schedule.dt_int)
         except Exception as exc:
-            raise MooringError(f'MoorDyn failed in integration step {j}: {exc}; '
-                               f'MoorDyn: {self._moordyn_says()}') from None
+            raise self.step_failed(j, str(exc)) from None
         self.solve_time += time.perf_counter() - tic
-        force = self._check(force, f'integration step {j} (control step {sample.step})')
+        return self.answer(sample.step, j, force)
+
+    def step_failed(self, exchange: int, detail: str) -> MooringError:
+        """The error of a MoorDyn step that failed in integration step j."""
+        return MooringError(f'MoorDyn failed in integration step {exchange}: {detail}; '
+                            f'MoorDyn: {self._moordyn_says()}')
+
+    def answer(self, step: int, exchange: int, force) -> MooringAnswer:
+        """MoorDyn's force after integration step j, checked (MooringError if it is not
+        finite or beyond fail_on_tension) and counted, as the answer for control step
+        (j + 1)·N."""
+        force = self._check(force, f'integration step {exchange} (control step {step})')
         self.exchanges += 1
-        return MooringAnswer(sample.step, j, (j + 1) * self.schedule.exchange_every, force)
+        return MooringAnswer(step, exchange, (exchange + 1) * self.schedule.exchange_every,
+                             force)
+
+    def loop_system(self) -> tuple[int, np.ndarray]:
+        """(the MoorDyn system's address, the coupled point's origin [m]) for the engine's
+        compiled loop (rths_nodes.moordyn_c), after `start`."""
+        if self._system is None:
+            raise MooringError('mooring: the compiled loop starts after mooring.start')
+        return moordyn_c.system_address(self._system), self.origin
 
     def close(self) -> None:
         """Close MoorDyn; remove the working directory if this object made it (a failure of

@@ -30,3 +30,18 @@ class NormalRows:
         row = self._block[self._next]
         self._next += 1
         return row
+
+    def take(self, n: int) -> np.ndarray:
+        """The next n rows (n, width), exactly what n calls of `next` would have returned
+        (a copy: kept rows stay valid)."""
+        out = np.empty((n, self.width))
+        done = 0
+        while done < n:
+            if self._next == self._block.shape[0]:
+                self._block = self.rng.standard_normal((self.rows, self.width))
+                self._next = 0
+            count = min(n - done, self._block.shape[0] - self._next)
+            out[done:done + count] = self._block[self._next:self._next + count]
+            self._next += count
+            done += count
+        return out

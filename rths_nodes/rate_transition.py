@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .froude import FroudeScaling
-from .predictor import PHASE_HOLD, PredictorCorrector
+from .predictor import PHASE_HOLD, PredictorCorrector, magnitude
 from .timing import Schedule
 
 
@@ -96,9 +96,13 @@ class RateTransition:
                           self.schedule.exchange_every)
         return needed
 
+    def lab_target(self, answer: MooringAnswer) -> np.ndarray:
+        """A host answer's force at lab scale [N]."""
+        return self.froude.to_lab(answer.force, 'force')
+
     def receive(self, answer: MooringAnswer) -> None:
         """Feed a host answer (the initial force first, then one per exchange)."""
-        target = self.froude.to_lab(answer.force, 'force')
+        target = self.lab_target(answer)
         m = answer.target_step // self.schedule.exchange_every
         if answer.target_step == 0:
             self.predictor = PredictorCorrector(self.order, self.schedule.exchange_every, target)
@@ -134,7 +138,7 @@ class RateTransition:
                                   self.latest_target_step)
         else:
             force, phase = self.predictor.command(step)
-            out = ForceCommandOut(step, force, math.hypot(force[0], force[1], force[2]), phase,
+            out = ForceCommandOut(step, force, magnitude(force), phase,
                                   self.latest_target_step)
         self.last_command = out
         return out

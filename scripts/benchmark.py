@@ -3,7 +3,9 @@
 
     .venv/bin/python scripts/benchmark.py [--duration 60] [--realtime 10] [--skip-graph]
 
-1. engine: the cores stepped in one process, no DDS (recording to MCAP, and without);
+1. engine: the cores stepped in one process, no DDS (recording to MCAP, and without): in its
+   compiled loop, 500 steps and their host exchanges per call (rths_nodes.engine_loop), and
+   the cores stepped one step at a time through Python, as the nodes step them;
 2. composed: the six rclpy nodes in one process on one EventsExecutor, the loop topics
    delivered within the process (as rclcpp's intra-process manager does), and again with
    them carried through Fast DDS;
@@ -41,7 +43,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from rths_nodes.config import load_config  # noqa: E402
-from rths_nodes.engine import Engine  # noqa: E402
+from rths_nodes.engine import CHUNK_STEPS, Engine  # noqa: E402
 from rths_nodes.recording.reader import read_messages  # noqa: E402
 
 LAUNCH = ['bash', str(ROOT / 'scripts' / 'rths_launch.sh')]
@@ -50,14 +52,15 @@ LAUNCH = ['bash', str(ROOT / 'scripts' / 'rths_launch.sh')]
 CONSTANT = {'wec_body': {'radiation': 'constant'}}   # the radiation before 2026-12-15
 
 
-def engine_row(duration, record, workdir, overrides=None):
+def engine_row(duration, record, workdir, overrides=None, compiled=True):
     config = load_config(overrides={'clock': {'duration': duration}, **(overrides or {})})
     out = Path(workdir) / 'engine.mcap' if record else None
-    result = Engine(config, out, workdir).run()
+    result = Engine(config, out, workdir, compiled=compiled).run()
     times = np.array(result.step_times) * 1e3
-    # stepping wall time; step 0 includes MoorDyn's initial static solve, reported apart
+    # stepping wall time; step 0 includes MoorDyn's initial static solve, reported apart;
+    # loading the compiled loop from numba's cache is not stepping (as the nodes' warm-up)
     return {'rtf': result.steps * config.schedule().dt_con / (times.sum() / 1e3),
-            'start': times[0],
+            'start': times[0] + result.load_time * 1e3,
             'p50': np.percentile(times, 50), 'p99': np.percentile(times, 99),
             'moordyn': result.mooring_time / max(result.exchanges, 1) * 1e6}
 
@@ -189,6 +192,8 @@ def main():
         engine_row(0.1, False, workdir)    # compiles numba's cache if a change emptied it
         rows.append(('engine (no recording)', 150, engine_row(args.duration, False, workdir)))
         rows.append(('engine (MCAP)', 0, engine_row(args.duration, True, workdir)))
+        rows.append(('  cores step by step', 0,
+                     engine_row(args.duration, False, workdir, compiled=False)))
         rows.append(('engine, constant radiation', 0,
                      engine_row(args.duration, False, workdir, CONSTANT)))
         costs = {radiation: body_cost(radiation)
@@ -233,7 +238,8 @@ def main():
         print(f'{name:28s} {r["rtf"]:7.2f}x {goal} {r["p50"]:8.3f} {r["p99"]:8.3f} '
               f'{r["moordyn"]:16.1f} {r["start"]:10.1f}')
     print('RTF = lab time / wall time of the stepping (engine: sum of step times; graph: the '
-          "clock's wall time from releasing step 0 to the end); p50/p99: wall time per step.")
+          "clock's wall time from releasing step 0 to the end); p50/p99: wall time per step "
+          f'(the compiled engine: per chunk of {CHUNK_STEPS} steps, shared).')
     rtf = {name: r['rtf'] for name, _, r in rows if r is not None}
     bare, recorded = rtf['engine (no recording)'], rtf['engine (MCAP)']
     print(f'recording costs {100 * (1 - recorded / bare):.0f} % of the engine\'s speed '

@@ -40,21 +40,9 @@ def run(config_files, hs_full: float, variant: str, duration: float) -> dict:
         body.update(ROTATED_G)
     config = load_config(config_files, overrides={'clock': {'duration': duration},
                                                   'wec_body': body})
-    engine = Engine(config, None, tempfile.mkdtemp(prefix='rths_radiation_'))
-    positions, tension = [], []
-    body_step, actuator_step = engine.body.step, engine.actuator.step
-
-    def record_body(k, wrench):
-        out = body_step(k, wrench)
-        positions.append(out.position)
-        return out
-
-    def record_line(*args):
-        out = actuator_step(*args)
-        tension.append(out.f_out)
-        return out
-    engine.body.step, engine.actuator.step = record_body, record_line
+    engine = Engine(config, None, tempfile.mkdtemp(prefix='rths_radiation_'), trace=True)
     result = engine.run()
+    positions, tension = engine.trace.position, engine.trace.f_out
     froude = config.froude()
     dt = config.schedule().dt_con
     x, f = np.array(positions), np.array(tension) * froude.factor('force') / 1e3

@@ -75,9 +75,9 @@ def test_block_wave_excitation_matches_the_direct_sum(default_config):
     body = WecBody.from_config(default_config)
     dt = default_config.schedule().dt_con
     for step in (0, 1023, 1024, 2500, 20_000):
-        row = body._wave(2 * step)
+        row, force, eta, _ = body._wave(2 * step)
         direct = body.excitation.force(step * dt)
         scale = np.abs(direct).max() + 1e-9
-        np.testing.assert_allclose(body._wave_force[row], direct, rtol=0, atol=1e-11 * scale)
-        assert body._wave_elevation[row] == pytest.approx(body.excitation.elevation(step * dt),
+        np.testing.assert_allclose(force[row], direct, rtol=0, atol=1e-11 * scale)
+        assert eta[row] == pytest.approx(body.excitation.elevation(step * dt),
                                                           abs=1e-12)

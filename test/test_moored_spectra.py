@@ -35,18 +35,10 @@ def _moored_run(tmp_path, model, duration, controller='compensated'):
         'clock': {'duration': duration},
         'wec_body': {'radiation': model, 'heave_drag_coefficient': 0.0},
         'actuator': {'load_cell_noise': 0.0}})
-    engine = Engine(cfg, None, tmp_path)
-    positions = []
-    step = engine.body.step
-
-    def recording_step(k, wrench):
-        out = step(k, wrench)
-        positions.append(out.position)
-        return out
-    engine.body.step = recording_step
+    engine = Engine(cfg, None, tmp_path, trace=True)
     result = engine.run()
     assert result.end_reason == 'completed'
-    return engine.body, cfg, np.array(positions)
+    return engine.body, cfg, engine.trace.position
 
 
 def band_variance(t, x, omega_band):

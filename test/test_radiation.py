@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from conftest import config_with
-from rths_nodes.body import WecBody, _memory_force, _memory_rate, radiation_model
+from rths_nodes.body import WecBody, _memory_force_into, _memory_rate_into, radiation_model
 from rths_nodes.config import CONFIG_DIR
 from rths_nodes.hydro import database, frequency_domain, radiation
 from rths_nodes.rigid_body import rotate
@@ -68,10 +68,11 @@ def test_modal_realisation_as_the_time_step_reads_it(fit):
     rng = np.random.default_rng(4)
     for _ in range(3):
         z, v = rng.standard_normal(fit.order), rng.standard_normal(6)
-        np.testing.assert_allclose(_memory_rate(z, v, fit.a, index, gain),
-                                   fit.a @ z + fit.b @ v, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(_memory_force(z, index, gain), fit.c @ z,
-                                   rtol=1e-12, atol=1e-9)
+        rate, force = np.full(fit.order, np.nan), np.full(6, np.nan)
+        _memory_rate_into(rate, z, v, fit.a, index, gain)
+        _memory_force_into(force, z, index, gain)
+        np.testing.assert_allclose(rate, fit.a @ z + fit.b @ v, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(force, fit.c @ z, rtol=1e-12, atol=1e-9)
 
 
 def test_fit_refuses_a_tolerance_it_cannot_reach(db):

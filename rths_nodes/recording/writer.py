@@ -9,8 +9,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
+
 from ..topics import EVENT, QOS_DEPTH, TOPICS
-from .mcap_file import McapFileWriter
+from .mcap_file import CHANNEL_OFFSET, SEQUENCE_OFFSET, McapFileWriter
 from .schema import message_definition
 
 PROFILE = 'ros2'
@@ -30,11 +32,14 @@ class RunWriter:
     """Append-only MCAP writer for the run's topics."""
 
     def __init__(self, path: str | os.PathLike, metadata: dict[str, dict[str, str]] | None = None,
-                 chunk_size: int = 65536, topics=None):
+                 chunk_size: int = 65536, topics=None, background: bool = False):
+        """background: chunks compressed and written on a thread of their own
+        (McapFileWriter), for a writer that must not wait for the disk."""
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._stream = open(self.path, 'wb')
-        self._writer = McapFileWriter(self._stream, PROFILE, 'rths_nodes', chunk_size)
+        self._writer = McapFileWriter(self._stream, PROFILE, 'rths_nodes', chunk_size,
+                                      background)
         self._channels: dict[str, int] = {}
         self._sequence: dict[str, int] = {}
         schemas: dict[str, int] = {}
@@ -63,6 +68,24 @@ class RunWriter:
         """Record one serialized message with log/publish time = simulated time [ns]."""
         sequence = self._sequence[topic] = self._sequence[topic] + 1
         self._writer.add_message(self._channels[topic], sequence, time_ns, time_ns, payload)
+
+    def write_block(self, block: np.ndarray, offsets: np.ndarray, topics: list[str],
+                    topic_index: np.ndarray, log_times: np.ndarray) -> None:
+        """Record messages already laid out as MCAP message records in `block` (uint8, see
+        rths_nodes.message_rows), record i of topic topics[topic_index[i]] at offsets[i];
+        their channel ids and sequence numbers (counting on from the topics' last) are
+        written in here."""
+        channels = np.array([self._channels[name] for name in topics], dtype=np.int64)
+        for i, name in enumerate(topics):
+            mine = np.flatnonzero(topic_index == i)
+            first = self._sequence[name] + 1
+            sequence = np.arange(first, first + mine.size, dtype='<u4')
+            at = offsets[mine][:, None]
+            block[at + CHANNEL_OFFSET + np.arange(2)] = \
+                np.full(mine.size, channels[i], dtype='<u2').view(np.uint8).reshape(-1, 2)
+            block[at + SEQUENCE_OFFSET + np.arange(4)] = sequence.view(np.uint8).reshape(-1, 4)
+            self._sequence[name] += int(mine.size)
+        self._writer.add_message_block(block, offsets, channels[topic_index], log_times)
 
     def flush(self) -> None:
         """Write the current chunk out (the recorder calls this every few hundred steps)."""

@@ -33,11 +33,15 @@ import tempfile
 import time
 import traceback
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .. import run_metrics
 from ..config import FILE_KEYS, RunConfig, load_config
+
+if TYPE_CHECKING:
+    from ..engine import EngineTrace
 
 STATS = ('mean', 'std', 'max', 'min')
 METRICS = (
@@ -70,34 +74,6 @@ def make_task(config, files: dict[str, bytes], analysis: dict, record: bool) -> 
             'pretension_full': design_pretension_full(config)}
 
 
-class Probe:
-    """The outputs of an engine's cores, step by step, kept as the engine produces them:
-    each core's output method is wrapped on this engine's instances only."""
-
-    def __init__(self, engine):
-        self.position, self.f_command, self.f_out, self.wrench, self.answers = [], [], [], [], []
-        self._wrap(engine.body, 'step', lambda out: self.position.append(out.position))
-        self._wrap(engine.mooring, 'start', self.answers.append)
-        self._wrap(engine.mooring, 'step', self.answers.append)
-        self._wrap(engine.rate_transition, 'command',
-                   lambda out: self.f_command.append(out.f_tot))
-        self._wrap(engine.actuator, 'step', self._actuator)
-
-    def _actuator(self, out) -> None:
-        self.f_out.append(out.f_out)
-        self.wrench.append(out.wrench[:3])
-
-    @staticmethod
-    def _wrap(core, name: str, keep) -> None:
-        method = getattr(core, name)
-
-        def wrapped(*args, **kwargs):
-            out = method(*args, **kwargs)
-            keep(out)
-            return out
-        setattr(core, name, wrapped)
-
-
 def _slack_snap(tension: np.ndarray, slack_below: float, snap_above: float) -> tuple[int, int]:
     """Slack episodes (tension < slack_below [N]) and those followed, before the next one, by
     a peak above snap_above [N]."""
@@ -111,18 +87,18 @@ def _slack_snap(tension: np.ndarray, slack_below: float, snap_above: float) -> t
     return int(starts.size), int(snaps)
 
 
-def figures(probe: Probe, config, analysis: dict, pretension: float) -> dict:
-    """Every figure of METRICS from a completed run's outputs."""
+def figures(trace: EngineTrace, config, analysis: dict, pretension: float) -> dict:
+    """Every figure of METRICS from a completed run's trace."""
     sch = config.schedule()
     dt = sch.dt_con_ns * 1e-9
     first = int(math.ceil(analysis['discard'] / dt - 1e-9))
     froude = config.froude()
-    position = np.array(probe.position)[first:]
+    position = trace.position[first:]
     if position.shape[0] < 3:
         raise ValueError(f'analysis.discard = {analysis["discard"]} s leaves '
-                         f'{position.shape[0]} of {len(probe.position)} steps to analyse')
+                         f'{position.shape[0]} of {len(trace.position)} steps to analyse')
     row = {}
-    answers = sorted(probe.answers, key=lambda a: a.target_step)
+    answers = sorted(trace.answers, key=lambda a: a.target_step)
     tension = np.array([a.tension for a in answers if a.target_step >= first])
     for stat in STATS:
         row[f'tension_{stat}_full [N]'] = float(getattr(np, stat)(tension))
@@ -135,12 +111,13 @@ def figures(probe: Probe, config, analysis: dict, pretension: float) -> dict:
         tag = '_full' if unit == 'm' else ''
         row[f'{name}_std{tag} [{unit}]'] = float(np.std(x))
         row[f'{name}_max{tag} [{unit}]'] = float(np.max(np.abs(x)))
-    t = np.arange(len(probe.f_command))[first:] * dt
+    f_command = trace.f_command
+    t = np.arange(len(f_command))[first:] * dt
     run = {'dt': dt,
-           'f_command': run_metrics.Series(t, np.array(probe.f_command)[first:], 'N'),
-           'f_measured': run_metrics.Series(t, np.array(probe.f_out)[first:], 'N'),
+           'f_command': run_metrics.Series(t, f_command[first:], 'N'),
+           'f_measured': run_metrics.Series(t, trace.f_out[first:], 'N'),
            'f_true': run_metrics.Series(
-               t, np.linalg.norm(np.array(probe.wrench)[first:], axis=1), 'N')}
+               t, np.linalg.norm(trace.line_force[first:], axis=1), 'N')}
     for kind, tracking in run_metrics.force_tracking(run).items():
         row[f'force_j1_{kind} [ms]'] = tracking['j1_delay_ms']
         row[f'force_j2_{kind} [%]'] = tracking['j2_nrms_percent']
@@ -173,8 +150,7 @@ def run_point(task: dict) -> dict:
             for node in ('wec_body', 'actuator'):   # compiled (or loaded) before the run
                 warm_up(config, node)
             path = directory / 'run.mcap' if task['record'] else None
-            engine = Engine(config, path, directory / 'moordyn')
-            probe = Probe(engine)
+            engine = Engine(config, path, directory / 'moordyn', trace=True)
             result = engine.run()
             row['steps [-]'] = result.steps
             row['engine_wall [s]'] = result.wall_time
@@ -192,7 +168,7 @@ def run_point(task: dict) -> dict:
             if result.end_reason != 'completed':
                 row['error'] = result.end_reason
             else:
-                row.update(figures(probe, config, task['analysis'], task['pretension_full']))
+                row.update(figures(engine.trace, config, task['analysis'], task['pretension_full']))
             if path is not None and path.is_file():
                 mcap = path.read_bytes()
     except Exception as exc:           # the point fails, the study goes on
