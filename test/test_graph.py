@@ -18,7 +18,9 @@ pytestmark = pytest.mark.graph
 @pytest.fixture(scope='module')
 def two_graph_runs(tmp_path_factory):
     base = tmp_path_factory.mktemp('graph')
-    env = isolated_env(1)
+    temporary = base / 'tmp'            # the nodes' temporary files (TMPDIR)
+    temporary.mkdir()
+    env = dict(isolated_env(1), TMPDIR=str(temporary))
     runs = []
     for name in ('a', 'b'):
         proc = launch(base / f'{name}.mcap', env, '--duration', 2, '--seed', 3)
@@ -26,6 +28,13 @@ def two_graph_runs(tmp_path_factory):
         assert 'ended during the run' not in proc.stderr    # nodes ending after the end
         runs.append(base / f'{name}.mcap')
     return runs, base
+
+
+def test_a_graph_run_leaves_no_temporary_files_behind(two_graph_runs):
+    """MoorDyn's working directory (its copy of the input, its log and output) goes with
+    the mooring node: two runs, nothing left (it had been one directory per run)."""
+    _, base = two_graph_runs
+    assert list((base / 'tmp').iterdir()) == []
 
 
 def test_graph_and_engine_give_bit_identical_payloads(two_graph_runs):

@@ -3,7 +3,6 @@
 `added_delay` [s] holds every answer back by that much wall time, to rehearse a host PC
 slower than this one (real-time mode: what the rate transition's `late_host` policy does).
 """
-import tempfile
 import time
 
 from .. import messages as msgs
@@ -15,9 +14,9 @@ from .common import RthsNode, spin_node
 class MooringNode(RthsNode):
     def __init__(self, bus=None):
         super().__init__('mooring', bus)
+        # MoorDyn's working directory is the core's own: removed when the node closes
         self.core = Mooring(self.config.resolve_path(self.params['input_file']), self.schedule,
-                            self.params['fail_on_tension'],
-                            tempfile.mkdtemp(prefix='rths_mooring_'))
+                            self.params['fail_on_tension'])
         self.force_pub = self.publisher(t.FAIRLEAD_FORCE)
         self.failed = False
         self.subscribe(t.FAIRLEAD_STATE, self.on_state)
