@@ -49,6 +49,7 @@ class LockstepBarrier:
         self._lags = {p: self._lag(p) for p in self.participants}
         self.current = 0                          # the step released last
         self.done: dict[str, int] = {p: -1 for p in self.participants}   # last step reported
+        self._waiting = set(self.missing())       # who the current step still waits for
 
     def _lag(self, node: str) -> int:
         """How many steps a participant may trail the barrier."""
@@ -66,6 +67,8 @@ class LockstepBarrier:
             raise ValueError(f'{node} reported step {step} before it was released '
                              f'(current {self.current})')
         self.done[node] = max(self.done[node], step)
+        if node in self._waiting and self._has_done(node, self.current - self._lags[node]):
+            self._waiting.discard(node)
 
     def _has_done(self, node: str, step: int) -> bool:
         if node == MOORING:
@@ -82,7 +85,9 @@ class LockstepBarrier:
                 if step >= lag and not self._has_done(node, step - lag)]
 
     def can_advance(self) -> bool:
-        return not self.missing()
+        """Whether the current step waits for no one (kept up to date by report and
+        advance: a report costs one check, not one over every participant)."""
+        return not self._waiting
 
     def unfinished(self) -> list[str]:
         """Participants not yet done with the current step, lag or no lag."""
@@ -100,4 +105,5 @@ class LockstepBarrier:
         if self.current >= self.total_steps - 1:
             raise RuntimeError('the run has no more steps')
         self.current += 1
+        self._waiting = set(self.missing())
         return self.current

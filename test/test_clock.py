@@ -95,3 +95,34 @@ def test_a_nodes_report_is_its_last_output_of_the_step():
     assert reported_step('mooring', answer) == 10
     assert reported_step('recorder', msgs.step_done_msg(schedule, 7, 'recorder')) == 7
     assert reported_step('wec_body', msgs.step_msg(schedule, 3)) == 3
+
+
+@pytest.mark.parametrize('latency, recorder_lag', [(2, 3), (0, 0), (7, 1)])
+def test_the_kept_waiting_set_agrees_with_asking_every_participant(latency, recorder_lag):
+    """can_advance is kept up to date report by report; over random report orders, lags and
+    stragglers it says what `missing()`, asked afresh, says."""
+    import random
+    rng = random.Random(latency * 10 + recorder_lag)
+    b = barrier(latency, recorder_lag, total=200)
+    pending = []                                  # (step, node) not yet reported
+    checked = 0
+    while b.current < b.total_steps - 1:
+        k = b.current
+        pending += [(k, n) for n in NODES if not (n == 'mooring' and k % 5)]
+        rng.shuffle(pending)
+        keep = []
+        for step, node in pending:
+            if rng.random() < 0.7:
+                b.report(step, node)
+                assert b.can_advance() == (not b.missing())
+                checked += 1
+            else:
+                keep.append((step, node))
+        pending = keep
+        while not b.can_advance():
+            step, node = pending.pop(0)
+            b.report(step, node)
+        assert b.can_advance() == (not b.missing())
+        b.advance()
+        assert b.can_advance() == (not b.missing())
+    assert checked > 500
