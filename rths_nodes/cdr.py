@@ -237,13 +237,32 @@ class Decoded(dict):
             raise AttributeError(f'decoded message has no field {name!r}') from None
 
 
+@lru_cache(maxsize=None)
+def _only_string_at(type_name: str) -> int | None:
+    """Payload offset of the length field of the message's one string, when it has exactly
+    one and only fixed fields before it (every rths data message: header.frame_id); else
+    None.  Its length then gives the layout without scanning the payload."""
+    kinds = [leaf[1] for leaf in _plan(type_name)]
+    if kinds.count('string') != 1:
+        return None
+    offset = _run_size(type_name, 0, kinds.index('string'), 0)
+    return len(ENCAPSULATION) + offset + (-offset) % 4
+
+
 def decode(type_name: str, payload: bytes) -> Decoded:
     """{dotted leaf name: value} of a serialized message; arrays as tuples."""
     if payload[:2] != ENCAPSULATION[:2]:
         raise ValueError(f'{type_name}: not a little-endian CDR payload')
     try:
-        layout_, scalars, arrays, strings = _decoder(type_name,
-                                                     _string_lengths(type_name, payload))
+        at = _only_string_at(type_name)
+        if at is not None:
+            (length,) = _U32.unpack_from(payload, at)
+            if length == 0:
+                raise ValueError(f'{type_name}: string without its terminating NUL')
+            lengths = (length - 1,)
+        else:
+            lengths = _string_lengths(type_name, payload)
+        layout_, scalars, arrays, strings = _decoder(type_name, lengths)
         values = layout_.unpack_from(payload, 4)
     except struct.error as exc:
         raise ValueError(f'{type_name}: payload of {len(payload)} bytes is too short '

@@ -105,3 +105,17 @@ def test_a_decoded_message_reads_by_attribute_and_copies():
     assert msg.step == 12 and msg.node == 'actuator' and msg['header.stamp.nanosec'] == 24_000_000
     assert not hasattr(msg, 'wrench')
     assert copy.deepcopy(msg) == msg
+
+
+@pytest.mark.parametrize('frame', ['', 'flume', 'a much longer frame name'])
+def test_the_one_string_fast_path_reads_any_frame_as_the_general_pack_writes_it(frame):
+    """decode reads a one-string message's layout from its string's length field (no scan):
+    frames of any length, and a length of zero refused."""
+    fields = {'header': {'stamp': {'sec': 3, 'nanosec': 7}, 'frame_id': frame}, 'step': 41,
+              'wrench': [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]}
+    payload = cdr.pack('rths_interfaces/msg/BodyWrench', fields)
+    out = cdr.decode('rths_interfaces/msg/BodyWrench', payload)
+    assert (out['header.frame_id'], out.step, out.wrench) == (frame, 41, tuple(fields['wrench']))
+    broken = payload[:12] + b'\x00\x00\x00\x00' + payload[16:]
+    with pytest.raises(ValueError, match='terminating NUL'):
+        cdr.decode('rths_interfaces/msg/BodyWrench', broken)
