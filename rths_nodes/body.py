@@ -42,7 +42,7 @@ from .config import CONFIG_DIR
 from .filters import TrackingFilter, track
 from .froude import FroudeScaling
 from .hydro import database as hydro_database
-from .hydro import radiation
+from .hydro import fit_cache, radiation
 from .noise import NormalRows
 from .rigid_body import point_kinematics, rotate
 from .timing import NS_PER_S, Schedule
@@ -392,24 +392,33 @@ def _config_file(value: str) -> Path:
 
 def radiation_model(path, mode: str, dt: float, kernel_length: float, tolerance: float):
     """(database, state-space realisation or convolution kernel) for a database file, cached
-    per process by the file's content (a node's warm-up and its run fit once; so does a study
-    worker whose every point brings its own copy of the file)."""
+    by the file's content per process (a node's warm-up and its run fit once; so does a study
+    worker whose every point brings its own copy of the file) and on disk between processes
+    (hydro.fit_cache)."""
     path = Path(path)
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
     key = (digest, mode, dt, kernel_length, tolerance)
     if key not in _FITS:
-        db = hydro_database.read(path)
-        if db.added_mass_inf is None:
-            raise ValueError(f'{path}: no infinite-frequency added mass (added_mass_inf); '
-                             'regenerate it with scripts/hydro_database.py')
-        if mode == 'state_space':
-            memory = radiation.fit_state_space(db.omega, db.radiation_damping,
-                                               tolerance=tolerance, t_end=kernel_length, dt=dt)
-        else:
-            memory = radiation.convolution_kernel(db.omega, db.radiation_damping, dt,
-                                                  kernel_length)
-        _FITS[key] = (db, memory)
+        _FITS[key] = fit_cache.load(key) or _radiation_model(path, mode, dt, kernel_length,
+                                                             tolerance, key)
     return _FITS[key]
+
+
+def _radiation_model(path: Path, mode: str, dt: float, kernel_length: float,
+                     tolerance: float, key: tuple):
+    """radiation_model's read and fit, stored in the disk cache (hydro.fit_cache)."""
+    db = hydro_database.read(path)
+    if db.added_mass_inf is None:
+        raise ValueError(f'{path}: no infinite-frequency added mass (added_mass_inf); '
+                         'regenerate it with scripts/hydro_database.py')
+    if mode == 'state_space':
+        memory = radiation.fit_state_space(db.omega, db.radiation_damping,
+                                           tolerance=tolerance, t_end=kernel_length, dt=dt)
+    else:
+        memory = radiation.convolution_kernel(db.omega, db.radiation_damping, dt,
+                                              kernel_length)
+    fit_cache.store(key, (db, memory))
+    return db, memory
 
 
 class WecBody:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import functools
 import glob
 from pathlib import Path
 
@@ -26,23 +27,27 @@ CLOCK_MONOTONIC = 1             # Linux's clockid for clock_gettime
 
 
 def _library() -> ctypes.CDLL | None:
-    """The libmoordyn the `moordyn` module loaded (the wheel's own copy), or one on the
-    system's library path; None if neither is found."""
+    """The libmoordyn the `moordyn` module loaded (the wheel's own copy), or else one on the
+    system's library path (ctypes.util.find_library runs ldconfig/gcc: asked only then);
+    None if neither is found."""
     try:
         import moordyn
     except ImportError:
         return None
     here = Path(moordyn.__file__).resolve().parent.parent
-    candidates = sorted(glob.glob(str(here / 'moordyn.libs' / 'libmoordyn*')))
-    found = ctypes.util.find_library('moordyn')
-    for path in candidates + ([found] if found else []):
+    for path in sorted(glob.glob(str(here / 'moordyn.libs' / 'libmoordyn*'))):
         try:
             return ctypes.CDLL(path)
         except OSError:
             continue
-    return None
+    found = ctypes.util.find_library('moordyn')
+    try:
+        return ctypes.CDLL(found) if found else None
+    except OSError:
+        return None
 
 
+@functools.lru_cache(maxsize=None)
 def step_address() -> int | None:
     """The address of MoorDyn_Step, or None when the library cannot be found (the engine
     then steps through the Python wrapper)."""
@@ -60,10 +65,10 @@ def system_address(capsule) -> int:
     return get(capsule, b'MoorDyn')
 
 
+@functools.lru_cache(maxsize=None)
 def clock_address() -> int:
-    """The address of libc's clock_gettime."""
-    libc = ctypes.CDLL(ctypes.util.find_library('c'))
-    return ctypes.cast(libc.clock_gettime, ctypes.c_void_p).value
+    """The address of libc's clock_gettime (the process's own symbols hold libc)."""
+    return ctypes.cast(ctypes.CDLL(None).clock_gettime, ctypes.c_void_p).value
 
 
 @intrinsic

@@ -270,3 +270,10 @@ def test_a_study_runs_on_an_existing_cluster_given_its_scheduler_address(tmp_pat
         capsys.readouterr().err
     rows = pq.read_table(tmp_path / 'o' / runner.TABLE).to_pylist()
     assert [r['seed [-]'] for r in rows] == [1, 2] and not any(r['error'] for r in rows)
+
+
+def test_points_go_to_the_cluster_in_batches_that_still_balance_the_workers():
+    assert runner.batch_size(64, 2) == 4             # 16 tasks: 8 per worker
+    assert runner.batch_size(4, 2) == 1
+    assert runner.batch_size(10_000, 64) == 16       # capped: progress still moves
+    assert runner.batch_size(0, 2) == 1

@@ -15,7 +15,8 @@ threads_per_worker=1 and processes=True.  A task holds its files' text, so a wor
 this package installed and nothing from the client's filesystem; files shared by many
 points (the excitation table, a BEM database) are scattered to the cluster once and handed
 to each task by Dask.  At most a few tasks per worker are in flight at once, so a
-10,000-point study holds only those in the scheduler.
+10,000-point study holds only those in the scheduler.  A task is a batch of points
+(batch_size): a point costs about as little as Dask's own work per task.
 """
 from __future__ import annotations
 
@@ -37,6 +38,8 @@ log = logging.getLogger(__name__)
 POINTS_DIR, RECORDINGS_DIR, TABLE, MARKER = 'points', 'recordings', 'results.parquet', \
     'study.yaml'
 IN_FLIGHT_PER_WORKER = 2
+BATCHES_PER_WORKER = 8       # Dask tasks per worker a study is cut into, about (batch_size)
+MAX_BATCH = 16               # points per Dask task, at most
 SHARED_FILE_BYTES = 16384        # files this large go to the cluster once, not in every task
 
 
@@ -151,40 +154,57 @@ def _shipped(task: dict, client, shared: dict) -> dict:
     return {**task, 'files': files}
 
 
+def run_points(tasks: list[dict]) -> list[dict]:
+    """run_point of each task, in order: one Dask task for a batch of points."""
+    return [run_point(task) for task in tasks]
+
+
+def batch_size(points: int, workers: int) -> int:
+    """Points per Dask task: about BATCHES_PER_WORKER tasks per worker, at most MAX_BATCH
+    points each.  A point of the engine costs ~0.1 s per 10 s of lab time, as little as
+    Dask's own work per task; a batch keeps the workers busy and the client quiet, and
+    enough batches per worker still balance the load and move the progress bar."""
+    return max(1, min(MAX_BATCH, points // max(1, BATCHES_PER_WORKER * workers)))
+
+
 def run_dask(points: list[Point], store: ResultStore, outcome: Outcome, client,
              progress: bool = False) -> None:
-    """Every point on the cluster behind `client`, a bounded number in flight; a task whose
-    worker died is counted as lost (not stored: it runs again when the study restarts)."""
+    """Every point on the cluster behind `client`, in batches (batch_size), a bounded number
+    in flight; a batch whose worker died is counted as lost (not stored: its points run
+    again when the study restarts)."""
     from distributed import as_completed
+    workers = sum(client.nthreads().values())
     outcome.workers = max(len(client.nthreads()), 1)
-    window = max(IN_FLIGHT_PER_WORKER * sum(client.nthreads().values()), 2)
-    queue = list(reversed(points))
+    window = max(IN_FLIGHT_PER_WORKER * workers, 2)
+    size = batch_size(len(points), workers)
+    queue = [points[i:i + size] for i in range(0, len(points), size)][::-1]
     by_future = {}
     shared: dict[str, object] = {}      # sha-256 of a large file -> its future on the cluster
 
     def submit():
-        point = queue.pop()
-        future = client.submit(run_point, _shipped(point.task, client, shared),
-                               key=f'rths-point-{point.key}', pure=False)
-        by_future[future] = point
+        batch = queue.pop()
+        future = client.submit(run_points, [_shipped(p.task, client, shared) for p in batch],
+                               key=f'rths-points-{batch[0].key}', pure=False)
+        by_future[future] = batch
         return future
 
     with _bar(len(points), progress) as bar:
         running = as_completed([submit() for _ in range(min(window, len(queue)))])
         try:
             for future in running:
-                point = by_future.pop(future)
+                batch = by_future.pop(future)
                 try:
-                    result = future.result()
+                    results = future.result()
                 except Exception as exc:     # the worker died (KilledWorker) or vanished
-                    outcome.lost += 1
-                    log.warning('point %d (%s) lost: %s: %s', point.index, point.key,
-                                type(exc).__name__, exc)
+                    outcome.lost += len(batch)
+                    log.warning('%d points from point %d (%s) lost: %s: %s', len(batch),
+                                batch[0].index, batch[0].key, type(exc).__name__, exc)
                     bar.set_postfix(done=outcome.run, failed=outcome.failed,
                                     lost=outcome.lost, refresh=False)
-                    bar.update(1)
+                    bar.update(len(batch))
                 else:
-                    _record(point, result, store, outcome, bar)
+                    for point, result in zip(batch, results):
+                        _record(point, result, store, outcome, bar)
                 if queue:
                     running.add(submit())
         finally:
@@ -202,6 +222,7 @@ def cores() -> int:
 
 def local_cluster(workers: int | None):
     """A LocalCluster of `workers` processes (default: one per core), one thread each."""
+    import dask
     from distributed import LocalCluster
     n = workers or cores()
     try:
@@ -209,8 +230,11 @@ def local_cluster(workers: int | None):
         dashboard = ':0'
     except ImportError:
         dashboard = None
-    return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                        dashboard_address=dashboard, silence_logs=logging.ERROR)
+    # no statistical profiler in the workers: sampling every 10 ms, it slowed the points of
+    # a study by ~10 % (its profile page on the dashboard stays empty)
+    with dask.config.set({'distributed.worker.profile.enabled': False}):
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                            dashboard_address=dashboard, silence_logs=logging.ERROR)
 
 
 def table(study: Study, points: list[Point], store: ResultStore):
