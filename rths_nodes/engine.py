@@ -277,9 +277,8 @@ class Engine:
         it: the completed steps as one block (rths_nodes.message_rows), a last step that
         tripped the interlock or faulted in the mooring message by message; that ends the
         run."""
-        n_ex = self.schedule.exchange_every
         complete = last if status == engine_loop.COMPLETED else last - 1
-        exchanges = len(range(-(-first // n_ex) * n_ex, complete + 1, n_ex))
+        exchanges = len(self._exchange_steps(first, complete))
         if self.trace is not None:
             commanded = slice(0, (last if status == engine_loop.TRIPPED else complete)
                               - first + 1)
@@ -287,9 +286,9 @@ class Engine:
             self.trace.add_controls(chunks.command_out[commanded, 3],
                                     chunks.actuator_out[commanded, 3],
                                     chunks.actuator_out[commanded, 6:9])
-            first_exchange = -(-first // n_ex) * n_ex
-            for e in range(exchanges + int(status == engine_loop.TRIPPED and last % n_ex == 0)):
-                self.trace.answers.append(chunks.answer(e, first_exchange + e * n_ex))
+            answered = self._exchange_steps(first, last if status not in FAULTS else complete)
+            for e, k in enumerate(answered):
+                self.trace.answers.append(chunks.answer(e, k))
         if self.writer is not None and complete >= first:
             self.writer.write_block(*message_rows.chunk_block(
                 self.schedule, first, complete, chunks.body_out, chunks.command_out,
@@ -298,6 +297,11 @@ class Engine:
         self._completed = complete + 1
         if status != engine_loop.COMPLETED:
             self._record_last_step(chunks, first, status, last, exchanges)
+
+    def _exchange_steps(self, first: int, last: int) -> range:
+        """The exchange steps among first .. last."""
+        n = self.schedule.exchange_every
+        return range(-(-first // n) * n, last + 1, n)
 
     def _record_last_step(self, chunks: '_Chunks', first: int, status: int, step: int,
                           exchange: int) -> None:
@@ -415,10 +419,7 @@ class _Chunks:
             self.sample_out, self.answer_out)
         if n == 0:
             return status, last
-        n_ex = engine.schedule.exchange_every
-        done = len(range(-(-first // n_ex) * n_ex, last + 1, n_ex))
-        if status in FAULTS:
-            done -= 1
+        done = len(engine._exchange_steps(first, last)) - int(status in FAULTS)
         mooring.exchanges += done
         mooring.solve_time += (int(self.solve_ns[0]) - solved_before) * 1e-9
         body.after_loop(last)

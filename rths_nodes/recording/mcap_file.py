@@ -176,7 +176,7 @@ class McapFileWriter:
         once per record in order."""
         count = offsets.shape[0]
         ends = np.append(offsets[1:], block.shape[0])
-        pieces = []                      # (first, last) records of each chunk's share
+        pieces = []       # per chunk this block fills: (first, last record, offset shift)
         first, filled = 0, len(self._chunk)
         while first < count:
             base = int(offsets[first])
