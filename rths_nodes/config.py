@@ -115,6 +115,7 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'startup_timeout': _pos('s'),
         'progress_every': _pos('s'),
         'recorder_lag_steps': _int('steps', _non_negative, 'must be >= 0'),
+        'clock_publish_every': _int('steps', lambda v: v >= 1, 'must be >= 1'),
     },
     'wec_body': {
         'mass': _pos('kg'),

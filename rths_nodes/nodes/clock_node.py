@@ -7,7 +7,9 @@ real-time mode it never releases step k before its slot of Δt_con wall time (co
 end of step 0, which carries the start-up) and records an overrun event for every step that
 finished after its slot; pacing then continues from that moment.  A participant that stays silent
 for `step_timeout` ends the run with a fault naming it and the step; so does a fault or safe
-stop any node reports.  Every `progress_every` s of wall time it logs the progress.
+stop any node reports.  Every `progress_every` s of wall time it logs the progress.  /clock
+(best effort, never the barrier: DESIGN §4) carries every `clock_publish_every`-th step's
+time and the last one's: a DDS publish per step cost ~5 % of the one-process graph.
 
 A node whose process ends is named at once, alone: the launcher, which sees the process end
 and how, appends "NODE HOW" to the file named by RTHS_NODE_EXITS and sends the clock SIGUSR1;
@@ -94,7 +96,9 @@ class ClockNode(RthsNode):
     def release(self, step: int):
         self.release_times[step] = time.monotonic()
         self.step_pub.publish(msgs.step_msg(self.schedule, step))
-        self.clock_pub.publish(msgs.clock_msg(self.schedule, step))
+        if step % self.params['clock_publish_every'] == 0 or \
+                step == self.barrier.total_steps - 1:
+            self.clock_pub.publish(msgs.clock_msg(self.schedule, step))
 
     def try_release(self):
         if self.barrier.finished:
