@@ -83,6 +83,17 @@ class ActuatorOutput(NamedTuple):
 
 
 @njit(cache=True)
+def tracked_acceleration(ring, step, v, dt_con):
+    """The tracked fairlead velocity v [m/s] of step k against the ring's entry of step
+    k − VELOCITY_LEAD_BASE, as an acceleration [m/s²]; v replaces that entry.  Shared by
+    Actuator.step and the engine's compiled loop."""
+    slot = step % VELOCITY_LEAD_BASE                 # the ring's oldest entry: k − BASE
+    acceleration = (v - ring[slot]) / (VELOCITY_LEAD_BASE * dt_con)
+    ring[slot] = v
+    return acceleration
+
+
+@njit(cache=True)
 def _inner_loop(state, history, f_command, feedforward, z0, z_rate, noise, p, m, tables,
                 kp, ki, dt_sub, lag, torque_limit, taus, stiffness_ff, offset_known):
     """The controller's substeps within one control step, each followed by one exact
@@ -298,10 +309,7 @@ class Actuator:
         an acceleration [m/s²] (zero until that many steps have been seen)."""
         if self._tracked is None:
             self._tracked = np.tile(v, (VELOCITY_LEAD_BASE, 1))
-        slot = self.last_step % VELOCITY_LEAD_BASE      # the ring's oldest entry: k − BASE
-        acceleration = (v - self._tracked[slot]) / (VELOCITY_LEAD_BASE * self.schedule.dt_con)
-        self._tracked[slot] = v
-        return acceleration
+        return tracked_acceleration(self._tracked, self.last_step, v, self.schedule.dt_con)
 
     def loop_arrays(self) -> tuple:
         """The arrays and constants rths_nodes.engine_loop's C(k) works on (the state, the

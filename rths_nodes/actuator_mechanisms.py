@@ -24,8 +24,9 @@ The kernel vector m holds them in SLOT order; with every mechanism absent the au
 substep is exactly Eq. 3's substep (rths_nodes.motor_model).  Two slots are kernel state, not
 parameters: BRISTLE, the bristle deflection z [rad] of presliding friction carried from one
 substep to the next (the actuator node keeps its m for the whole run, so its bristle persists
-across control steps; `simulate` works on a copy), and SUBSTEP, the substep length h [s]
-that `plant_tables` records for the bristle's midpoint.
+across control steps; `simulate` works on a copy), SUBSTEP, the substep length h [s] that
+`plant_tables` records for the bristle's midpoint, and TAU_OVER_H, τ_v/h for the Maxwell
+arm's relaxation (recorded there too, not divided out at every substep).
 
 The smooth laws (presliding, regularised) are held over a substep as a torque on top of the
 exact ZOH of the linear part, so the substep must resolve their poles: `substeps_from_rate`.
@@ -66,9 +67,9 @@ SLOT = {('coulomb_friction', 'delta_tau_c'): 0, ('stribeck_friction', 'tau_s'): 
         ('time_delay', 'delay'): 10, ('input_saturation', 'tau_max'): 11,
         ('offset', 'f0'): 12, ('presliding_friction', 'stiffness'): 14,
         ('presliding_friction', 'damping'): 15, ('regularised_friction', 'speed'): 16}
-SLACK_ON, BRISTLE, SUBSTEP = 13, 17, 18     # slack switched on; kernel state (see above)
+SLACK_ON, BRISTLE, SUBSTEP, TAU_OVER_H = 13, 17, 18, 19   # slack on; kernel state (above)
 TAUT, SLACK = 0, 1      # rows of the plant table (`plant_tables`)
-N_SLOTS = 19
+N_SLOTS = 20
 POSITIVE = {('stribeck_friction', 'v_s'), ('cable_viscoelastic', 'tau_v'),
             ('input_saturation', 'tau_max'), ('presliding_friction', 'stiffness'),
             ('regularised_friction', 'speed')}
@@ -179,8 +180,10 @@ def held_friction(speed, level, z, h, sigma0, sigma1, speed_reg):
 def plant_tables(p: np.ndarray, m: np.ndarray, h: float):
     """The plant table for substep h [s]: row TAUT for the taut line, row SLACK for the slack
     one, each [k_cable, k_motor, r, Φ00, Φ01, Γ0, Φ10, Φ11, Γ1] (`motor_model.substep_of`),
-    and the Maxwell arm's relaxation factor over h.  Records h in m[SUBSTEP]."""
+    and the Maxwell arm's relaxation factor over h.  Records h in m[SUBSTEP] and τ_v/h in
+    m[TAU_OVER_H]."""
     m[SUBSTEP] = h
+    m[TAU_OVER_H] = m[7] / h
     r = p[5]
     table = np.empty((2, 9))
     for row in (TAUT, SLACK):
@@ -260,7 +263,7 @@ def augmented_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, table, relax):
         level = friction_level(0.5 * (theta_dot + predicted), p, m)
     theta, theta_dot = _linear_substep(theta, theta_dot, drive, z_line, table, row, level)
     return theta, theta_dot, maxwell_relax(e_v, e0, z + r * theta - delta, relax,
-                                           m[7] / m[SUBSTEP])
+                                           m[TAU_OVER_H])
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -299,7 +302,7 @@ def _smooth_substep(theta, theta_dot, e_v, tau, z, z_dot, p, m, table, relax, le
         m[BRISTLE] = bristle_relax(m[BRISTLE], theta - start, level, m[14]) if level > 0.0 \
             else 0.0
     return theta, theta_dot, maxwell_relax(e_v, e0, z + r * theta - delta, relax,
-                                           m[7] / m[SUBSTEP])
+                                           m[TAU_OVER_H])
 
 
 @njit(cache=True, inline='always', error_model='numpy')

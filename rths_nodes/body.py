@@ -71,13 +71,6 @@ def body_output(step: int, observed: np.ndarray, elevation: float) -> BodyOutput
                       o[30:33], o[33:36], float(elevation))
 
 
-def observed(out: BodyOutput) -> np.ndarray:
-    """The (OBSERVED,) row of a BodyOutput, as _observe wrote it."""
-    return np.concatenate([out.position, out.velocity, out.measured_position,
-                           out.measured_velocity, out.fairlead_position, out.fairlead_velocity,
-                           out.measured_fairlead_position, out.measured_fairlead_velocity])
-
-
 def rigid_body_mass(mass: float, z_g: float, inertia_g: np.ndarray) -> np.ndarray:
     """6×6 mass matrix about O for a body with its centre of gravity at (0, 0, z_G) [m] and
     principal inertias about G [kg m²]."""
@@ -578,14 +571,6 @@ class WecBody:
                 self.damping, self.stiffness, self.net_buoyancy, self.quadratic, *memory[1:],
                 self.noise_sigma, tracker.ring, self._loop_count, tracker.y, tracker.alpha,
                 self.fairlead)
-
-    def loop_waves(self, first: int, last: int) -> tuple:
-        """The excitation blocks B(first + 1) .. B(last) read: (index of the first, its F,
-        η and flow, the next block's F, η and flow)."""
-        block = 2 * first // EXCITATION_BLOCK
-        if 2 * last // EXCITATION_BLOCK > block + 1:
-            raise ValueError(f'wec_body: steps {first}..{last} span more than two blocks')
-        return (block, *self.wave_block(block), *self.wave_block(block + 1))
 
     def after_loop(self, last_step: int) -> None:
         """Take back the tracker's count after engine_loop stepped the body to last_step."""

@@ -361,7 +361,8 @@ class _Chunks:
         self.queue = (np.zeros(size, dtype=np.int64), np.zeros((size, 3)),
                       np.zeros(2, dtype=np.int64))
         for answer in sorted(engine._answers.values(), key=lambda a: a.target_step):
-            self._enqueue(sch.answer_step(answer.exchange), rate.lab_target(answer))
+            engine_loop.queue_push(self.queue, sch.answer_step(answer.exchange),
+                                   rate.lab_target(answer))
         engine._answers.clear()
         system, origin = engine.mooring.loop_system()
         froude = rate.froude
@@ -387,12 +388,6 @@ class _Chunks:
         exchanges = n // sch.exchange_every + 1
         self.sample_out = np.empty((exchanges, engine_loop.SAMPLE_COLUMNS))
         self.answer_out = np.empty((exchanges, 3))
-
-    def _enqueue(self, step: int, target: np.ndarray) -> None:
-        steps, targets, state = self.queue
-        slot = (state[0] + state[1]) % steps.shape[0]
-        steps[slot], targets[slot] = step, target
-        state[1] += 1
 
     def _waves(self, first: int, stop: int) -> tuple:
         """The excitation blocks B(first) .. B(stop − 1) read, stacked."""

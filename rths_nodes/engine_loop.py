@@ -24,10 +24,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .actuator import VELOCITY_LEAD_BASE, _control_step
+from .actuator import _control_step, tracked_acceleration
 from .body import EXCITATION_BLOCK, OBSERVED, _observe, _rk4_state_space
 from .moordyn_c import monotonic_ns, moordyn_step
 from .predictor import command_at, magnitude
+from .rate_transition import led_motion
 
 BODY_COLUMNS = OBSERVED + 1          # _observe's columns, then the wave elevation [m]
 COMMAND_COLUMNS = 6                  # f (3) [N], f_tot [N], phase, latest target step
@@ -62,15 +63,13 @@ def _exchange(k, obs, host, queue, sample_out, answer_out):
     (step_address, system, origin, dt_int, exchange_every, latency, dt_con, lead,
      last_velocity, has_last, length_factor, velocity_factor, force_factor, fail_on_tension,
      clock_address, timespec, solve_ns, moordyn_t, moordyn_dt, force) = host
-    queue_steps, queue_targets, queue_state = queue
     position, velocity = obs[30:33].copy(), obs[33:36].copy()
     if lead > 0.0:
         previous = last_velocity.copy() if has_last[0] else velocity
         last_velocity[:] = velocity
         has_last[0] = True
-        acceleration = (velocity - previous) / (exchange_every * dt_con)
-        position = position + lead * velocity + 0.5 * lead * lead * acceleration
-        velocity = velocity + lead * acceleration
+        position, velocity = led_motion(position, velocity, previous, lead, exchange_every,
+                                        dt_con)
     full_position = position * length_factor
     full_velocity = velocity * velocity_factor
     sample_out[:3] = full_position
@@ -89,12 +88,18 @@ def _exchange(k, obs, host, queue, sample_out, answer_out):
         return NOT_FINITE
     if magnitude(force) > fail_on_tension:
         return OVER_TENSION
-    head, size = queue_state[0], queue_state[1]
-    slot = (head + size) % queue_steps.shape[0]
-    queue_steps[slot] = j * exchange_every + latency
-    queue_targets[slot] = force / force_factor
-    queue_state[1] = size + 1
+    queue_push(queue, j * exchange_every + latency, force / force_factor)
     return COMPLETED
+
+
+@njit(cache=True)
+def queue_push(queue, step, target):
+    """Queue a host answer (lab-scale target [N]) for the step it enters at."""
+    steps, targets, state = queue
+    slot = (state[0] + state[1]) % steps.shape[0]
+    steps[slot] = step
+    targets[slot] = target
+    state[1] += 1
 
 
 @njit(cache=True, nogil=True)        # the MCAP writer's thread runs meanwhile
@@ -147,10 +152,8 @@ def run_chunk(first, stop, wrench, body, waves, body_noise, host, queue, predict
         disp, vel, angles = obs[24:27].copy(), obs[27:30].copy(), obs[3:6].copy()
         measured = obs[33:36].copy()
         acceleration = np.zeros(3)
-        if track:                           # Actuator._tracked_acceleration
-            slot = k % VELOCITY_LEAD_BASE
-            acceleration = (measured - tracked[slot]) / (VELOCITY_LEAD_BASE * dt_con)
-            tracked[slot] = measured
+        if track:                           # as Actuator.step
+            acceleration = tracked_acceleration(tracked, k, measured, dt_con)
             measured = measured + velocity_lead * acceleration
         f_rate = (f_command - carried[0]) / dt_con
         carried[0] = f_command

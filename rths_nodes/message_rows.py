@@ -1,6 +1,7 @@
 """The engine's messages many at a time: one chunk of the compiled loop's output arrays
 (rths_nodes.engine_loop) as MCAP message records, laid out in the order and with the bytes
-that rths_nodes.messages gives one message at a time (test_message_rows.py checks both).
+that rths_nodes.messages gives one message at a time (test_engine_loop.py: the compiled
+engine's file against the cores stepped one by one, whose messages come from there).
 
 A record (MCAP message header, then the payload) is a row of a numpy structured array with
 the message's CDR layout (recording.bulk.layout_dtype, the decoder's, used the other way

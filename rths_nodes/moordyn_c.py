@@ -4,10 +4,11 @@ Python at every host exchange.
 The `moordyn` wheel's extension (cmoordyn) hands the system to Python as a capsule and each
 `moordyn.Step` converts lists to C arrays and back; with the sample and the answer around it
 an exchange cost ~20 µs of Python besides MoorDyn's own step (measured when the engine still
-returned to Python at each exchange).  Here the same `MoorDyn_Step` of the same loaded library is called with the same
-doubles, so its answers are the wrapper's bit for bit (test_engine_loop.py); the function
-and the system are passed to the compiled code as addresses (integers), so that the
-compiled code holds no process-specific constant and numba's cache stays valid.
+returned to Python at each exchange).  Here the same `MoorDyn_Step` of the same loaded
+library is called with the same doubles, so its answers are the wrapper's bit for bit
+(test_engine_loop.py); the function and the system are passed to the compiled code as
+addresses (integers), so that the compiled code holds no process-specific constant and
+numba's cache stays valid.
 
 Also a monotonic clock (clock_gettime) for timing MoorDyn inside the loop.
 """

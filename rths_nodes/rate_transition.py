@@ -14,10 +14,21 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from .froude import FroudeScaling
 from .predictor import PHASE_HOLD, PredictorCorrector, magnitude
 from .timing import Schedule
+
+
+@njit(cache=True)
+def led_motion(position, velocity, previous, lead, exchange_every, dt_con):
+    """The tracked motion led by `lead` [s]: x + τ·v + ½τ²·a, v + τ·a, with a the velocity's
+    change since the last exchange (`previous`, N·Δt_con before).  Shared by
+    RateTransition.fairlead_sample and the engine's compiled loop."""
+    acceleration = (velocity - previous) / (exchange_every * dt_con)
+    return (position + lead * velocity + 0.5 * lead * lead * acceleration,
+            velocity + lead * acceleration)
 
 
 class FairleadSample(NamedTuple):
@@ -77,13 +88,10 @@ class RateTransition:
         position = np.asarray(measured_position, dtype=float)
         velocity = np.asarray(measured_velocity, dtype=float)
         if self.motion_lead > 0.0:
-            lead = self.motion_lead
             previous = velocity if self._last_velocity is None else self._last_velocity
             self._last_velocity = velocity
-            acceleration = (velocity - previous) / (self.schedule.exchange_every
-                                                    * self.schedule.dt_con)
-            position = position + lead * velocity + 0.5 * lead * lead * acceleration
-            velocity = velocity + lead * acceleration
+            position, velocity = led_motion(position, velocity, previous, self.motion_lead,
+                                            self.schedule.exchange_every, self.schedule.dt_con)
         return FairleadSample(step, self.schedule.exchange_index(step),
                               self.froude.to_full(position, 'length'),
                               self.froude.to_full(velocity, 'velocity'))
