@@ -328,12 +328,13 @@ class Engine:
         if status == engine_loop.MOORDYN_FAILED:
             exc = self.mooring.step_failed(j, 'MoorDyn reported an error integrating')
         else:
-            try:
+            try:          # the loop checked with the mooring's own functions: it raises
                 self.mooring.answer(step, j, chunks.answer_out[exchange])
-                exc = MooringError(f'fairlead force {chunks.answer_out[exchange]} at '
-                                   f'integration step {j} failed the compiled check')
             except MooringError as error:
                 exc = error
+            else:
+                raise RuntimeError(f'engine: the compiled loop stopped on fault {status} at '
+                                   f'step {step}, which the mooring core does not see')
         self._end_reason = f'fault: {exc}'
         self._event(step, 'mooring', 'fault', str(exc))
 
