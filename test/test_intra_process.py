@@ -13,10 +13,12 @@ from graph_tools import launch, signal_group, wait_for
 from rths_nodes import topics as t
 from rths_nodes.cdr import decode
 from rths_nodes.nodes import intra_process
-from rths_nodes.nodes.common import LOOP_QOS
+from rths_nodes import messages as msgs
+from rths_nodes.nodes.common import LOOP_QOS, decode_once
 from rths_nodes.nodes.intra_process import IntraProcessBus
 from rths_nodes.recording.cdr import stamp_and_step
 from rths_nodes.recording.reader import read_messages
+from rths_nodes.timing import Schedule
 
 
 ALL = ('clock', 'wec_body', 'rate_transition', 'mooring', 'actuator', 'recorder')
@@ -103,6 +105,18 @@ def test_with_the_host_outside_its_topics_stay_on_dds_and_the_host_is_always_fed
     quiet = FakeDdsPublisher(subscribers=0)
     bus.publisher(t.BODY_WRENCH, quiet).publish(b'y')
     assert quiet.sent == []
+
+
+def test_a_payload_handed_to_several_subscribers_is_decoded_once():
+    """The bus hands one bytes object to each subscriber in turn: the second decode of it is
+    the first's message; another payload, even with the same bytes, is decoded anew."""
+    payload = msgs.step_msg(Schedule(), 7)
+    first = decode_once(t.TOPICS[t.STEP].type_name, payload)
+    assert decode_once(t.TOPICS[t.STEP].type_name, payload) is first and first.step == 7
+    again = decode_once(t.TOPICS[t.STEP].type_name, bytes(bytearray(payload)))
+    assert again is not first and again == first
+    other = msgs.step_done_msg(Schedule(), 7, 'recorder')
+    assert decode_once(t.TOPICS[t.STEP_DONE].type_name, other).node == 'recorder'
 
 
 @pytest.mark.graph
