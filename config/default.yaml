@@ -34,7 +34,7 @@ clock:
                                  # (measured 10-35 s on a loaded 2-core machine)
     progress_every: 5.0          # wall time between the progress lines the launcher shows [s]
     recorder_lag_steps: 50       # steps the recorder may trail the barrier [steps]
-    clock_publish_every: 5       # /clock for use_sim_time consumers every this many steps
+    clock_publish_every: 5       # /clock every this many steps while anyone subscribes
                                  # (5: 100 Hz of lab time), and at the last step [steps]
 
 wec_body:

@@ -4,10 +4,13 @@ import signal
 import subprocess
 import sys
 import threading
+from contextlib import contextmanager
 
 import pytest
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 
 from graph_tools import launch, signal_group, wait_for
 from rths_nodes import topics as t
@@ -119,20 +122,16 @@ def test_a_payload_handed_to_several_subscribers_is_decoded_once():
     assert decode_once(t.TOPICS[t.STEP_DONE].type_name, other).node == 'recorder'
 
 
-@pytest.mark.graph
-def test_a_composed_run_can_be_watched_from_outside(tmp_path, ros_env, monkeypatch):
-    """A subscriber in another process (this test) receives the composed run's messages
-    through DDS, the very bytes the run recorded.  The run is stopped (Ctrl-C) once 200 have
-    arrived, so the test does not depend on how fast the machine is."""
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+@contextmanager
+def watching(ros_env, subscribe):
+    """A node of this test process in the run's ROS domain, with the subscriptions
+    subscribe(node) makes, spun on a thread of its own while the body runs."""
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=int(ros_env['ROS_DOMAIN_ID']))
-    got = []
     spinner = None
     try:
         node = rclpy.create_node('watcher', context=context)
-        node.create_subscription(t.message_class(t.TOPICS[t.BODY_STATE].type_name),
-                                 t.BODY_STATE, got.append, LOOP_QOS, raw=True)
+        subscribe(node)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
 
@@ -143,16 +142,29 @@ def test_a_composed_run_can_be_watched_from_outside(tmp_path, ros_env, monkeypat
                 pass
         spinner = threading.Thread(target=spin, daemon=True)
         spinner.start()
+        yield
+    finally:
+        rclpy.try_shutdown(context=context)
+        if spinner is not None:
+            spinner.join(timeout=5)
+
+
+@pytest.mark.graph
+def test_a_composed_run_can_be_watched_from_outside(tmp_path, ros_env, monkeypatch):
+    """A subscriber in another process (this test) receives the composed run's messages
+    through DDS, the very bytes the run recorded.  The run is stopped (Ctrl-C) once 200 have
+    arrived, so the test does not depend on how fast the machine is."""
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    got = []
+    with watching(ros_env, lambda node: node.create_subscription(
+            t.message_class(t.TOPICS[t.BODY_STATE].type_name), t.BODY_STATE, got.append,
+            LOOP_QOS, raw=True)):
         out = tmp_path / 'watched.mcap'
         proc = launch(out, ros_env, '--duration', 600, '--composed', wait=False)
         watched = wait_for(lambda: len(got) > 200, 90)
         signal_group(proc, signal.SIGINT)
         proc.communicate(timeout=60)
         assert watched, f'only {len(got)} messages arrived outside'
-    finally:
-        rclpy.try_shutdown(context=context)
-        if spinner is not None:
-            spinner.join(timeout=5)
     recorded = {stamp_and_step(p)[1]: p for _, _, p in read_messages(out, [t.BODY_STATE])}
     steps = [decode(t.TOPICS[t.BODY_STATE].type_name, p).step for p in got]
     # what arrived up to the last recorded step is the recording; Ctrl-C may cut the
@@ -161,6 +173,25 @@ def test_a_composed_run_can_be_watched_from_outside(tmp_path, ros_env, monkeypat
     assert sum(step <= last for step in steps) > 100
     assert all(payload == recorded[step] for step, payload in zip(steps, got) if step <= last)
     assert max(steps) - last <= 60
+
+
+@pytest.mark.graph
+def test_a_subscriber_to_clock_gets_it_in_a_composed_run(tmp_path, ros_env, monkeypatch):
+    """/clock goes out only while someone listens: a subscriber in another process (this
+    test, there before the run starts) gets every clock_publish_every-th step's time (5
+    steps, 10 ms) and the last step's."""
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    got = []
+    with watching(ros_env, lambda node: node.create_subscription(
+            Clock, '/clock', got.append,
+            QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT))):
+        run = launch(tmp_path / 'clocked.mcap', ros_env, '--duration', 4, '--composed')
+        assert run.returncode == 0, run.stderr
+        wait_for(lambda: got and got[-1].clock.nanosec == 998_000_000, 10)
+    steps = [(m.clock.sec * 10 ** 9 + m.clock.nanosec) // 2_000_000 for m in got]
+    assert steps[-1] == 1999                              # the last step of 4 s
+    assert all(step % 5 == 0 for step in steps[:-1])
+    assert len(steps) > 300, f'{len(steps)} of the 400 times every 5 steps arrived'
 
 
 @pytest.mark.parametrize('nodes, message', [('clock,wec_bdy', 'unknown node wec_bdy'),

@@ -9,13 +9,16 @@ finished after its slot; pacing then continues from that moment.  A participant 
 for `step_timeout` ends the run with a fault naming it and the step; so does a fault or safe
 stop any node reports.  Every `progress_every` s of wall time it logs the progress.  /clock
 (best effort, never the barrier: DESIGN §4) carries every `clock_publish_every`-th step's
-time and the last one's: a DDS publish per step cost ~5 % of the one-process graph.
+time while anyone subscribes to it (asked of DDS every CLOCK_LISTENERS_REFRESH s of wall
+time), and the last step's time always: a DDS publish costs ~20-30 us in the one-process
+graph even with no subscriber (measured there; ~2 us in a process of its own).
 
 A node whose process ends is named at once, alone: the launcher, which sees the process end
 and how, appends "NODE HOW" to the file named by RTHS_NODE_EXITS and sends the clock SIGUSR1;
 the clock then ends the run with a fault "NODE's process ended (HOW)" instead of waiting for
 the step timeout, which would also name every node that was waiting for the dead one.
 """
+import math
 import os
 import signal
 import time
@@ -32,6 +35,7 @@ from .common import READY, RthsNode, spin_node
 
 EXIT_COMPLETED, EXIT_FAULT, EXIT_SAFE_STOP = 0, 1, 3
 NODE_EXITS = 'RTHS_NODE_EXITS'      # file of "NODE HOW" lines the launcher writes
+CLOCK_LISTENERS_REFRESH = 0.5       # wall time between asking whether /clock has subscribers [s]
 
 
 class ClockNode(RthsNode):
@@ -45,6 +49,8 @@ class ClockNode(RthsNode):
         self.step_pub = self.publisher(t.STEP)
         self.clock_pub = self.create_publisher(
             Clock, '/clock', QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self.clock_listened = False              # /clock had a subscriber when last asked
+        self.clock_asked = -math.inf             # wall time of asking [s]
         self.ready_nodes: set[str] = set()
         self.started = False
         self.created = time.monotonic()
@@ -94,11 +100,19 @@ class ClockNode(RthsNode):
         self.try_release()
 
     def release(self, step: int):
-        self.release_times[step] = time.monotonic()
+        now = self.release_times[step] = time.monotonic()
         self.step_pub.publish(msgs.step_msg(self.schedule, step))
-        if step % self.params['clock_publish_every'] == 0 or \
-                step == self.barrier.total_steps - 1:
+        if step == self.barrier.total_steps - 1 or (
+                step % self.params['clock_publish_every'] == 0 and self.clock_has_listeners(now)):
             self.clock_pub.publish(msgs.clock_msg(self.schedule, step))
+
+    def clock_has_listeners(self, now: float) -> bool:
+        """Whether /clock has a subscriber, asked of DDS at most every
+        CLOCK_LISTENERS_REFRESH s of wall time (now [s], monotonic)."""
+        if now - self.clock_asked >= CLOCK_LISTENERS_REFRESH:
+            self.clock_asked = now
+            self.clock_listened = self.clock_pub.get_subscription_count() > 0
+        return self.clock_listened
 
     def try_release(self):
         if self.barrier.finished:
