@@ -268,7 +268,7 @@ class Actuator:
         self.fairlead_from_g = self.fairlead - np.array([0.0, 0.0, params['centre_of_gravity_z']])
         self.rest_length = float(np.linalg.norm(self.pulley - self.fairlead))
         self.load_cell = NormalRows(np.random.Generator(np.random.PCG64(
-            np.random.SeedSequence([params['seed'], 2]))), self.substeps)
+            np.random.SeedSequence([params['seed'], 2]))), self.substeps, scale=self.noise)
         self.previous_command: float | None = None     # None until the first step
         self.over_limit_steps = 0
         self.last_step: int | None = None
@@ -371,7 +371,7 @@ class Actuator:
             self.previous_command = f_command
         f_rate = (f_command - self.previous_command) / self.schedule.dt_con
         self.previous_command = f_command
-        noise = self.load_cell.next() * self.noise
+        noise = self.load_cell.next()
         taus = np.empty(self.substeps)
         tau, f_out, z_end, requested, wrench, z_rate = _control_step(
             self._state, self._history, f_command, f_rate, disp,

@@ -410,7 +410,7 @@ class _Chunks:
         status, last = engine_loop.run_chunk(
             first, stop, self.wrench, self.body_arrays, self._waves(first, stop),
             body.noise.take(n), self.host, self.queue, self.predictor, self.actuator_arrays,
-            self.limits, self.carried, actuator.load_cell.take(n) * actuator.noise,
+            self.limits, self.carried, actuator.load_cell.take(n),
             self.body_out, self.command_out, self.actuator_out, self.taus_out,
             self.sample_out, self.answer_out)
         if n == 0:

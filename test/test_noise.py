@@ -15,3 +15,12 @@ def test_rows_equal_the_draws_one_call_at_a_time():
 def test_row_width():
     rows = NormalRows(np.random.default_rng(0), 12, rows=2)
     assert [rows.next().shape for _ in range(3)] == [(12,)] * 3
+
+
+def test_scaled_rows_are_the_standard_rows_times_the_scale_bit_for_bit():
+    def rng():
+        return np.random.Generator(np.random.PCG64(np.random.SeedSequence([3, 2])))
+    standard, scaled = NormalRows(rng(), 5, rows=7), NormalRows(rng(), 5, rows=7, scale=0.3)
+    for _ in range(10):
+        assert np.array_equal(scaled.next(), standard.next() * 0.3)
+    assert np.array_equal(scaled.take(20), standard.take(20) * 0.3)
