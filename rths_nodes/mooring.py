@@ -90,10 +90,12 @@ class Mooring:
 
     def _check(self, force, what: str) -> np.ndarray:
         force = np.asarray(force, dtype=float)
-        if force.shape != (3,) or not np.all(np.isfinite(force)):
+        # the tension as the engine's compiled loop checks it [N]; a non-finite component
+        # makes it non-finite, so the components are looked at only then (~2 us an exchange)
+        tension = magnitude(force) if force.shape == (3,) else math.nan
+        if not math.isfinite(tension) and (force.shape != (3,) or not np.isfinite(force).all()):
             raise MooringError(f'MoorDyn returned a non-finite fairlead force {force} at {what}; '
                                f'MoorDyn: {self._moordyn_says()}')
-        tension = magnitude(force)             # as the engine's compiled loop checks it
         if tension > self.fail_on_tension:
             raise MooringError(f'fairlead tension {tension:.6g} N at {what} exceeds '
                                f'mooring.fail_on_tension = {self.fail_on_tension:.6g} N '
