@@ -94,7 +94,7 @@ def force_command_msg(schedule: Schedule, cmd: ForceCommandOut) -> bytes:
 def actuator_state_msg(schedule: Schedule, out: ActuatorOutput) -> bytes:
     """ActuatorState; tau_substeps zero-padded to MAX_RECORDED_SUBSTEPS, `substeps` of them
     used (0 when the output carries none)."""
-    taus = [] if out.tau_substeps is None else list(out.tau_substeps)
+    taus = [] if out.tau_substeps is None else out.tau_substeps.tolist()
     return encode('rths_interfaces/msg/ActuatorState', (5,), (
         *_stamp(schedule, out.step), *_LAB, out.step, out.f_command, out.tau_in, out.theta,
         out.theta_dot, out.f_out, out.z, out.tracking_error, out.z_rate,
