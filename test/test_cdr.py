@@ -84,6 +84,13 @@ def test_decode_refuses_a_truncated_payload_naming_its_type(cut):
         cdr.decode('rths_interfaces/msg/ForceCommand', payload[:cut])
 
 
+def test_stamp_and_step_refuses_a_frame_id_past_the_end_as_a_bad_message():
+    """A ValueError, which a node turns into a fault naming the topic (RthsNode.reject)."""
+    payload = m.step_msg(S, 12)
+    with pytest.raises(ValueError, match='past the end'):
+        stamp_and_step(payload[:12] + b'\xff\x00\x00\x00' + payload[16:])
+
+
 def test_decode_refuses_a_big_endian_payload():
     payload = m.force_command_msg(S, ForceCommandOut(1, np.ones(3), 1.0, 2, 0))
     with pytest.raises(ValueError, match='not a little-endian CDR payload'):

@@ -15,5 +15,9 @@ def stamp_and_step(payload: bytes) -> tuple[int, int]:
     sec, nanosec, length = struct.unpack_from('<iII', payload, _ENCAPSULATION)
     offset = 12 + length                     # relative to the CDR body
     offset += (-offset) % 8                  # uint64 alignment
-    (step,) = struct.unpack_from('<Q', payload, _ENCAPSULATION + offset)
+    try:
+        (step,) = struct.unpack_from('<Q', payload, _ENCAPSULATION + offset)
+    except struct.error:
+        raise ValueError(f'a frame_id of {length} bytes runs past the end of the '
+                         f'{len(payload)}-byte message') from None
     return sec * 1_000_000_000 + nanosec, step
