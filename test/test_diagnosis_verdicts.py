@@ -9,6 +9,7 @@ import numpy as np
 from rths_nodes.cli import main as rths_main
 from rths_nodes.diagnosis.concealed import Case, write_case
 from rths_nodes.diagnosis.families import load_model
+from rths_nodes.diagnosis.report import write_report
 from rths_nodes.diagnosis.selection import diagnose
 
 ROOT = os.path.join(os.path.dirname(__file__), '..')
@@ -45,6 +46,9 @@ def test_null_with_moved_parameters_is_adequate_with_parameter_changes(tmp_path,
     md = (out / 'report.md').read_text().strip().splitlines()
     assert md[-1].startswith('Final held-out residual ÷ noise floor: f_out')
     assert any('**parameter_change**: coulomb_friction 0.401 →' in line for line in md)
+    # at the floor, the standard errors are the parameters' own: no caveat
+    assert r['standard_errors']['conditional_on_model_form'] is False
+    assert not any('standard errors conditional' in line for line in md + printed)
 
 
 def _play_spring_plant(u: np.ndarray, dt: float, m: float, k: float, c: float, k_h: float,
@@ -84,8 +88,15 @@ def test_effect_outside_the_library_is_unexplained_with_the_black_box_share(tmp_
                      '  viscous: 6.0\n  output: position\n  evaluation: simulation\n'
                      '  substeps: 8\n  signals: {time: t, input: u, output: q}\n')
     family = load_model(model)
-    r = diagnose(family, [family.load(str(rec))])['report']
+    result = diagnose(family, [family.load(str(rec))])
+    r = result['report']
     assert r['verdict'] == 'unexplained', (r['findings'], r['floor_test'])
+    # above the floor, the re-estimated parameters' standard errors are said to be conditional
+    # on a form the data reject
+    assert r['standard_errors']['conditional_on_model_form'] is True
+    assert r['parameter_changes'] or r['re_estimated_unchanged']
+    md = open(write_report(result, str(tmp_path / 'out'), plots=False)['markdown']).read()
+    assert '**standard errors conditional**: the final model is not at the noise floor' in md
     assert r['final']['residual_over_floor']['position'] > 1.5
     box = r['unexplained']['black_box']['outputs']['position']
     assert 0.0 < box['held_out_share'] <= 1.0

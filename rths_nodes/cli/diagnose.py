@@ -87,6 +87,8 @@ def run(args) -> int:
               f'to {h["pushed_to"]:.4g}, the edge of its range{again})')
     for c in r['parameter_changes']:
         print(f'  parameter_change: {c["text"]} {c["unit"]}')
+    if r['parameter_changes'] and r['standard_errors']['conditional_on_model_form']:
+        print(f'  standard errors conditional: {r["standard_errors"]["note"]}')
     for f in r['findings']:
         params = ', '.join(f'{k} = {v["value"]:.4g} {v["unit"]}'
                            for k, v in f['parameters'].items())

@@ -175,6 +175,10 @@ def _parameter_lines(r: dict) -> list[str]:
         lines.append(f'- **parameter_change**: {c["text"]} {c["unit"]}')
     for c in r.get('re_estimated_unchanged', []):
         lines.append(f'- unchanged within {3:g} standard errors: {c["text"]} {c["unit"]}')
+    se = r.get('standard_errors')
+    if se and se['conditional_on_model_form'] and (r.get('parameter_changes') or
+                                                   r.get('re_estimated_unchanged')):
+        lines.append(f'- **standard errors conditional**: {se["note"]}')
     for m, why in r.get('represented_by_nominal', {}).items():
         lines.append(f'- {m} not tried as missing physics: {why}')
     return lines + ['']

@@ -671,6 +671,7 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
         'location': location['summary'],
         'parameter_changes': moved,
         're_estimated_unchanged': unmoved,
+        'standard_errors': standard_error_note(test['at_floor']),
         'represented_by_nominal': {m: f'the same term as the re-estimated nominal {p}'
                                    for m, p in represented.items()},
         'findings': findings,
@@ -695,6 +696,23 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
     }
     return {'report': report, 'split': split, 'steps': steps, 'location': location,
             'family': family}
+
+
+def standard_error_note(at_floor: bool) -> dict:
+    """What the parameters' standard errors are worth: linearised at the final fit with the
+    noise at the floor, they hold only for a model whose held-out residual is at the floor.
+    Above it (`unexplained`) they assume a form the data reject, and a parameter that stands
+    in for what the model lacks can lie many of them from the plant's value (the independent
+    plant's strong Stribeck step: τ_c 0.28 ± 0.03 N m where the plant has 0.43)."""
+    if at_floor:
+        return {'conditional_on_model_form': False,
+                'note': 'the final model is at the noise floor: the standard errors are those '
+                        'of its parameters (linearised, noise at the floor)'}
+    return {'conditional_on_model_form': True,
+            'note': 'the final model is not at the noise floor: the standard errors assume its '
+                    'form is right and understate the parameters\' errors; a parameter that '
+                    'stands in for what the model lacks can lie many of them from the true '
+                    'value'}
 
 
 def comparison_floors(family, split: Split, fit_: Fit) -> dict:
