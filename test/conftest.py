@@ -8,7 +8,14 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from rths_nodes.config import load_config  # noqa: E402
-from graph_tools import isolated_env  # noqa: E402
+from graph_tools import isolated_env, stop_launched  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _no_run_left_behind():
+    """Whatever graph run a test started and did not see end is killed when it ends."""
+    yield
+    stop_launched()
 
 
 @pytest.fixture(scope='session')

@@ -63,12 +63,46 @@ def isolated_process(slot: int):
                 os.environ[k] = v
 
 
+LAUNCHED: list = []     # the launchers `launch` started in this test process (Popen)
+
+
 def launch(out, env, *args, wait=True, timeout=180):
+    """scripts/rths_launch.sh in a session of its own, its nodes in its process group.
+    wait=True: a CompletedProcess once it ends; one still running after `timeout` s is
+    killed with its nodes before TimeoutExpired propagates.  wait=False: the Popen; what is
+    left of it when the test ends is killed (`stop_launched`, an autouse fixture)."""
     cmd = ['bash', str(LAUNCHER), '--out', str(out), *map(str, args)]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    LAUNCHED.append(proc)
     if not wait:
-        return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True, start_new_session=True)
-    return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
+        return proc
+    try:
+        stdout, stderr = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        _kill_group(proc)
+        raise
+    return subprocess.CompletedProcess(cmd, proc.returncode, stdout, stderr)
+
+
+def _kill_group(proc) -> None:
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.communicate()
+
+
+def stop_launched() -> None:
+    """Kill, with their nodes, the launchers of this test that still run.  A test that failed
+    or timed out must not leave a run behind: on a loaded host a six-process run under
+    --rt-priority (SCHED_FIFO) in which two nodes' Fast DDS writer threads ('dds.asyn.0.0')
+    spun from start-up on (as in ros2/rmw_fastrtps#666) held both cores for 8 minutes after
+    its test had given up on it."""
+    while LAUNCHED:
+        proc = LAUNCHED.pop()
+        if proc.poll() is None:
+            _kill_group(proc)
 
 
 def payloads(path, topics=DATA_TOPICS):
