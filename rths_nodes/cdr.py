@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import struct
 from functools import lru_cache
+from operator import itemgetter
 
 import numpy as np
 
@@ -208,7 +209,8 @@ def _string_lengths(type_name: str, payload: bytes) -> tuple[int, ...]:
 @lru_cache(maxsize=1024)       # keyed by string lengths too: an event's reason varies
 def _decoder(type_name: str, string_lengths: tuple[int, ...]):
     """(struct without the trailing padding, scalars [(name, index)], arrays
-    [(name, first, last)], strings [(name, index of its bytes)]) for these string lengths."""
+    [(name, first, last)], strings [(name, index of its bytes)], the type's Decoded class)
+    for these string lengths."""
     builder = _LayoutBuilder()
     builder.message(type_name, list(string_lengths))
     scalars, arrays, strings = [], [], []
@@ -223,7 +225,8 @@ def _decoder(type_name: str, string_lengths: tuple[int, ...]):
         else:
             arrays.append((name, index, index + count))
             index += count
-    return struct.Struct(''.join(builder.fmt)), tuple(scalars), tuple(arrays), tuple(strings)
+    return (struct.Struct(''.join(builder.fmt)), tuple(scalars), tuple(arrays), tuple(strings),
+            _decoded_class(type_name))
 
 
 class Decoded(dict):
@@ -235,6 +238,20 @@ class Decoded(dict):
             return self[name]
         except KeyError:
             raise AttributeError(f'decoded message has no field {name!r}') from None
+
+    def __reduce__(self):
+        return Decoded, (dict(self),)        # a plain Decoded: the subclasses are made here
+
+
+@lru_cache(maxsize=None)
+def _decoded_class(type_name: str) -> type:
+    """Decoded with the message's top-level leaf fields as properties: reading msg.step is
+    then one dict lookup (~50 ns), not a failed attribute lookup and __getattr__ (~0.5 µs),
+    and the nodes read some 20 fields a control step.  A field named like a dict method
+    stays an item only, as in Decoded."""
+    fields = {name: property(itemgetter(name)) for name, *_ in _plan(type_name)
+              if '.' not in name and not hasattr(Decoded, name)}
+    return type(type_name.rsplit('/', 1)[-1], (Decoded,), fields)
 
 
 @lru_cache(maxsize=None)
@@ -262,12 +279,12 @@ def decode(type_name: str, payload: bytes) -> Decoded:
             lengths = (length - 1,)
         else:
             lengths = _string_lengths(type_name, payload)
-        layout_, scalars, arrays, strings = _decoder(type_name, lengths)
+        layout_, scalars, arrays, strings, decoded = _decoder(type_name, lengths)
         values = layout_.unpack_from(payload, 4)
     except struct.error as exc:
         raise ValueError(f'{type_name}: payload of {len(payload)} bytes is too short '
                          f'({exc})') from None
-    out = Decoded({name: values[i] for name, i in scalars})
+    out = decoded({name: values[i] for name, i in scalars})
     for name, first, last in arrays:
         out[name] = values[first:last]
     for name, i in strings:

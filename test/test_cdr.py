@@ -108,10 +108,12 @@ def test_the_clock_topic_is_what_rclpy_reads_and_writes():
 
 def test_a_decoded_message_reads_by_attribute_and_copies():
     import copy
+    import pickle
     msg = cdr.decode('rths_interfaces/msg/StepDone', m.step_done_msg(S, 12, 'actuator'))
     assert msg.step == 12 and msg.node == 'actuator' and msg['header.stamp.nanosec'] == 24_000_000
-    assert not hasattr(msg, 'wrench')
-    assert copy.deepcopy(msg) == msg
+    assert not hasattr(msg, 'wrench') and not hasattr(msg, 'header')
+    assert isinstance(msg, cdr.Decoded) and msg.items() and msg.get('step') == 12
+    assert copy.deepcopy(msg) == msg and pickle.loads(pickle.dumps(msg)).node == 'actuator'
 
 
 @pytest.mark.parametrize('frame', ['', 'flume', 'a much longer frame name'])
