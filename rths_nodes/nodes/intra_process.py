@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict, deque
+from itertools import repeat
 from typing import Callable, Iterable
 
 from .. import topics as t
@@ -84,7 +85,7 @@ class IntraProcessBus:
         return len(self._subscriptions.get(topic, ()))
 
     def publish(self, topic: str, payload: bytes) -> None:
-        self._queue.extend((callback, payload) for callback in self._subscriptions[topic])
+        self._queue.extend(zip(self._subscriptions[topic], repeat(payload)))
 
     def deliver(self, limit: int) -> int:
         """Run up to `limit` queued callbacks, oldest first; the number run."""
