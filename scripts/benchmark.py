@@ -12,7 +12,9 @@
 3. host + target: the mooring in a process of its own, the other five composed (and, in
    real-time mode, the two in network namespaces of their own, talking UDP over a veth
    pair: scripts/two_hosts.py, needs root);
-4. separate: the six nodes as six processes (scripts/rths_launch.sh).
+4. separate: the six nodes as six processes (scripts/rths_launch.sh), and beside it what one
+   DDS hop between two processes costs on this machine (scripts/dds_hop.py): a lock-step step
+   is at least four hops in a row.
 For each: real-time factor (lab time / wall time of the stepping), per-step wall time
 p50/p99, and MoorDyn's cost per exchange; the engine's step 0 (MoorDyn's initial static
 solve, numba's cached-code load) is listed apart.  Targets on an idle 2-core machine:
@@ -214,6 +216,8 @@ def main():
             rows.append(('  same, over UDP (netns)', 0,
                          two_hosts_row(args.duration, workdir)))
             rows.append(('graph, six processes', 2, graph_row(args.duration, workdir)))
+            from dds_hop import measure
+            hop = measure()
             if args.realtime > 0:
                 rt = ('--mode', 'realtime')
                 baseline = bare_loop(args.realtime)
@@ -246,6 +250,9 @@ def main():
           '(target <= 25 %, issue 13)')
     print('body per control step: ' + ', '.join(f'{name} {us:.1f} us'
                                                  for name, us in costs.items()))
+    if not args.skip_graph:
+        from dds_hop import summary
+        print(summary(hop))
     if paced:
         print(f'\nreal-time mode, {args.realtime:g} s lab time, slots of 2 ms')
         print(f'{"configuration":24s} {"overruns":>14s} {"p99 ms":>8s} {"max ms":>8s} '
