@@ -178,20 +178,23 @@ def test_a_composed_run_can_be_watched_from_outside(tmp_path, ros_env, monkeypat
 @pytest.mark.graph
 def test_a_subscriber_to_clock_gets_it_in_a_composed_run(tmp_path, ros_env, monkeypatch):
     """/clock goes out only while someone listens: a subscriber in another process (this
-    test, there before the run starts) gets every clock_publish_every-th step's time (5
-    steps, 10 ms) and the last step's."""
+    test) gets every clock_publish_every-th step's time (5 steps, 10 ms) from the moment the
+    clock sees it (DDS discovery may take a few seconds, so the run is 60 s of lab time),
+    and the last step's."""
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     got = []
     with watching(ros_env, lambda node: node.create_subscription(
             Clock, '/clock', got.append,
             QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT))):
-        run = launch(tmp_path / 'clocked.mcap', ros_env, '--duration', 4, '--composed')
+        run = launch(tmp_path / 'clocked.mcap', ros_env, '--duration', 60, '--composed')
         assert run.returncode == 0, run.stderr
-        wait_for(lambda: got and got[-1].clock.nanosec == 998_000_000, 10)
+        wait_for(lambda: got and got[-1].clock.sec == 59, 10)
     steps = [(m.clock.sec * 10 ** 9 + m.clock.nanosec) // 2_000_000 for m in got]
-    assert steps[-1] == 1999                              # the last step of 4 s
-    assert all(step % 5 == 0 for step in steps[:-1])
-    assert len(steps) > 300, f'{len(steps)} of the 400 times every 5 steps arrived'
+    assert steps and steps[-1] == 29_999, steps[-3:]           # the last step of 60 s
+    every_fifth = steps[:-1]
+    assert every_fifth and all(step % 5 == 0 for step in every_fifth)
+    # best effort may drop a few; from the first one on, nearly all of them arrived
+    assert len(every_fifth) > 0.9 * (29_999 - every_fifth[0]) / 5, len(every_fifth)
 
 
 @pytest.mark.parametrize('nodes, message', [('clock,wec_bdy', 'unknown node wec_bdy'),
