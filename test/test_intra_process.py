@@ -188,7 +188,8 @@ def test_a_subscriber_to_clock_gets_it_in_a_composed_run(tmp_path, ros_env, monk
             QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT))):
         run = launch(tmp_path / 'clocked.mcap', ros_env, '--duration', 60, '--composed')
         assert run.returncode == 0, run.stderr
-        wait_for(lambda: got and got[-1].clock.sec == 59, 10)
+        wait_for(lambda: got and got[-1].clock.nanosec == 998_000_000 and got[-1].clock.sec == 59,
+                 10)
     steps = [(m.clock.sec * 10 ** 9 + m.clock.nanosec) // 2_000_000 for m in got]
     assert steps and steps[-1] == 29_999, steps[-3:]           # the last step of 60 s
     every_fifth = steps[:-1]
