@@ -16,12 +16,14 @@ done
 # --dist loadfile: a file's module fixtures are made once, and the README's examples run in
 # their order), one worker per core up to RTHS_TEST_WORKERS (default 4).  Each worker's
 # graph runs get their own ROS_DOMAIN_IDs (test/graph_tools.domain_id).  A path or node id
-# given, or RTHS_TEST_WORKERS=0: one process, as plain pytest runs it.
+# given, or RTHS_TEST_WORKERS=0: one process, as plain pytest runs it.  The whole suite ends
+# with its 15 slowest tests (their wall time), so that what makes it long is seen.
 parallel=()
 if [ ${#where[@]} -gt 0 ]; then
   workers=$(nproc)
   max=${RTHS_TEST_WORKERS:-4}
   [ "$workers" -le "$max" ] || workers=$max
-  [ "$workers" -lt 2 ] || parallel=(-n "$workers" --dist loadfile)
+  parallel=(--durations=15)
+  [ "$workers" -lt 2 ] || parallel+=(-n "$workers" --dist loadfile)
 fi
 exec "$root/.venv/bin/python" -m pytest -q -p no:cacheprovider "${parallel[@]}" "$@" "${where[@]}"
