@@ -32,6 +32,7 @@ constant coefficients, as every recording before 2026-12-15 ran (targets with th
 engine >= 50x, one process >= 10x, issue 11).
 """
 import argparse
+import math
 import os
 import subprocess
 import sys
@@ -176,6 +177,8 @@ def timing_row(out):
             'p99': float(f['step_p99_ms']),
             'max': float(f['step_max_ms']),
             'overruns': int(f['overruns']), 'steps': steps,
+            # CPU of the clock's process per step [us]: all nodes of a composed process
+            'cpu': float(f.get('process_cpu_s', 'nan')) / steps * 1e6,
             'latency': (f.get('host_latency_steps_min', '-'),
                         f.get('host_latency_steps_max', '-')),
             'moordyn': float(f.get('moordyn_s_per_exchange', 'nan')) * 1e6}
@@ -234,16 +237,19 @@ def main():
     print(f'default case, {args.duration:g} s lab time = {int(args.duration / 0.002)} steps, '
           f'{os.cpu_count()} cores')
     print(f'{"configuration":28s} {"RTF":>8s} {"target":>7s} {"p50 ms":>8s} {"p99 ms":>8s} '
-          f'{"MoorDyn us/exch":>16s} {"step 0 ms":>10s}')
+          f'{"MoorDyn us/exch":>16s} {"step 0 ms":>10s} {"CPU us/step":>12s}')
     for name, target, r in rows:
         if r is None:
             continue
         goal = f'{target:6d}x' if target else f'{"-":>7s}'
         print(f'{name:28s} {r["rtf"]:7.2f}x {goal} {r["p50"]:8.3f} {r["p99"]:8.3f} '
-              f'{r["moordyn"]:16.1f} {r["start"]:10.1f}')
+              f'{r["moordyn"]:16.1f} {r["start"]:10.1f} {r.get("cpu", math.nan):12.1f}')
     print('RTF = lab time / wall time of the stepping (engine: sum of step times; graph: the '
           "clock's wall time from releasing step 0 to the end); p50/p99: wall time per step "
-          f'(the compiled engine: per chunk of {CHUNK_STEPS} steps, shared).')
+          f'(the compiled engine: per chunk of {CHUNK_STEPS} steps, shared); CPU: of the '
+          "clock's process from step 0 to the end, per step (all nodes of a composed process; "
+          'the clock alone in six processes): on a shared host less swayed by other tenants '
+          'than the wall time.')
     rtf = {name: r['rtf'] for name, _, r in rows if r is not None}
     bare, recorded = rtf['engine (no recording)'], rtf['engine (MCAP)']
     print(f'recording costs {100 * (1 - recorded / bare):.0f} % of the engine\'s speed '

@@ -260,6 +260,8 @@ def test_realtime_mode_paces_steps_at_the_control_rate(tmp_path, ros_env, layout
     timing = [e for e in events(out) if e.kind == 'timing' and e.node == 'clock'][0]
     fields = dict(item.split('=') for item in timing.reason.split())
     assert float(fields['wall_time_s']) >= 0.998 * (int(fields['steps']) - 1) * 0.002
+    # the CPU the clock's process used meanwhile: some, and no more than every core's
+    assert 0 < float(fields['process_cpu_s']) <= os.cpu_count() * float(fields['wall_time_s'])
     assert 'overruns' in fields
     # an overrun, if any, is an event of its own
     assert len([e for e in events(out) if e.kind == 'overrun']) == int(fields['overruns'])

@@ -56,6 +56,7 @@ class ClockNode(RthsNode):
         self.created = time.monotonic()
         self.last_progress = self.created
         self.t0 = 0.0                            # wall time of releasing step 0 [s]
+        self.cpu0 = 0.0                          # CPU time of this process then [s]
         self.rt_origin = 0.0                     # real time: wall time of step 0's deadline
         self.pending_release = False
         self.overruns = 0
@@ -173,6 +174,7 @@ class ClockNode(RthsNode):
                     self.expected_subscribers(t.STEP):
                 self.started = True
                 self.t0 = self.last_progress = time.monotonic()
+                self.cpu0 = time.process_time()
                 self.next_progress = self.t0 + self.params['progress_every']
                 self.get_logger().info(f'all participants ready; running '
                                        f'{self.barrier.total_steps} steps')
@@ -235,11 +237,13 @@ class ClockNode(RthsNode):
         self.exit_code = code
         if self.started:
             wall = time.monotonic() - self.t0
+            cpu = time.process_time() - self.cpu0   # all nodes of this process, all threads
             spacing = np.diff(self.release_times[:self.barrier.current + 1]) * 1e3
             p50, p99, worst = (np.percentile(spacing, [50, 99, 100]) if spacing.size
                                else (0.0, 0.0, 0.0))
             self.event(self.barrier.current, 'timing',
-                       f'wall_time_s={wall:.6f} steps={self.barrier.current + 1} '
+                       f'wall_time_s={wall:.6f} process_cpu_s={cpu:.6f} '
+                       f'steps={self.barrier.current + 1} '
                        f'overruns={self.overruns} step_p50_ms={p50:.4f} '
                        f'step_p99_ms={p99:.4f} step_max_ms={worst:.4f}')
         self.event(self.barrier.current, 'end', reason)
