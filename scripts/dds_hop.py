@@ -57,7 +57,9 @@ def measure(messages: int = 1000) -> dict:
     """Round trips of `messages` pings to an echo process: {'rtt_p50', 'rtt_p99',
     'publish_p50', 'hop_p50'} [us]."""
     env = dict(os.environ, ROS_DOMAIN_ID=DOMAIN, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+    isolating = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+    saved = {k: os.environ.get(k) for k in isolating}
+    os.environ.update({k: env[k] for k in isolating})      # for rclpy in this process
     other = subprocess.Popen([sys.executable, __file__, '--echo'], env=env,
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     arrived = []
@@ -87,6 +89,11 @@ def measure(messages: int = 1000) -> dict:
         other.wait(timeout=30)
         import rclpy
         rclpy.try_shutdown()
+        for k, v in saved.items():           # the caller's runs keep their own domain
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
     rtt_us, publish_us = rtt * 1e6, publish * 1e6
     return {'rtt_p50': float(np.percentile(rtt_us, 50)),
             'rtt_p99': float(np.percentile(rtt_us, 99)),
