@@ -290,3 +290,17 @@ def decode(type_name: str, payload: bytes) -> Decoded:
     for name, i in strings:
         out[name] = values[i][:-1].decode()
     return out
+
+
+_last_decoded: list = [None, None, None]   # what decode_once decoded last: type, payload, message
+
+
+def decode_once(type_name: str, payload: bytes) -> Decoded:
+    """`decode`, once per payload: the intra-process bus hands the same bytes object to each
+    subscriber of a topic in turn (target/body_state: the rate transition, then the actuator;
+    the mooring's answer: the rate transition, then the clock's report check), so the second
+    is given the message the first got (~4 µs a body state).  The message is shared: read
+    it, never change it."""
+    if payload is not _last_decoded[1] or type_name != _last_decoded[0]:
+        _last_decoded[:] = type_name, payload, decode(type_name, payload)
+    return _last_decoded[2]

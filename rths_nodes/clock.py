@@ -27,7 +27,7 @@ def reported_step(node: str, payload: bytes) -> int | None:
     """The step a message on REPORTS[node] reports `node` done with, or None if it is not
     the node's last output of its step."""
     if node == MOORING:
-        answer = cdr.decode(t.TOPICS[t.FAIRLEAD_FORCE].type_name, payload)
+        answer = cdr.decode_once(t.TOPICS[t.FAIRLEAD_FORCE].type_name, payload)
         return answer.step if answer.target_step > answer.step else None
     return stamp_and_step(payload)[1]
 

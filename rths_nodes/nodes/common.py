@@ -49,19 +49,6 @@ def _die_with_parent() -> None:
         pass
 
 
-_last_decoded: list = [None, None, None]   # what decode_once decoded last: type, payload, message
-
-
-def decode_once(type_name: str, payload: bytes) -> cdr.Decoded:
-    """cdr.decode, once per payload: the intra-process bus hands the same bytes object to
-    each subscriber of a topic in turn (target/body_state: the rate transition, then the
-    actuator), so the second is given the message the first got (~4 us per step).  The
-    message is shared: read it, never change it."""
-    if payload is not _last_decoded[1] or type_name != _last_decoded[0]:
-        _last_decoded[:] = type_name, payload, cdr.decode(type_name, payload)
-    return _last_decoded[2]
-
-
 class RthsNode(Node):
     """Base of the six nodes; subclasses create their cores, subscriptions and publishers."""
 
@@ -126,7 +113,7 @@ class RthsNode(Node):
 
         def handler(payload):
             try:
-                callback(payload if raw else decode_once(type_name, payload))
+                callback(payload if raw else cdr.decode_once(type_name, payload))
             except ValueError as exc:
                 self.reject(topic, payload, exc)
         if self._on_bus(topic):
