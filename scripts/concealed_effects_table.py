@@ -24,12 +24,12 @@ generator plus the independent-only rows).
 The tool sees only the CSV and config/actuator.yaml.  Columns per generator: detection rate
 (every hidden mechanism is a finding, or, for Coulomb and viscous friction, which add to the
 nominal τ_c and b, a parameter change that recovers the plant's total within 5 %),
-confusable rate (a finding or named in
-confusable_with), wrong findings, held-out RMSE of f_out after modelling over the noise floor,
-and the verdicts (a = adequate, m = missing_physics, u = unexplained, e = the diagnosis
-stopped with an error, listed per recording).  Goals (issue 9):
-nulls 0 false alarms and `adequate`; strong effects named 100 %; final RMSE/floor ≤ 1.1 where
-the effect is in the library; `unexplained` where it is not.
+confusable rate (a finding or named in confusable_with), wrong findings, R/F = the largest
+held-out residual after modelling over the floor the verdict tests it against, among the
+outputs (f_out and θ), and the verdicts (a = adequate, m = missing_physics, u = unexplained,
+e = the diagnosis stopped with an error, listed per recording).  Goals (issue 9): nulls 0
+false alarms and `adequate`; strong effects named 100 %; final residual/floor ≤ 1.1 on every
+output where the effect is in the library; `unexplained` where it is not.
 """
 from __future__ import annotations
 
@@ -146,6 +146,7 @@ def run_job(args) -> dict:
         return {'generator': job.generator, 'case': job.case.name, 'label': label(job),
                 'truth': job.truth, 'hidden': job.case.hidden, 'found': [], 'confusable': [],
                 'verdict': f'error ({type(exc).__name__}: {exc})', 'rmse_over_floor': math.nan,
+                'worst_over_floor': math.nan,
                 'parameter_changes': [], 'seconds': time.perf_counter() - t0, 'parameters': {},
                 'as_parameter': []}
     found = [f['mechanism'] for f in r['findings']]
@@ -162,6 +163,8 @@ def run_job(args) -> dict:
             'confusable': sorted(confusable), 'verdict': r['verdict'],
             'as_parameter': as_parameter,
             'rmse_over_floor': float(final) / float(floor) if floor else float('nan'),
+            'worst_over_floor': max(o['level']['residual_over_floor']
+                                    for o in r['floor_test']['outputs'].values()),
             'parameter_changes': changes, 'seconds': time.perf_counter() - t0,
             'parameters': {f['mechanism']: {k: v['value'] for k, v in f['parameters'].items()}
                            for f in r['findings']}}
@@ -224,13 +227,21 @@ def named(r: dict) -> set:
     return set(r['found']) | set(r.get('as_parameter', []))
 
 
+def worst(r: dict) -> float:
+    """The largest final held-out residual ÷ the floor the verdict tests it against (the
+    comparison floor: on a periodic recording the period-to-period spread, which holds the
+    noise a measured carriage position carries into θ) over a recording's outputs; f_out's
+    ÷ its noise floor in results written before it was kept."""
+    return r.get('worst_over_floor', r['rmse_over_floor'])
+
+
 def _row(rs: list[dict]) -> str:
     """n, detected, confusable, wrong, RMSE/floor, verdict counts of one group."""
     if not rs:
         return f'{"—":>36s}'
     n = len(rs)
     verdicts = ''.join(v[0] for v in sorted(r['verdict'] for r in rs))
-    rf = np.nanmean([r['rmse_over_floor'] for r in rs])
+    rf = np.nanmean([worst(r) for r in rs])
     if not rs[0]['truth']:
         fa = sum(r['verdict'] != 'adequate' for r in rs)
         wrong = sum(len(r['found']) for r in rs)
@@ -268,12 +279,13 @@ def goals(results: list[dict]) -> str:
         inlib = [r for r in strong if all(h in LIBRARY for h in r['truth'])]
         outlib = [r for r in strong if not all(h in LIBRARY for h in r['truth'])]
         n_named = sum(all(h in named(r) for h in r['truth']) for r in inlib)
-        at_floor = sum(r['rmse_over_floor'] <= 1.1 for r in inlib)
+        at_floor = sum(worst(r) <= 1.1 for r in inlib)
         unexpl = sum(r['verdict'] == 'unexplained' for r in outlib)
         fa = sum(r['verdict'] != 'adequate' for r in nulls)
         lines.append(f'{g:12s} nulls: {fa}/{len(nulls)} false alarms (goal 0); strong effects '
-                     f'in the library named: {n_named}/{len(inlib)} (goal all); final RMSE/floor '
-                     f'≤ 1.1: {at_floor}/{len(inlib)}; effects outside the library called '
+                     f'in the library named: {n_named}/{len(inlib)} (goal all); final held-out '
+                     f'residual/floor ≤ 1.1 on every output: {at_floor}/{len(inlib)}; effects '
+                     f'outside the library called '
                      f'unexplained: {unexpl}/{len(outlib)}')
     return '\n'.join(lines)
 
@@ -282,6 +294,7 @@ def _result_line(r: dict) -> str:
     """One recording's result on one line."""
     return (f'{r["generator"]:11s} {r["case"]:44s} truth {r["truth"]} verdict {r["verdict"]} '
             f'found {r["found"]} confusable {r["confusable"]} R/F {r["rmse_over_floor"]:.2f} '
+            f'(worst output {worst(r):.2f}) '
             f'changes {r["parameter_changes"]} as parameter {r.get("as_parameter", [])} '
             f'{r["parameters"]} ({r["seconds"]:.0f} s)')
 
