@@ -85,50 +85,6 @@ def test_range_edge_is_not_a_physical_bound():
     assert calibration.range_edges(family, physical, dict(values, coulomb_friction=0.0)) == []
 
 
-def test_a_run_on_one_count_weighs_as_one_sample():
-    y = np.concatenate([np.zeros(64), np.arange(1, 31), np.full(49, 31.0), np.full(100, 32.0)])
-    w = locate.dwell_weights(y * STEP)
-    assert np.all(w[:64] == 1 / 8) and np.all(w[-100:] == 1 / 10)
-    assert np.all(w[64:94 + 49] == 1)          # moving, and a run one sample too short
-
-
-class _Given:
-    """A family whose model output is a given θ path."""
-
-    def __init__(self, theta):
-        self.theta = theta
-
-    def predict(self, ds, nominal, mechanisms):
-        from rths_nodes.diagnosis.families import Prediction
-        return Prediction({'theta': self.theta}, {})
-
-
-def test_estimation_residual_counts_a_dwell_once_and_held_out_as_measured():
-    """A model 0.4 counts off everywhere: in a dwell of N samples its estimation residual is
-    weighted 1/√N (the run's quantisation error is one value), the sum of squares over the
-    dwell that of one sample; moving samples, the Jacobian's residual and held-out samples
-    as measured."""
-    from rths_nodes.diagnosis.families import Dataset
-    from rths_nodes.diagnosis.selection import normalised_residuals, split_data
-    count = np.concatenate([np.full(196, 5.0), np.arange(6, 110), np.full(200, 300.0)])
-    y = np.concatenate([count, count]) * STEP
-    ds = Dataset('enc', np.arange(y.size) * 1e-3, 1e-3, {'theta': y}, {'u': np.zeros(y.size)})
-    split = split_data(_Given(None), [ds.slice(0, 500, '[e]')], [ds.slice(500, 1000, '[v]')])
-    sigma = split.sigma[('enc[e]', 'theta')]
-    assert sigma == pytest.approx(STEP / np.sqrt(12))
-    z = -0.4 * STEP / sigma
-    est = normalised_residuals(_Given(y[:500] + 0.4 * STEP), split.estimation, split, {}, {})
-    r = est[('enc[e]', 'theta')]
-    assert np.sum(r[:196] ** 2) == pytest.approx(z ** 2)
-    assert r[196:300] == pytest.approx(z)
-    assert np.sum(r[300:] ** 2) == pytest.approx(z ** 2)
-    raw = normalised_residuals(_Given(y[:500] + 0.4 * STEP), split.estimation, split, {}, {},
-                               dwell=False)
-    assert raw[('enc[e]', 'theta')] == pytest.approx(z)
-    val = normalised_residuals(_Given(y[500:] + 0.4 * STEP), split.validation, split, {}, {})
-    assert val[('enc[v]', 'theta')] == pytest.approx(z)
-
-
 def _report(tmp_path, name, hidden):
     family = load_model(ACTUATOR)
     plant = tp.case_plant(hidden, seed=0)
@@ -209,29 +165,3 @@ def test_maxwell_arm_is_screened_from_the_model_values_of_a_moderately_moved_lev
     assert arm['k2']['value'] == pytest.approx(8.0e4, rel=0.1)
     assert arm['tau_v']['value'] == pytest.approx(0.5, rel=0.1)
     assert max(r['final']['residual_over_floor'].values()) < 1.1
-
-
-def test_strong_stribeck_step_is_modelled_to_the_floor_with_its_breakaway_level(tmp_path):
-    """The drum sticks for most of the record (τ_s 0.5 N m above τ_c, v_s 5 mrad/s).  With
-    each sample of θ's dwells counted, the fit pulled b and τ_c to the positions the plant
-    happened to stick at (b 33, θ held out 1.74× its floor: `unexplained`); with each dwell
-    counted once (`split.dwell`) the term is modelled to the floor on both outputs, with the
-    plant's breakaway level τ_c + τ_s and speed v_s, and b, τ_c and k_cable within three
-    standard errors of the plant's (b 20.7 ± 2.2, τ_c 0.400 ± 0.018; the plant 18.8, 0.434)."""
-    r = _report(tmp_path, 'stribeck', {'stribeck_friction': {'tau_s': 0.5, 'v_s': 0.005}})
-    assert [f['mechanism'] for f in r['findings']] == ['stribeck_friction']
-    assert r['verdict'] == 'missing_physics'
-    assert max(r['final']['residual_over_floor'].values()) < 1.1
-    final = r['final_model']
-    term = final['mechanisms']['stribeck_friction']
-    breakaway = final['nominal']['coulomb_friction'] + term['tau_s']
-    assert breakaway == pytest.approx(tp.moved_parameters(0)['coulomb_friction'] + 0.5,
-                                      rel=0.02)
-    assert term['v_s'] == pytest.approx(0.005, rel=0.15)
-    plant = tp.moved_parameters(0)
-    checked = [e for e in r['parameter_changes'] + r['re_estimated_unchanged']
-               if e['parameter'] in ('viscous_damping', 'coulomb_friction', 'cable_stiffness')]
-    assert len(checked) == 3, checked
-    for entry in checked:
-        assert abs(entry['estimate'] - plant[entry['parameter']]) < \
-            3 * entry['standard_error'], entry

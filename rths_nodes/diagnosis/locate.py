@@ -231,25 +231,6 @@ def quantisation_step(y: np.ndarray) -> float:
     return step if np.all(np.abs(multiples - np.round(multiples)) < 0.01) else 0.0
 
 
-DWELL_SAMPLES = 50        # a quantised reading unchanged this long: the signal dwells on a count
-
-
-def dwell_weights(y: np.ndarray, samples: int = DWELL_SAMPLES) -> np.ndarray:
-    """Weight of each sample of a quantised record: 1/√N over a run of N ≥ `samples` samples
-    on one value (a drum standing still under an encoder), 1 elsewhere.  The quantisation
-    error of such a run is one value, held for the whole run: one piece of evidence, which
-    N rows of weight 1/√N count once (at 2^20 counts per turn, 50 ms on one count at 1 kHz is
-    a speed below 1.2e-4 rad/s, under every breakaway speed of the library)."""
-    change = np.flatnonzero(y[1:] != y[:-1]) + 1
-    starts = np.concatenate(([0], change))
-    ends = np.concatenate((change, [y.size]))
-    weights = np.ones(y.size)
-    long = ends - starts >= samples
-    for a, b in zip(starts[long], ends[long]):
-        weights[a:b] = 1.0 / np.sqrt(b - a)
-    return weights
-
-
 QUANTISER_SMOOTH = 101     # samples of the local cubic that recovers a quantised signal's path
 QUANTISER_MAX_LAG = 2000   # [samples] longest lag of a quantiser's error autocorrelation
 
