@@ -9,7 +9,7 @@ import numpy as np
 from rths_nodes.cli import main as rths_main
 from rths_nodes.diagnosis.concealed import Case, write_case
 from rths_nodes.diagnosis.families import load_model
-from rths_nodes.diagnosis.report import write_report
+from rths_nodes.diagnosis.report import final_line, write_report
 from rths_nodes.diagnosis.selection import diagnose
 
 ROOT = os.path.join(os.path.dirname(__file__), '..')
@@ -49,6 +49,18 @@ def test_null_with_moved_parameters_is_adequate_with_parameter_changes(tmp_path,
     # at the floor, the standard errors are the parameters' own: no caveat
     assert r['standard_errors']['conditional_on_model_form'] is False
     assert not any('standard errors conditional' in line for line in md + printed)
+
+
+def test_final_line_gives_the_verdicts_ratio_where_it_differs():
+    """A moving carriage's θ (independent null, measured): 2.59× the encoder's floor, 1.15×
+    the comparison floor the verdict tests; f_out 1.02 and 1.00 (within 10 %: one figure)."""
+    r = {'final': {'residual_over_floor': {'f_out': 1.02, 'theta': 2.59}},
+         'floor_test': {'outputs': {'f_out': {'level': {'residual_over_floor': 1.0}},
+                                    'theta': {'level': {'residual_over_floor': 1.15}}}}}
+    assert final_line(r) == ('Final held-out residual ÷ noise floor: f_out 1.02, theta 2.59 '
+                             '(1.15 over the comparison floor the verdict tests)')
+    del r['floor_test']
+    assert final_line(r) == 'Final held-out residual ÷ noise floor: f_out 1.02, theta 2.59'
 
 
 def _play_spring_plant(u: np.ndarray, dt: float, m: float, k: float, c: float, k_h: float,

@@ -145,10 +145,23 @@ def _markdown(r: dict, figures: dict) -> str:
     return '\n'.join(lines)
 
 
+COMPARISON_SHOWN = 0.1    # relative difference from which the final line gives both ratios
+
+
 def final_line(r: dict) -> str:
-    """The line every report ends with: final held-out residual ÷ noise floor, per output."""
-    return 'Final held-out residual ÷ noise floor: ' + ', '.join(
-        f'{o} {v:.3g}' for o, v in r['final']['residual_over_floor'].items())
+    """The line every report ends with: final held-out residual ÷ noise floor, per output,
+    and beside it the ratio to the comparison floor the verdict tests where the two differ by
+    more than COMPARISON_SHOWN (a moving carriage's θ: 2.6× the encoder's floor, 1.15× the
+    period-to-period spread that holds the noise its measured position carries in)."""
+    tested = r.get('floor_test', {}).get('outputs', {})
+    parts = []
+    for o, v in r['final']['residual_over_floor'].items():
+        text = f'{o} {v:.3g}'
+        c = tested.get(o, {}).get('level', {}).get('residual_over_floor')
+        if c is not None and abs(c - v) > COMPARISON_SHOWN * max(abs(v), 1e-300):
+            text += f' ({c:.3g} over the comparison floor the verdict tests)'
+        parts.append(text)
+    return 'Final held-out residual ÷ noise floor: ' + ', '.join(parts)
 
 
 def _floor_lines(r: dict) -> list[str]:
