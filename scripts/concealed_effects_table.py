@@ -236,7 +236,7 @@ def worst(r: dict) -> float:
 
 
 def _row(rs: list[dict]) -> str:
-    """n, detected, confusable, wrong, RMSE/floor, verdict counts of one group."""
+    """n, detected, confusable, wrong, R/F (`worst`), verdict counts of one group."""
     if not rs:
         return f'{"—":>36s}'
     n = len(rs)
@@ -285,8 +285,7 @@ def goals(results: list[dict]) -> str:
         lines.append(f'{g:12s} nulls: {fa}/{len(nulls)} false alarms (goal 0); strong effects '
                      f'in the library named: {n_named}/{len(inlib)} (goal all); final held-out '
                      f'residual/floor ≤ 1.1 on every output: {at_floor}/{len(inlib)}; effects '
-                     f'outside the library called '
-                     f'unexplained: {unexpl}/{len(outlib)}')
+                     f'outside the library called unexplained: {unexpl}/{len(outlib)}')
     return '\n'.join(lines)
 
 

@@ -14,10 +14,9 @@ from rosgraph_msgs.msg import Clock
 
 from graph_tools import launch, signal_group, wait_for
 from rths_nodes import topics as t
-from rths_nodes.cdr import decode
+from rths_nodes.cdr import decode, decode_once
 from rths_nodes.nodes import intra_process
 from rths_nodes import messages as msgs
-from rths_nodes.cdr import decode_once
 from rths_nodes.nodes.common import LOOP_QOS
 from rths_nodes.nodes.intra_process import IntraProcessBus
 from rths_nodes.recording.cdr import stamp_and_step
