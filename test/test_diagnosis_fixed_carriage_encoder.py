@@ -85,6 +85,55 @@ def test_range_edge_is_not_a_physical_bound():
     assert calibration.range_edges(family, physical, dict(values, coulomb_friction=0.0)) == []
 
 
+def test_a_long_run_on_one_count_weighs_as_a_capped_number_of_samples():
+    cap = locate.DWELL_WEIGHT
+    y = np.concatenate([np.zeros(4 * cap), np.arange(1, 31), np.full(cap, 31.0),
+                        np.full(16 * cap, 32.0)])
+    w = locate.dwell_weights(y * STEP)
+    assert w[:4 * cap] == pytest.approx(0.5) and w[-16 * cap:] == pytest.approx(0.25)
+    assert np.sum(w[:4 * cap] ** 2) == pytest.approx(cap)
+    assert np.all(w[4 * cap:5 * cap + 30] == 1)   # moving, and a run of `cap` samples
+
+
+class _Given:
+    """A family whose model output is a given θ path."""
+
+    def __init__(self, theta):
+        self.theta = theta
+
+    def predict(self, ds, nominal, mechanisms):
+        from rths_nodes.diagnosis.families import Prediction
+        return Prediction({'theta': self.theta}, {})
+
+
+def test_estimation_residual_caps_a_dwell_and_keeps_held_out_as_measured():
+    """A model 0.4 counts off everywhere: in a dwell of N > 400 samples its estimation
+    residual is weighted √(400/N) (the run's quantisation error is one value), the sum of
+    squares over the dwell that of 400 samples; moving samples, the Jacobian's residual and
+    held-out samples as measured."""
+    from rths_nodes.diagnosis.families import Dataset
+    from rths_nodes.diagnosis.selection import normalised_residuals, split_data
+    cap = locate.DWELL_WEIGHT
+    count = np.concatenate([np.full(2 * cap, 5.0), np.arange(6, 110), np.full(3 * cap, 300.0)])
+    n, moving = count.size, slice(2 * cap, 2 * cap + 104)
+    y = np.concatenate([count, count]) * STEP
+    ds = Dataset('enc', np.arange(y.size) * 1e-3, 1e-3, {'theta': y}, {'u': np.zeros(y.size)})
+    split = split_data(_Given(None), [ds.slice(0, n, '[e]')], [ds.slice(n, 2 * n, '[v]')])
+    sigma = split.sigma[('enc[e]', 'theta')]
+    assert sigma == pytest.approx(STEP / np.sqrt(12))
+    z = -0.4 * STEP / sigma
+    est = normalised_residuals(_Given(y[:n] + 0.4 * STEP), split.estimation, split, {}, {})
+    r = est[('enc[e]', 'theta')]
+    assert np.sum(r[:2 * cap] ** 2) == pytest.approx(cap * z ** 2)
+    assert r[moving] == pytest.approx(z)
+    assert np.sum(r[moving.stop:] ** 2) == pytest.approx(cap * z ** 2)
+    raw = normalised_residuals(_Given(y[:n] + 0.4 * STEP), split.estimation, split, {}, {},
+                               dwell=False)
+    assert raw[('enc[e]', 'theta')] == pytest.approx(z)
+    val = normalised_residuals(_Given(y[n:] + 0.4 * STEP), split.validation, split, {}, {})
+    assert val[('enc[v]', 'theta')] == pytest.approx(z)
+
+
 def _report(tmp_path, name, hidden):
     family = load_model(ACTUATOR)
     plant = tp.case_plant(hidden, seed=0)
@@ -158,10 +207,44 @@ def test_maxwell_arm_is_screened_from_the_model_values_of_a_moderately_moved_lev
     """The calibration puts the Coulomb level 26 % above the model file's and so takes part
     of the arm's force; screened with it held there the arm lost to the baseline, and a
     stiffness hardening was taken first, the arm after it.  Screened from the file's τ_c too
-    (moved by more than 10 %), the arm alone is named, near the plant's 80 kN/m and 0.5 s."""
+    (moved by more than 10 %), the arm alone is named, near the plant's 80 kN/m and 0.5 s.
+    Held out, f_out is at its floor; θ is 1.13× (1.00 with θ's dwells counted sample by
+    sample): its error keeps one value for ~3000 samples, so a 5000-sample held-out period
+    holds about two independent values of it, and the verdict's level test, which allows for
+    that, passes."""
     r = _report(tmp_path, 'arm', {'cable_viscoelastic': {'k2': 8.0e4, 'tau_v': 0.5}})
     assert [f['mechanism'] for f in r['findings']] == ['cable_viscoelastic']
     arm = r['findings'][0]['parameters']
     assert arm['k2']['value'] == pytest.approx(8.0e4, rel=0.1)
     assert arm['tau_v']['value'] == pytest.approx(0.5, rel=0.1)
+    final = r['final']['residual_over_floor']
+    assert final['f_out'] < 1.1 and final['theta'] < 1.2
+    assert r['floor_test']['outputs']['theta']['level']['passes']
+
+
+def test_strong_stribeck_step_is_modelled_to_the_floor_with_its_breakaway_level(tmp_path):
+    """The drum sticks for most of the record (τ_s 0.5 N m above τ_c, v_s 5 mrad/s).  With
+    each sample of θ's dwells counted, the fit pulled b and τ_c to the positions the plant
+    happened to stick at (b 33, θ held out 1.74× its floor: `unexplained`); with a dwell
+    weighing at most as much as 400 samples (`split.dwell`) the term is modelled to the floor
+    on both outputs (θ 0.79×), with the plant's breakaway level τ_c + τ_s and speed v_s, and
+    b, τ_c and k_cable within three standard errors of the plant's (b 19.8 ± 1.2, τ_c
+    0.410 ± 0.017, v_s 5.5 mrad/s; the plant 18.8, 0.434, 5.0)."""
+    r = _report(tmp_path, 'stribeck', {'stribeck_friction': {'tau_s': 0.5, 'v_s': 0.005}})
+    assert [f['mechanism'] for f in r['findings']] == ['stribeck_friction']
+    assert r['verdict'] == 'missing_physics'
     assert max(r['final']['residual_over_floor'].values()) < 1.1
+    final = r['final_model']
+    term = final['mechanisms']['stribeck_friction']
+    breakaway = final['nominal']['coulomb_friction'] + term['tau_s']
+    assert breakaway == pytest.approx(tp.moved_parameters(0)['coulomb_friction'] + 0.5,
+                                      rel=0.02)
+    assert term['v_s'] == pytest.approx(0.005, rel=0.15)
+    plant = tp.moved_parameters(0)
+    checked = [e for e in r['parameter_changes'] + r['re_estimated_unchanged']
+               if e['parameter'] in ('viscous_damping', 'coulomb_friction', 'cable_stiffness')]
+    assert len(checked) == 3, checked
+    for entry in checked:
+        assert abs(entry['estimate'] - plant[entry['parameter']]) < \
+            3 * entry['standard_error'], entry
+

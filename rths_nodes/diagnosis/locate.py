@@ -231,6 +231,28 @@ def quantisation_step(y: np.ndarray) -> float:
     return step if np.all(np.abs(multiples - np.round(multiples)) < 0.01) else 0.0
 
 
+DWELL_WEIGHT = 400        # [samples] the most a run on one count weighs in the estimation cost
+
+
+def dwell_weights(y: np.ndarray, weight: int = DWELL_WEIGHT) -> np.ndarray:
+    """Weight of each sample of a quantised record: √(weight/N) over a run of N > `weight`
+    samples on one value (a drum standing still under an encoder), 1 elsewhere, so that such
+    a dwell weighs in a sum of squares as much as `weight` samples, however long it lasts.
+    Its quantisation error is one value, held for the whole run: counted N times, a few long
+    runs outweigh the motion (the fit follows where the plant happened to stick); counted
+    once (1/√N) or as 50 samples, the positions it sticks at no longer tell enough of where
+    the model sticks (docs/diagnosis_concealed_effects.md, sessions 19–20).  At 2^20 counts
+    per turn, 400 samples on one count at 1 kHz is a speed below 1.5e-5 rad/s."""
+    change = np.flatnonzero(y[1:] != y[:-1]) + 1
+    starts = np.concatenate(([0], change))
+    ends = np.concatenate((change, [y.size]))
+    weights = np.ones(y.size)
+    long = ends - starts > weight
+    for a, b in zip(starts[long], ends[long]):
+        weights[a:b] = np.sqrt(weight / (b - a))
+    return weights
+
+
 QUANTISER_SMOOTH = 101     # samples of the local cubic that recovers a quantised signal's path
 QUANTISER_MAX_LAG = 2000   # [samples] longest lag of a quantiser's error autocorrelation
 

@@ -83,6 +83,9 @@ class Split:
     nominal_specs: list = field(default_factory=list)   # re-estimated nominal parameters
     held: dict = field(default_factory=dict)            # name → value the fit pushed it to
     whole: dict = field(default_factory=dict)           # dataset name → uncut recording
+    # (estimation dataset, output) → weight of each sample where its quantised reading dwells
+    # on one count (locate.dwell_weights): the estimation cost's error model there
+    dwell: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -131,6 +134,11 @@ def split_data(family: ModelFamily, data: list[Dataset], validate: list[Dataset]
             split.sigma[(ds.name, out)] = floor.sigma
             split.floor_method[(ds.name, out)] = floor.method
             split.tau[(ds.name, out)] = floor.tau
+    for ds in est:
+        for out, y in ds.measured.items():
+            weights = locate.dwell_weights(y) if locate.quantisation_step(y) > 0 else None
+            if weights is not None and np.any(weights < 1.0):
+                split.dwell[(ds.name, out)] = weights
     return split
 
 
@@ -204,12 +212,31 @@ def predictions(family, datasets, nominal, mechanisms) -> list:
     return list(_POOL.map(lambda ds: family.predict(ds, nominal, mechanisms), datasets))
 
 
-def normalised_residuals(family, datasets, split, nominal, mechanisms) -> dict:
-    """{(dataset, output): (measured − model)/σ} for every dataset and output."""
+def normalised_residuals(family, datasets, split, nominal, mechanisms, dwell: bool = True
+                         ) -> dict:
+    """{(dataset, output): (measured − model)/σ} for every dataset and output.
+
+    Where an estimation series' quantised reading dwells on one count (`split.dwell`), its
+    quantisation error is one value for the whole run, and with `dwell` a run of N > 400
+    rows is weighted √(400/N): it weighs as much as 400 samples (`locate.dwell_weights`).
+    Counted N times, the few long runs of a sticking drum pulled the friction parameters to
+    the positions the plant happened to stick at (the independent plant's strong Stribeck
+    step: b 33 where it ran with 18.8, θ held out 1.74× its floor); counted once (1/√N),
+    held-out θ of a Coulomb step went from 0.54× to 1.24× its floor, and weighing as 50
+    samples another seed's Stribeck step took a Maxwell arm besides; taken as "anywhere
+    within half a count", θ no longer told a slack line from a stiffer one with a parallel
+    spring (docs/diagnosis_concealed_effects.md, sessions 19–20).  Linearised quantities
+    (which parameters the data determine, standard errors) take the residual unweighted,
+    with the correlated-noise model the weights stand for (τ_int of the quantiser's
+    error), and held-out residuals stay as measured."""
     out = {}
     for ds, pred in zip(datasets, predictions(family, datasets, nominal, mechanisms)):
         for name, y in ds.measured.items():
-            out[(ds.name, name)] = (y - pred.outputs[name]) / split.sigma[(ds.name, name)]
+            key = (ds.name, name)
+            r = (y - pred.outputs[name]) / split.sigma[key]
+            if dwell and key in split.dwell:
+                r = r * split.dwell[key]
+            out[key] = r
     return out
 
 
@@ -496,6 +523,8 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                                    base.mechanisms)
     res_val = normalised_residuals(family, split.validation, split, base.nominal,
                                    base.mechanisms)
+    measured_est = normalised_residuals(family, split.estimation, split, base.nominal,
+                                        base.mechanisms, dwell=False) if split.dwell else res_est
     n_eff = sum(v.size / split.tau[key] for key, v in res_est.items())
     tau = sum(v.size for v in res_est.values()) / n_eff
     rss_current = _rss(res_est)
@@ -506,10 +535,8 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                                if k not in split.held},
                 'held_at_model_value': held,
                 'identifiability': ident.table,
-                'normalised_rms_estimation': float(np.sqrt(_stack(res_est) @ _stack(res_est) /
-                                                           _stack(res_est).size)),
-                'normalised_rms_validation': float(np.sqrt(_stack(res_val) @ _stack(res_val) /
-                                                           _stack(res_val).size))}
+                'normalised_rms_estimation': _normalised_rms(measured_est),
+                'normalised_rms_validation': _normalised_rms(res_val)}
     location = locate_all(family, split, base)
     current = base
     findings = []
@@ -703,7 +730,8 @@ def standard_error_note(at_floor: bool) -> dict:
     noise at the floor, they hold only for a model whose held-out residual is at the floor.
     Above it (`unexplained`) they assume a form the data reject, and a parameter that stands
     in for what the model lacks can lie many of them from the plant's value (the independent
-    plant's strong Stribeck step: τ_c 0.28 ± 0.03 N m where the plant has 0.43)."""
+    plant's strong Stribeck step while θ's dwells counted sample by sample: τ_c 0.28 ± 0.03
+    N m where the plant has 0.43)."""
     if at_floor:
         return {'conditional_on_model_form': False,
                 'note': 'the final model is at the noise floor: the standard errors are those '
@@ -745,10 +773,12 @@ def comparison_floors(family, split: Split, fit_: Fit) -> dict:
 
 
 def _residual_function(family, split: Split, nominal: dict, mechanisms: dict, free: list):
-    """x ↦ stacked normalised estimation residual, x the parameters in `free` over their scale."""
+    """x ↦ stacked normalised estimation residual as measured (dwells unweighted), x the
+    parameters in `free` over their scale."""
     def residual(x):
         nom, mech = _unpack(x, nominal, mechanisms, free)
-        return _stack(normalised_residuals(family, split.estimation, split, nom, mech))
+        return _stack(normalised_residuals(family, split.estimation, split, nom, mech,
+                                           dwell=False))
     return residual
 
 
@@ -940,6 +970,12 @@ def _try_candidate(family, split: Split, current: Fit, m: str, rss_current: dict
     dbic = _delta_bic(split, rss_current, res_f, k, n_eff)
     if m not in cand or dbic > cand[m][0]:
         cand[m] = (dbic, f)
+
+
+def _normalised_rms(res: dict) -> float:
+    """RMS of the stacked normalised residuals (1 at the noise floor)."""
+    r = _stack(res)
+    return float(np.sqrt(r @ r / r.size))
 
 
 def _rss(res: dict) -> dict:
