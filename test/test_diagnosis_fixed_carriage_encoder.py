@@ -134,10 +134,10 @@ def test_estimation_residual_caps_a_dwell_and_keeps_held_out_as_measured():
     assert val[('enc[v]', 'theta')] == pytest.approx(z)
 
 
-def _report(tmp_path, name, hidden):
+def _report(tmp_path, name, hidden, seed=0):
     family = load_model(ACTUATOR)
-    plant = tp.case_plant(hidden, seed=0)
-    path = tp.write(name, plant, tp.BenchRun(seed=0), str(tmp_path))
+    plant = tp.case_plant(hidden, seed=seed)
+    path = tp.write(name, plant, tp.BenchRun(seed=seed), str(tmp_path))
     return diagnose(family, [family.load(path)])['report']
 
 
@@ -248,3 +248,16 @@ def test_strong_stribeck_step_is_modelled_to_the_floor_with_its_breakaway_level(
         assert abs(entry['estimate'] - plant[entry['parameter']]) < \
             3 * entry['standard_error'], entry
 
+
+def test_a_rejected_candidate_is_reported_with_its_best_fit(tmp_path):
+    """Seed 1's strong 10 ms delay: the calibration gives b 3.8× the model's (the delay and b
+    share the low-frequency phase) and the delay, worth ΔBIC 14 in the ranking, does not hold
+    on the held-out data.  Its later fit from the model file's values ended far off (ΔBIC
+    −7833, θ held out 440× worse), and the report gave that one as the rejected candidate's
+    evidence; it gives the best fit's, with every fit tried listed."""
+    r = _report(tmp_path, 'delay', {'time_delay': {'delay': 0.01}}, seed=1)
+    rejected = r['rejected'][0]
+    ranked = {c['mechanism']: c['delta_bic'] for c in rejected['ranking']}
+    assert rejected['delta_bic'] == ranked[rejected['mechanism']]
+    assert rejected['fits_tried'][0]['delta_bic'] == rejected['delta_bic']
+    assert rejected['delta_bic'] == max(f['delta_bic'] for f in rejected['fits_tried'])

@@ -593,6 +593,7 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                                           current.mechanisms)
         ms_b = float(_stack(val_before) @ _stack(val_before))
         rm_before = rmse(family, split.validation, current.nominal, current.mechanisms)
+        tried = []
         for dbic, fbest in fits[best]:
             val_after = normalised_residuals(family, split.validation, split, fbest.nominal,
                                              fbest.mechanisms)
@@ -600,18 +601,25 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                                          held_out_weights(family, split, current, fbest))
             ms_a = float(_stack(val_after) @ _stack(val_after))
             accepted = dbic > BIC_THRESHOLD and p_val < HELD_OUT_ALPHA and ms_a < ms_b
+            tried.append({'delta_bic': dbic, 'held_out_p': p_val,
+                          'validation_normalised_ms_ratio': ms_a / ms_b})
             if accepted or dbic <= BIC_THRESHOLD:
                 break
-        rm_after = rmse(family, split.validation, fbest.nominal, fbest.mechanisms)
         ranking = [{'mechanism': m, 'delta_bic': cand[m][0], 'at_bound': bound[m]}
                    for m in ranked]
         logger.info('step %d: best %s ΔBIC %.1f held-out p %.3g → %s', len(findings) + 1,
                     best, dbic, p_val, 'accepted' if accepted else 'rejected')
         if not accepted:
-            rejected.append({'mechanism': best, 'delta_bic': dbic, 'held_out_p': p_val,
+            # the evidence of its best fit (by ΔBIC), not of the last one tried: a later
+            # start can end far off (ΔBIC −7833 where the best had +14)
+            first = fits[best][0][1]
+            rejected.append({'mechanism': best, **tried[0],
                              'validation_rmse_before': rm_before,
-                             'validation_rmse_after': rm_after, 'ranking': ranking})
+                             'validation_rmse_after': rmse(family, split.validation,
+                                                           first.nominal, first.mechanisms),
+                             'fits_tried': tried, 'ranking': ranking})
             break
+        rm_after = rmse(family, split.validation, fbest.nominal, fbest.mechanisms)
         contrib = _contribution(family, split.estimation, current, fbest)
         confusable = []
         for m in ranked[1:]:
