@@ -254,10 +254,18 @@ def test_a_rejected_candidate_is_reported_with_its_best_fit(tmp_path):
     share the low-frequency phase) and the delay, worth ΔBIC 14 in the ranking, does not hold
     on the held-out data.  Its later fit from the model file's values ended far off (ΔBIC
     −7833, θ held out 440× worse), and the report gave that one as the rejected candidate's
-    evidence; it gives the best fit's, with every fit tried listed."""
+    evidence; it gives the best fit's, with every fit tried listed, and marks the b change as
+    a possible stand-in for it."""
     r = _report(tmp_path, 'delay', {'time_delay': {'delay': 0.01}}, seed=1)
     rejected = r['rejected'][0]
     ranked = {c['mechanism']: c['delta_bic'] for c in rejected['ranking']}
     assert rejected['delta_bic'] == ranked[rejected['mechanism']]
     assert rejected['fits_tried'][0]['delta_bic'] == rejected['delta_bic']
     assert rejected['delta_bic'] == max(f['delta_bic'] for f in rejected['fits_tried'])
+    # b moved 3.8× while the delay was worth ΔBIC > 10: the change says it may be the delay
+    b = {c['parameter']: c for c in r['parameter_changes']}['viscous_damping']
+    assert b['estimate'] > 2 * b['nominal']
+    assert [a['mechanism'] for a in b['may_stand_in_for']] == ['time_delay']
+    assert 'delay' in b['may_stand_in_for'][0]['separating_experiment']
+    assert all('may_stand_in_for' not in c for c in r['parameter_changes']
+               if abs(c['relative_change']) <= 0.3)

@@ -186,6 +186,10 @@ def _parameter_lines(r: dict) -> list[str]:
                      f'pushed it to {h["pushed_to"]:.4g}: {h["why"]}{again})')
     for c in r.get('parameter_changes', []):
         lines.append(f'- **parameter_change**: {c["text"]} {c["unit"]}')
+        for alt in c.get('may_stand_in_for', []):
+            lines.append(f'  - may stand in for {alt["mechanism"]} (ΔBIC {alt["delta_bic"]:.1f} '
+                         f'on the estimation data, held-out p = {alt["held_out_p"]:.2g}); to '
+                         f'separate them: {alt["separating_experiment"]}')
     for c in r.get('re_estimated_unchanged', []):
         lines.append(f'- unchanged within {3:g} standard errors: {c["text"]} {c["unit"]}')
     se = r.get('standard_errors')

@@ -670,6 +670,7 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
     se = standard_errors(family, split, current)
     moved, unmoved = calibration.changes(nominal0, current.nominal, se, family.name,
                                          split.nominal_specs)
+    _mark_stand_ins(moved, rejected, family.name)
     final_res = normalised_residuals(family, split.validation, split, current.nominal,
                                      current.mechanisms)
     outputs = list(dict.fromkeys(o for ds in split.validation for o in ds.measured))
@@ -978,6 +979,27 @@ def _try_candidate(family, split: Split, current: Fit, m: str, rss_current: dict
     dbic = _delta_bic(split, rss_current, res_f, k, n_eff)
     if m not in cand or dbic > cand[m][0]:
         cand[m] = (dbic, f)
+
+
+def _mark_stand_ins(moved: list, rejected: list, family_name: str) -> None:
+    """Mark the parameter changes larger than ABSORBED_MOVE that may stand in for a
+    candidate worth ΔBIC > BIC_THRESHOLD on the estimation data which did not hold on the
+    held-out data: the data favour both, and the change is reported as a parameter error
+    only because the term lost the held-out test (seed 1's strong 10 ms delay, taken for b
+    3.8× the model's: the lag of an overdamped drum).  Adds `may_stand_in_for` to those
+    entries: the mechanism, its ΔBIC and the experiment that would tell them apart."""
+    close = [r for r in rejected if r['delta_bic'] > BIC_THRESHOLD]
+    as_term = {p: m for m, p in calibration.NOMINAL_EQUIVALENT.get(family_name, {}).items()}
+    for change in moved:
+        if close and abs(change['relative_change']) > ABSORBED_MOVE:
+            term = as_term.get(change['parameter'])
+            change['may_stand_in_for'] = [
+                {'mechanism': r['mechanism'], 'delta_bic': r['delta_bic'],
+                 'held_out_p': r['held_out_p'],
+                 'separating_experiment': separating_experiment(r['mechanism'], term)
+                 if term else f'an excitation that drives {r["mechanism"]}: '
+                              f'{LIBRARY[r["mechanism"]].signature}'}
+                for r in close]
 
 
 def _normalised_rms(res: dict) -> float:
