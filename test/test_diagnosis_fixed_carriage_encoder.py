@@ -29,7 +29,7 @@ import os
 import numpy as np
 import pytest
 
-from rths_nodes.diagnosis import calibration, locate
+from rths_nodes.diagnosis import calibration, locate, selection
 from rths_nodes.diagnosis.families import actuator as actuator_family, load_model
 from rths_nodes.diagnosis.mechanisms import ParameterSpec
 from rths_nodes.diagnosis.selection import diagnose
@@ -268,4 +268,4 @@ def test_a_rejected_candidate_is_reported_with_its_best_fit(tmp_path):
     assert [a['mechanism'] for a in b['may_stand_in_for']] == ['time_delay']
     assert 'delay' in b['may_stand_in_for'][0]['separating_experiment']
     assert all('may_stand_in_for' not in c for c in r['parameter_changes']
-               if abs(c['relative_change']) <= 0.3)
+               if abs(c['relative_change']) <= selection.ABSORBED_MOVE)

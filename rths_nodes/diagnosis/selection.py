@@ -217,8 +217,9 @@ def normalised_residuals(family, datasets, split, nominal, mechanisms, dwell: bo
     """{(dataset, output): (measured − model)/σ} for every dataset and output.
 
     Where an estimation series' quantised reading dwells on one count (`split.dwell`), its
-    quantisation error is one value for the whole run, and with `dwell` a run of N > 400
-    rows is weighted √(400/N): it weighs as much as 400 samples (`locate.dwell_weights`).
+    quantisation error is one value for the whole run, and with `dwell` a run of N > L rows
+    is weighted √(L/N): it weighs as much as L samples (`locate.dwell_weights`, L =
+    `locate.DWELL_WEIGHT`).
     Counted N times, the few long runs of a sticking drum pulled the friction parameters to
     the positions the plant happened to stick at (the independent plant's strong Stribeck
     step: b 33 where it ran with 18.8, θ held out 1.74× its floor); counted once (1/√N),
@@ -992,13 +993,11 @@ def _mark_stand_ins(moved: list, rejected: list, family_name: str) -> None:
     as_term = {p: m for m, p in calibration.NOMINAL_EQUIVALENT.get(family_name, {}).items()}
     for change in moved:
         if close and abs(change['relative_change']) > ABSORBED_MOVE:
-            term = as_term.get(change['parameter'])
+            term = as_term.get(change['parameter'], change['parameter'])
             change['may_stand_in_for'] = [
                 {'mechanism': r['mechanism'], 'delta_bic': r['delta_bic'],
                  'held_out_p': r['held_out_p'],
-                 'separating_experiment': separating_experiment(r['mechanism'], term)
-                 if term else f'an excitation that drives {r["mechanism"]}: '
-                              f'{LIBRARY[r["mechanism"]].signature}'}
+                 'separating_experiment': separating_experiment(r['mechanism'], term)}
                 for r in close]
 
 
