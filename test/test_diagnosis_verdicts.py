@@ -5,6 +5,7 @@ import json
 import os
 
 import numpy as np
+import pytest
 
 from rths_nodes.cli import main as rths_main
 from rths_nodes.diagnosis.concealed import Case, write_case
@@ -52,8 +53,10 @@ def test_null_with_moved_parameters_is_adequate_with_parameter_changes(tmp_path,
 
 
 def test_final_line_gives_the_verdicts_ratio_where_it_differs():
-    """A moving carriage's θ (independent null, measured): 2.59× the encoder's floor, 1.15×
-    the comparison floor the verdict tests; f_out 1.02 and 1.00 (within 10 %: one figure)."""
+    """A moving carriage's θ (an independent null, as measured before the comparison floor
+    added the encoder's error to the noise the carriage carries in): 2.59× the encoder's
+    floor, 1.15× the comparison floor the verdict tests; f_out 1.02 and 1.00 (within 10 %:
+    one figure)."""
     r = {'final': {'residual_over_floor': {'f_out': 1.02, 'theta': 2.59}},
          'floor_test': {'outputs': {'f_out': {'level': {'residual_over_floor': 1.0}},
                                     'theta': {'level': {'residual_over_floor': 1.15}}}}}
@@ -118,3 +121,54 @@ def test_effect_outside_the_library_is_unexplained_with_the_black_box_share(tmp_
     assert closest is None or closest['mechanism'] in r['rejected'][0]['mechanism']
     # the floor is the sensor's, not inflated by the dynamics
     assert abs(r['noise_floor_primary'] / noise - 1.0) < 0.2
+
+
+class _GivenPrediction:
+    """A model family whose prediction of every output is a given series."""
+
+    def __init__(self, outputs: dict):
+        self.outputs = outputs
+
+    def predict(self, ds, nominal, mechanisms):
+        from rths_nodes.diagnosis.families import Prediction
+        return Prediction({k: v[:len(ds)] for k, v in self.outputs.items()}, {})
+
+
+def _quantised_periodic_output(moving: bool):
+    """Three 1000-sample periods: a periodic torque, θ [rad] periodic and read by an encoder
+    of step q (its quantisation error repeats every period: a zero period spread), and a
+    prediction that carries white noise of 2·q/√12 in, as a noisy measured carriage does."""
+    from rths_nodes.diagnosis.families import Dataset
+    n_per, periods, q = 1000, 3, 6e-6
+    t = np.arange(n_per * periods) * 1e-3
+    phase = 2 * np.pi * t / (n_per * 1e-3)
+    tau = np.sin(phase) + 0.3 * np.sin(3 * phase + 1.0)
+    theta = 2e-3 * np.sin(phase + 0.4)
+    carried = 2 * q / np.sqrt(12) * np.random.default_rng(5).standard_normal(t.size)
+    inputs = {'tau_in': tau, 'z': 0.02 * np.sin(phase) if moving else np.zeros_like(t)}
+    ds = Dataset('bench', t, 1e-3, {'theta': q * np.round(theta / q)}, inputs,
+                 {'moving_carriage': moving})
+    return ds, _GivenPrediction({'theta': theta + carried}), q / np.sqrt(12), 2 * q / np.sqrt(12)
+
+
+def test_comparison_floor_adds_the_noise_a_measured_input_carries_to_the_outputs_own():
+    """With a moving carriage the noise its sensor carries into the prediction (here white,
+    2·q/√12) adds to the encoder's floor q/√12: the comparison floor is √(q²/12 + s_r² − s_y²)
+    (period spreads of the residual and of θ; θ's is zero), so a model as good as its inputs
+    is at 1.0×.  Without a measured input the spread of the residual is used where larger
+    (the rule before: it left such a model 1.12× over)."""
+    from rths_nodes.diagnosis.selection import Fit, comparison_floors, split_data
+    for moving in (True, False):
+        ds, family, quantisation, carried = _quantised_periodic_output(moving)
+        split = split_data(family, [ds], None)
+        (key, floor), = comparison_floors(family, split, Fit({}, {}, 0.0, 0)).items()
+        assert split.sigma[key] == pytest.approx(quantisation)
+        whole = split.whole[key[0]]
+        residual = whole.measured['theta'] - family.outputs['theta']
+        if moving:
+            assert floor.sigma == pytest.approx(np.hypot(quantisation, carried), rel=0.05)
+            assert floor.estimates['output spread'] == 0.0
+            assert np.sqrt(np.mean(residual ** 2)) / floor.sigma == pytest.approx(1.0, abs=0.05)
+        else:
+            assert floor.sigma == pytest.approx(carried, rel=0.05)
+            assert np.sqrt(np.mean(residual ** 2)) / floor.sigma > 1.08

@@ -281,19 +281,30 @@ def quantisation_autocorrelation(y: np.ndarray, step: float, lags: int) -> np.nd
     return np.array(rho)
 
 
+def period_spread(y: np.ndarray, periodic: Periodicity
+                  ) -> tuple[float, np.ndarray, Periodicity]:
+    """The spread σ of y [its unit] between the repeated periods of a periodic stretch (two
+    or more), σ² = Σ_p Σ_n (y_p[n] − ȳ[n])² / (N_period (P − 1)), the first period left out
+    when there are three or more (it holds the transient into the excitation); also one
+    period's deviation from the mean scaled to σ (for its autocorrelation) and the periods
+    used."""
+    if periodic.periods >= 3:
+        periodic = Periodicity(periodic.start + periodic.length, periodic.length,
+                               periodic.periods - 1)
+    P, L = periodic.periods, periodic.length
+    seg = y[periodic.start:periodic.start + P * L]
+    dev = seg.reshape(P, L) - seg.reshape(P, L).mean(axis=0)
+    sigma = float(np.sqrt(np.sum(dev ** 2) / (L * (P - 1))))
+    return sigma, dev[0] * np.sqrt(P / (P - 1)), periodic
+
+
 def estimate_floor(y: np.ndarray, periodic: Periodicity | None,
                    u: np.ndarray | None = None) -> NoiseFloor:
     """Noise floor of a measured output by two methods (see the module text).  `u` is the
     input (its excited lines, for the periodic second estimate)."""
     if periodic is not None and periodic.periods >= 2:
-        if periodic.periods >= 3:    # the first period holds the transient into the excitation
-            periodic = Periodicity(periodic.start + periodic.length, periodic.length,
-                                   periodic.periods - 1)
+        sigma, noise, periodic = period_spread(y, periodic)
         P, L = periodic.periods, periodic.length
-        seg = y[periodic.start:periodic.start + P * L]
-        dev = seg.reshape(P, L) - seg.reshape(P, L).mean(axis=0)
-        sigma = float(np.sqrt(np.sum(dev ** 2) / (L * (P - 1))))
-        noise = dev[0] * np.sqrt(P / (P - 1))
         tau = integrated_autocorrelation(noise)
         method = f'repeated periods ({P} × {L} samples)'
         estimates = {method: sigma}

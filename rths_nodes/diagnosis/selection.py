@@ -190,10 +190,15 @@ def periodicity(ds: Dataset) -> locate.Periodicity | None:
     """The periodic stretch of a recording's excitation over which a moving carriage (its
     measured z) repeats too (locate.repeating_part)."""
     per = locate.detect_period(ds.inputs[_input_key(ds)])
+    return locate.repeating_part(per, [ds.inputs['z']]) if _moving(ds) else per
+
+
+def _moving(ds: Dataset) -> bool:
+    """True when the recording has a measured input besides the excitation that moves (a
+    moving carriage's z): its sensor noise enters the prediction."""
     z = ds.inputs.get('z')
-    moving = z is not None and (ds.info['moving_carriage'] if 'moving_carriage' in ds.info
-                                else bool(np.ptp(z) > 0.0))
-    return locate.repeating_part(per, [z]) if moving else per
+    return z is not None and (ds.info['moving_carriage'] if 'moving_carriage' in ds.info
+                              else bool(np.ptp(z) > 0.0))
 
 
 THREADS = max(1, min(4, os.cpu_count() or 1))     # per pool: one per core, at most 4
@@ -755,10 +760,19 @@ def standard_error_note(at_floor: bool) -> dict:
 
 def comparison_floors(family, split: Split, fit_: Fit) -> dict:
     """Floor of the comparison measured − model per validation series: the output's noise
-    floor, or, where the recording is periodic, the period-to-period spread of the residual of
-    `fit_` over the whole recording when larger.  A model error repeats with the excitation and
-    cancels in that spread; the output noise and the noise a measured input carries into the
-    prediction do not (locate.estimate_floor on the residual)."""
+    floor, or, where the recording is periodic, what the period-to-period spread of the
+    residual of `fit_` over the whole recording shows when that is larger.  A model error
+    repeats with the excitation and cancels in that spread; the output noise and the noise a
+    measured input carries into the prediction do not (locate.estimate_floor on the residual).
+
+    With a measured input (a moving carriage's z) the floor is the output's noise plus the
+    noise the input carries in, σ² + s_r² − s_y², s_r and s_y the period spreads of the
+    residual and of the output itself: a settled plant read by an encoder repeats its counts
+    every period (s_y = 0), so its quantisation error is in σ but in neither spread, and the
+    spread of the residual alone left a model with the plant's own parameters 1.15× over
+    that floor on the independent moving-carriage null (θ; 2 µm carriage noise through a
+    369 kN/m line).  Where the output's floor is its period spread (σ = s_y) the two rules
+    are one."""
     out = {}
     spread = {}
     for ds in split.validation:
@@ -769,15 +783,30 @@ def comparison_floors(family, split: Split, fit_: Fit) -> dict:
             if per is not None and per.periods >= 2:
                 pred = family.predict(whole, fit_.nominal, fit_.mechanisms)
                 for o, y in whole.measured.items():
-                    spread[whole.name][o] = locate.estimate_floor(y - pred.outputs[o], per)
+                    residual = locate.estimate_floor(y - pred.outputs[o], per)
+                    own = locate.period_spread(y, per)[0] if _moving(whole) else None
+                    spread[whole.name][o] = residual, own
         for o in ds.measured:
             floor = split.floors[(ds.name, o)]
-            other = spread[whole.name].get(o)
-            if other is not None and other.sigma > floor.sigma:
+            residual, own = spread[whole.name].get(o, (None, None))
+            if residual is None:
+                pass
+            elif own is not None:
+                carried = max(residual.sigma ** 2 - own ** 2, 0.0)
+                if carried > 0.0:
+                    floor = locate.NoiseFloor(
+                        float(np.sqrt(floor.sigma ** 2 + carried)),
+                        'output noise and the noise measured inputs carry in (period-to-period '
+                        'spread of the final residual less that of the output)', residual.tau,
+                        residual.dof, dict(floor.estimates, **{
+                            'residual spread': residual.sigma, 'output spread': own}),
+                        residual.acf)
+            elif residual.sigma > floor.sigma:
                 floor = locate.NoiseFloor(
-                    other.sigma, 'period-to-period spread of the final residual (output noise '
-                    'and noise carried in by measured inputs)', other.tau, other.dof,
-                    dict(floor.estimates, **{'residual spread': other.sigma}), other.acf)
+                    residual.sigma, 'period-to-period spread of the final residual (output '
+                    'noise and noise carried in by measured inputs)', residual.tau,
+                    residual.dof, dict(floor.estimates, **{'residual spread': residual.sigma}),
+                    residual.acf)
             out[(ds.name, o)] = floor
     return out
 
