@@ -180,6 +180,30 @@ def test_load_cell_places_a_sticking_start_within_a_tenth_of_a_count(tmp_path):
     assert abs(placed[0] - theta[start]) < 0.1 * STEP
 
 
+def test_a_start_that_slides_into_a_stick_is_placed_by_a_short_line(tmp_path):
+    """The independent strong Stribeck step, seed 3: the drum slides for the record's first 9
+    samples and sticks.  An 81-sample line put θ(0) 93 µrad (16 counts) off and the plant's
+    own model stuck 18 µrad from the plant for 2.4 s; the parabola test sees the kink (and no
+    smooth start: seed 0 at rest, seed 6 creeping), the line spans KINKED_WINDOWS and the
+    model with the plant's parameters follows θ from the first samples on."""
+    hidden = {'stribeck_friction': {'tau_s': 0.5, 'v_s': 0.005}}
+    family = load_model(ACTUATOR)
+    for seed, kinked in ((0, False), (6, False), (3, True)):
+        plant = tp.case_plant(hidden, seed)
+        ds = family.load(tp.write(f'stribeck-s{seed}', plant, tp.BenchRun(seed=seed),
+                                  str(tmp_path)))
+        theta = ds.measured['theta']
+        assert actuator_family.kinked_start(theta, ds.info['theta_step']) is kinked, seed
+    assert actuator_family.kinked_start(theta, 0.0) is False     # no encoder step: no test
+    smooth = actuator_family.start_line(theta, ds.dt)
+    short = actuator_family.start_line(theta, ds.dt, ds.info['theta_step'])
+    assert smooth[2] > 21 and short[2] in actuator_family.KINKED_WINDOWS
+    assert abs(smooth[0] - theta[0]) > 10 * STEP and abs(short[0] - theta[0]) < 2 * STEP
+    first = slice(0, 2400)                      # until the reversal that re-synchronised it
+    error = family.simulate(ds, plant.params, hidden).outputs['theta'][first] - theta[first]
+    assert np.sqrt(np.mean(error ** 2)) < STEP / np.sqrt(12) * 1.5
+
+
 def test_delay_is_named_not_taken_for_ten_times_the_inertia(tmp_path):
     r = _report(tmp_path, 'delay', {'time_delay': {'delay': 0.01}})
     # θ's rows count as correlated as its floor is: the fixed carriage hardly determines the

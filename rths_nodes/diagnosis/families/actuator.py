@@ -91,6 +91,11 @@ PRESLIDING_MIN_ANGLE = 1e-5
 
 START_WINDOWS = (21, 41, 81, 161, 321, 641)   # [samples] line fits to the record's start
 START_SPREAD = 1.3      # a longer line is kept while its residual stays this near the first's
+# a quantised start that even a parabola over START_WINDOWS[0] samples leaves this many
+# quantisation errors (step/√12) off is a kink (a drum sliding into a stick), and the line
+# is fitted over the first KINKED_WINDOWS only
+START_KINK = 4.0
+KINKED_WINDOWS = (5, 11)
 
 
 def auto_substeps(p: np.ndarray, m: np.ndarray, dt: float, z_dot: np.ndarray,
@@ -136,16 +141,22 @@ def carriage_track(z: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, in
     return position, savgol_filter(z, best, 3, deriv=1, delta=dt, mode='interp'), best
 
 
-def start_line(theta: np.ndarray, dt: float) -> tuple[float, float, int, float]:
+def start_line(theta: np.ndarray, dt: float, step: float = 0.0
+               ) -> tuple[float, float, int, float]:
     """θ [rad] and θ̇ [rad/s] at the record's first sample: a straight line through its start,
     over the longest of START_WINDOWS whose residual RMS is within START_SPREAD of the
     21-sample line's (the noise): a plant at rest (sticking, or before the excitation) is
     placed to the mean of many samples, not of 21.  A start error that friction holds on to
     never decays (a sticking plant has a continuum of rest positions), and 21 samples of
     2 µrad noise leave ±0.9 µrad, which a fit then buys back with a term of the library.
+    A record of an encoder of `step` [rad] that starts with a kink (`kinked_start`) gets a
+    line over KINKED_WINDOWS instead: on the independent plant's strong Stribeck step, seed
+    3, the drum slides for 9 samples and sticks, an 81-sample line put θ(0) 93 µrad off, and
+    the plant's own model stuck 18 µrad away from it for 2.4 s (θ 15× its floor there).
     Also returns the samples the line spans and its residual RMS [rad]."""
     best, first, samples, spread = None, None, 1, 0.0
-    for w in START_WINDOWS:
+    windows = KINKED_WINDOWS if kinked_start(theta, step) else START_WINDOWS
+    for w in windows:
         if w > theta.size:
             break
         t = np.arange(w) * dt
@@ -159,6 +170,19 @@ def start_line(theta: np.ndarray, dt: float) -> tuple[float, float, int, float]:
     if best is None:
         return float(theta[0]), 0.0, 1, 0.0
     return float(best[1]), float(best[0]), samples, spread
+
+
+def kinked_start(theta: np.ndarray, step: float) -> bool:
+    """True when a quantised θ record (`step` [rad] > 0) does not start smoothly: a parabola
+    over its first START_WINDOWS[0] samples leaves a residual (its degrees of freedom
+    restored) above START_KINK quantisation errors.  A plant at rest, creeping or following
+    a carriage starts smoothly; one that slides into a stick within those samples does not."""
+    w = START_WINDOWS[0]
+    if step <= 0.0 or theta.size < w:
+        return False
+    t = np.arange(w, dtype=float)
+    rest = theta[:w] - np.polyval(np.polyfit(t, theta[:w], 2), t)
+    return bool(np.sqrt(rest @ rest / (w - 3)) > START_KINK * step / np.sqrt(12.0))
 
 
 def load_cell_start(f_out: np.ndarray, simulate_start, theta0: float, variance: float,
@@ -283,8 +307,8 @@ class ActuatorFamily(ModelFamily):
             theta0 = float(ds.measured['theta'][0])
             theta_dot0 = float(ds.inputs['theta_dot'][0])
         elif 'theta' in ds.measured:     # start where the encoder and the load cell say
-            theta0, theta_dot0, samples, spread = start_line(ds.measured['theta'], ds.dt)
             step = ds.info.get('theta_step', 0.0)
+            theta0, theta_dot0, samples, spread = start_line(ds.measured['theta'], ds.dt, step)
             start = slice(0, samples)
 
             def simulate_start(th0):
