@@ -787,28 +787,35 @@ def comparison_floors(family, split: Split, fit_: Fit) -> dict:
                     own = locate.period_spread(y, per)[0] if _moving(whole) else None
                     spread[whole.name][o] = residual, own
         for o in ds.measured:
-            floor = split.floors[(ds.name, o)]
-            residual, own = spread[whole.name].get(o, (None, None))
-            if residual is None:
-                pass
-            elif own is not None:
-                carried = max(residual.sigma ** 2 - own ** 2, 0.0)
-                if carried > 0.0:
-                    floor = locate.NoiseFloor(
-                        float(np.sqrt(floor.sigma ** 2 + carried)),
-                        'output noise and the noise measured inputs carry in (period-to-period '
-                        'spread of the final residual less that of the output)', residual.tau,
-                        residual.dof, dict(floor.estimates, **{
-                            'residual spread': residual.sigma, 'output spread': own}),
-                        residual.acf)
-            elif residual.sigma > floor.sigma:
-                floor = locate.NoiseFloor(
-                    residual.sigma, 'period-to-period spread of the final residual (output '
-                    'noise and noise carried in by measured inputs)', residual.tau,
-                    residual.dof, dict(floor.estimates, **{'residual spread': residual.sigma}),
-                    residual.acf)
-            out[(ds.name, o)] = floor
+            out[(ds.name, o)] = _comparison_floor(split.floors[(ds.name, o)],
+                                                  *spread[whole.name].get(o, (None, None)))
     return out
+
+
+def _comparison_floor(floor: locate.NoiseFloor, residual: locate.NoiseFloor | None,
+                      own: float | None) -> locate.NoiseFloor:
+    """An output's `floor` with what the period spread of the final residual (`residual`)
+    shows beyond it; `own` the output's own period spread where a measured input moves
+    (None where none does)."""
+    if residual is None:
+        return floor
+    if own is not None:
+        carried = max(residual.sigma ** 2 - own ** 2, 0.0)
+        if carried == 0.0:
+            return floor
+        sigma = float(np.sqrt(floor.sigma ** 2 + carried))
+        method = ('output noise and the noise measured inputs carry in (period-to-period '
+                  'spread of the final residual less that of the output)')
+        extra = {'residual spread': residual.sigma, 'output spread': own}
+    elif residual.sigma > floor.sigma:
+        sigma = residual.sigma
+        method = ('period-to-period spread of the final residual (output noise and noise '
+                  'carried in by measured inputs)')
+        extra = {'residual spread': residual.sigma}
+    else:
+        return floor
+    return locate.NoiseFloor(sigma, method, residual.tau, residual.dof,
+                             dict(floor.estimates, **extra), residual.acf)
 
 
 def _residual_function(family, split: Split, nominal: dict, mechanisms: dict, free: list):
