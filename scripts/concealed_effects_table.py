@@ -298,19 +298,8 @@ def _result_line(r: dict) -> str:
             f'{r["parameters"]} ({r["seconds"]:.0f} s)')
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true', help='the reduced set')
-    parser.add_argument('--jobs', type=int, default=2)
-    parser.add_argument('--only', nargs='*', help='mechanisms to include (full sweep)')
-    parser.add_argument('--generator', choices=GENERATORS + ('both',), default='both')
-    parser.add_argument('--out', help='also write the table and goals to this file')
-    parser.add_argument('--encoder-noise', type=float, default=0.0, metavar='RAD',
-                        help='independent plant: white noise on θ before quantisation')
-    parser.add_argument('--json', help='write the per-recording results to this file')
-    parser.add_argument('--merge', nargs='*', default=[], metavar='JSON',
-                        help='add the results of earlier --json runs to the table')
-    args = parser.parse_args(argv)
+def job_list(args) -> list[Job]:
+    """The recordings the command line asks for (see `main`'s options)."""
     if args.quick:
         todo = quick_cases()
     else:
@@ -324,6 +313,32 @@ def main(argv=None) -> int:
         jobs += [Job(j.generator, j.case, j.law, j.move, j.ideal,
                      j.encoder_noise if j.ideal else args.encoder_noise)
                  for j in independent_only()]
+    if args.carriage != 'both':
+        jobs = [j for j in jobs if j.case.moving == (args.carriage == 'moving')]
+    return jobs
+
+
+def arguments(argv=None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='the reduced set')
+    parser.add_argument('--jobs', type=int, default=2)
+    parser.add_argument('--only', nargs='*', help='mechanisms to include (full sweep)')
+    parser.add_argument('--generator', choices=GENERATORS + ('both',), default='both')
+    parser.add_argument('--carriage', choices=('fixed', 'moving', 'both'), default='both',
+                        help="only the recordings of one carriage (a change that can act "
+                             "only on a moving carriage is re-measured in half the time)")
+    parser.add_argument('--out', help='also write the table and goals to this file')
+    parser.add_argument('--encoder-noise', type=float, default=0.0, metavar='RAD',
+                        help='independent plant: white noise on θ before quantisation')
+    parser.add_argument('--json', help='write the per-recording results to this file')
+    parser.add_argument('--merge', nargs='*', default=[], metavar='JSON',
+                        help='add the results of earlier --json runs to the table')
+    return parser.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = arguments(argv)
+    jobs = job_list(args)
     t0 = time.perf_counter()
     results = [None] * len(jobs)
     with tempfile.TemporaryDirectory() as tmp:

@@ -152,3 +152,20 @@ def test_effect_outside_the_library_is_unexplained_with_its_share(report):
     assert r['unexplained']['black_box']['outputs'], r['unexplained']
     share = max(b['held_out_share'] for b in r['unexplained']['black_box']['outputs'].values())
     assert share > 0.1, r['unexplained']['black_box']
+
+
+def test_the_sweep_can_be_restricted_to_one_carriage():
+    """`scripts/concealed_effects_table.py --carriage moving|fixed`: the quick list's
+    recordings of that carriage only, and together the whole list."""
+    import sys
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', 'scripts'))
+    import concealed_effects_table as sweep
+
+    def rows(*argv):
+        jobs = sweep.job_list(sweep.arguments(['--quick', *argv]))
+        return jobs, sorted((j.generator, j.case.name, j.law) for j in jobs)
+    moving, moving_rows = rows('--carriage', 'moving')
+    fixed, fixed_rows = rows('--carriage', 'fixed')
+    assert all(j.case.moving for j in moving) and not any(j.case.moving for j in fixed)
+    assert len(moving) == 16                 # 6 cases on both generators, 4 independent-only
+    assert sorted(moving_rows + fixed_rows) == rows()[1]
