@@ -151,7 +151,7 @@ COMPARISON_SHOWN = 0.1    # relative difference from which the final line gives 
 def final_line(r: dict) -> str:
     """The line every report ends with: final held-out residual ÷ noise floor, per output,
     and beside it the ratio to the comparison floor the verdict tests where the two differ by
-    more than COMPARISON_SHOWN (a moving carriage's θ: 2.4× the encoder's floor, 1.05× that
+    more than COMPARISON_SHOWN (a moving carriage's θ: 2.6× the encoder's floor, 1.05× that
     floor with the noise the measured carriage position carries in added to it)."""
     tested = r.get('floor_test', {}).get('outputs', {})
     parts = []
