@@ -55,6 +55,12 @@ def test_hsm150_steady_speed_on_unseen_run(fit_on, check_on):
     r = result['report']
     assert r['verdict'] == 'unexplained'        # modelled, but not down to the floor
     assert r['findings'] and r['unexplained']['black_box'] is not None
+    # a torque step is no periodic excitation: the floor is not a spread between "periods"
+    # (held torque repeats at every lag: 624 periods of 16 samples gave a floor 37x the smooth
+    # fit's and a residual "0.77x" it), and the residual is far above the floor
+    for floor in r['noise_floor'].values():
+        assert 'repeated periods' not in floor['method'], floor
+    assert r['final']['residual_over_floor']['velocity'] > 10
     found = {f['mechanism'] for f in r['findings']}
     assert found & {'coulomb_friction', 'offset', 'viscous_friction'}
     final = r['final_model']

@@ -140,6 +140,10 @@ def test_detect_period_and_noise_floor():
     sigma2, _, _ = locate.noise_floor(y, None)
     assert abs(sigma2 - 0.5) < 0.05
     assert locate.detect_period(rng.standard_normal(4000)) is None
+    # a held input repeats at every lag and excites nothing: no period (HSM150's torque step)
+    step = np.concatenate([np.full(300, 0.05), np.full(9700, 0.06)])
+    assert locate.detect_period(step) is None
+    assert locate.detect_period(np.concatenate([u, np.full(3000, u[-1])])) is None
 
 
 @pytest.mark.parametrize('z_frequency', [0.5, 0.37])

@@ -48,7 +48,11 @@ def detect_period(u: np.ndarray, min_periods: int = 2, tol: float = 1e-6) -> Per
     """Find the exactly repeating tail of an input record (a periodic excitation).
 
     The period is the lag at which the input repeats within tol·(its range) over the last
-    stretch; the periodic part is then extended backwards as far as it repeats.
+    stretch; the periodic part is then extended backwards as far as it repeats.  A period in
+    which the input does not vary (by more than tol·(its range)) excites nothing: a held
+    input repeats at every lag, and HSM150's torque step (one step, then constant) was taken
+    for 624 periods of 16 samples, its output's drift for noise (a floor 37× the smooth
+    fit's), and its residual called 0.77× that floor.
     """
     n = u.shape[0]
     if n < 64:
@@ -66,7 +70,8 @@ def detect_period(u: np.ndarray, min_periods: int = 2, tol: float = 1e-6) -> Per
                    if lo <= int(c) + d <= n // min_periods})
     for lag in lags:
         tail = u[n - lag:]
-        if np.max(np.abs(u[n - 2 * lag:n - lag] - tail)) > tol * scale:
+        if np.ptp(tail) <= tol * scale or \
+                np.max(np.abs(u[n - 2 * lag:n - lag] - tail)) > tol * scale:
             continue
         start = n - 2 * lag
         while start - lag >= 0 and np.max(np.abs(u[start - lag:start] - tail)) <= tol * scale:
