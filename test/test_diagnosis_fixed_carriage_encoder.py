@@ -293,3 +293,40 @@ def test_a_rejected_candidate_is_reported_with_its_best_fit(tmp_path):
     assert 'delay' in b['may_stand_in_for'][0]['separating_experiment']
     assert all('may_stand_in_for' not in c for c in r['parameter_changes']
                if abs(c['relative_change']) <= selection.ABSORBED_MOVE)
+
+
+def test_a_sticking_drum_has_its_damping_profiled_once_the_stribeck_term_determines_it(
+        tmp_path):
+    """The independent strong Stribeck step, seed 5 (the plant's b 22.7 N m s/rad, the model
+    file's 20.03).  Without the term the data leave b undetermined, so it is not
+    re-estimated; the joint fit of the term in the plant's basin (τ_s 0.48, v_s 5.9 mrad/s)
+    then sticks the drum where b = 20.03 puts it, costs 16× the plant's own values and
+    failed the held-out test (a wrong basin, τ_s 0.05, was accepted: `unexplained`, θ 10×
+    its floor).  With the term in place b is determined (`_freeable`); profiled over ±35 %
+    with the term's parameters searched at each point, then refined, the fit reaches the
+    plant's cost and its breakaway level τ_c + τ_s."""
+    hidden = {'stribeck_friction': {'tau_s': 0.5, 'v_s': 0.005}}
+    family = load_model(ACTUATOR)
+    plant = tp.case_plant(hidden, 5)
+    ds = family.load(tp.write('stribeck-s5', plant, tp.BenchRun(seed=5), str(tmp_path)))
+    split = selection.split_data(family, [ds], None)
+    split.nominal_specs = calibration.specs(family, ['coulomb_friction', 'cable_stiffness'])
+    nominal = dict(family.nominal, coulomb_friction=0.410, cable_stiffness=4.0099e5)
+    joint = {'stribeck_friction': {'tau_s': 0.4849, 'v_s': 0.005937}}
+
+    def cost(nom, mech):
+        r = selection._stack(selection.normalised_residuals(family, split.estimation, split,
+                                                            nom, mech))
+        return float(r @ r)
+
+    own = cost({k: plant.params[k] for k in family.nominal}, hidden)
+    start = selection.Fit(nominal, joint, cost(nominal, joint), 0)
+    assert start.cost > 5 * own
+    assert 'viscous_damping' in selection._freeable(family, split, start, 'stribeck_friction')
+    profiled = selection._profile(family, split, start, 'stribeck_friction')
+    assert 'viscous_damping' in profiled.freed
+    assert profiled.cost < 1.5 * own
+    term = profiled.mechanisms['stribeck_friction']
+    breakaway = profiled.nominal['coulomb_friction'] + term['tau_s']
+    assert breakaway == pytest.approx(plant.params['coulomb_friction'] + 0.5, rel=0.02)
+    assert term['v_s'] == pytest.approx(0.005, rel=0.15)

@@ -67,6 +67,11 @@ ABSORBED_MOVE = 0.3     # a calibration that moved a parameter this much may hid
 # and τ_c 12 % a stiffness hardening showed only with b put back alone
 GIVEN_MOVES = (ABSORBED_MOVE, 0.1)
 CALIBRATION_RESTARTS = 2
+PROFILE_SPAN = math.log(1.35)   # a freed parameter is profiled over ×/÷ 1.35 of its value ...
+PROFILE_POINTS = 13             # ... at this many points (5 % apart)
+PROFILE_EVALS = 30              # pattern-search evaluations of the term's parameters per point
+PROFILED = 2                    # the best candidate's fits profiled, the better first ...
+PROFILE_WORSE = 5.0             # ... but for one costing more than this times the best
 
 
 @dataclass
@@ -99,6 +104,9 @@ class Fit:
     # later fit (a non-smooth term's screen optimum at the wrong nominal need not be the
     # start from which the joint fit finds the plant's)
     alternatives: tuple = ()
+    # nominal parameters not re-estimated before (the data without the term left them
+    # undetermined) that this fit re-estimated, the term in place determining them (`_profile`)
+    freed: tuple = ()
 
 
 def split_data(family: ModelFamily, data: list[Dataset], validate: list[Dataset] | None
@@ -354,7 +362,7 @@ PATTERN_EVALS = 40             # most model evaluations per start
 
 
 def _pattern_search(cost, c0: float, x0: np.ndarray, coords: list[int], lo: np.ndarray,
-                    hi: np.ndarray):
+                    hi: np.ndarray, evals_max: int = PATTERN_EVALS):
     """Compass search of the new term's parameters `coords` (scaled values, all positive in
     the library's NONSMOOTH terms) by factors e^±step, the step halved when no move helps.
 
@@ -366,11 +374,11 @@ def _pattern_search(cost, c0: float, x0: np.ndarray, coords: list[int], lo: np.n
     x, c = x0.copy(), c0
     step, evals = PATTERN_STEP, 0
     coords = [i for i in coords if x[i] > 0 and lo[i] >= 0]
-    while step >= PATTERN_MIN_STEP and evals < PATTERN_EVALS and coords:
+    while step >= PATTERN_MIN_STEP and evals < evals_max and coords:
         moved = False
         for i in coords:
             for sign in (1.0, -1.0):
-                if evals >= PATTERN_EVALS:
+                if evals >= evals_max:
                     break
                 trial = x.copy()
                 trial[i] = min(max(x[i] * math.exp(sign * step), lo[i]), hi[i])
@@ -595,6 +603,8 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
         ranked = sorted(cand, key=lambda m: (not (cand[m][0] > BIC_THRESHOLD and not bound[m]),
                                              -round(cand[m][0], 1), list(LIBRARY).index(m)))
         best = ranked[0]
+        fits[best] = _profiled(family, split, best, fits[best], rss_current, n_eff)
+        cand[best] = fits[best][0]
         val_before = normalised_residuals(family, split.validation, split, current.nominal,
                                           current.mechanisms)
         ms_b = float(_stack(val_before) @ _stack(val_before))
@@ -668,6 +678,12 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
             'step': len(steps),
         })
         steps.append({'model': best, 'nominal': fbest.nominal, 'mechanisms': fbest.mechanisms})
+        if fbest.freed:
+            # determined with the term in place: re-estimated from now on
+            split.nominal_specs = split.nominal_specs + calibration.specs(family, fbest.freed)
+            for name in fbest.freed:
+                ident.table[name]['re_estimated_with'] = best
+            findings[-1]['re_estimated_with_it'] = list(fbest.freed)
         current = _release_held(family, split, fbest, best, held)
         rss_current = _rss(normalised_residuals(family, split.estimation, split,
                                                 current.nominal, current.mechanisms))
@@ -1011,11 +1027,117 @@ def _try_candidate(family, split: Split, current: Fit, m: str, rss_current: dict
     except (ValueError, FloatingPointError) as exc:
         logger.warning('fitting %s failed: %s', m, exc)
         return
-    k = len(family.parameter_specs(m, split.estimation))
-    res_f = normalised_residuals(family, split.estimation, split, f.nominal, f.mechanisms)
-    dbic = _delta_bic(split, rss_current, res_f, k, n_eff)
+    dbic = _evidence(family, split, f, m, rss_current, n_eff)
     if m not in cand or dbic > cand[m][0]:
         cand[m] = (dbic, f)
+
+
+def _evidence(family, split: Split, f: Fit, m: str, rss_current: dict, n_eff: float) -> float:
+    """ΔBIC of fit `f` of candidate `m` against `rss_current`, counting `m`'s parameters and
+    the nominal ones it freed."""
+    k = len(family.parameter_specs(m, split.estimation)) + len(f.freed)
+    res_f = normalised_residuals(family, split.estimation, split, f.nominal, f.mechanisms)
+    return _delta_bic(split, rss_current, res_f, k, n_eff)
+
+
+def _profiled(family, split: Split, m: str, fits_m: list, rss_current: dict, n_eff: float
+              ) -> list:
+    """The best candidate's fits [(ΔBIC, fit)], the better PROFILED of them (non-smooth `m`)
+    with the nominal parameters it determines re-estimated (`_profile`), the better first.
+    A fit costing more than PROFILE_WORSE times the best of them is in another basin, and
+    profiling did not bring one near the best (the independent Stribeck step, seeds 0–6:
+    1.80 M → 1.64 M, 1.90 M → 1.90 M beside 16–20 k): it is left as it is."""
+    if m not in NONSMOOTH:
+        return fits_m
+    out = list(fits_m)
+    least = min(f.cost for _, f in fits_m)
+    for i, (_, f) in enumerate(fits_m[:PROFILED]):
+        if f.cost > PROFILE_WORSE * least:
+            continue
+        g = _profile(family, split, f, m)
+        if g is not f:
+            out[i] = (_evidence(family, split, g, m, rss_current, n_eff), g)
+    return sorted(out, key=lambda c: -c[0])
+
+
+def _freeable(family, split: Split, f: Fit, m: str) -> list[str]:
+    """Nominal parameters that are not re-estimated (left undetermined by the data without
+    the term, not held at an edge) but that the data determine with `m` in the model at `f`
+    (calibration.select over them, the re-estimated ones and `m`'s parameters forced)."""
+    estimated = [s.name for s in split.nominal_specs]
+    extra = [n for n in calibration.candidates(family)
+             if n not in estimated and n not in split.held and n not in family.calibrate
+             and n not in calibration.DROP_FIRST]
+    if not extra:
+        return []
+    own = family.parameter_specs(m, split.estimation)
+    free = ([(None, n, max(abs(float(f.nominal[n])), 1e-12), -np.inf, np.inf)
+             for n in estimated + extra] +
+            [(m, s.name, max(abs(float(f.mechanisms[m][s.name])), s.scale * 1e-6),
+              -np.inf, np.inf) for s in own])
+    names = estimated + extra + [f'{m}.{s.name}' for s in own]
+    residual = _residual_function(family, split, f.nominal, f.mechanisms, free)
+    x0 = _pack(f.nominal, f.mechanisms, free)
+    J, r0 = calibration.jacobian(residual, x0, 1e-3 * np.maximum(np.abs(x0), 1.0))
+    chosen = calibration.select(J, r0, names, _row_tau(split),
+                                [n for n in names if n not in extra]).chosen
+    return [n for n in extra if n in chosen]
+
+
+def _profile(family, split: Split, f: Fit, m: str) -> Fit:
+    """`f` (the joint fit of the non-smooth term `m`) with the nominal parameters that `m`
+    makes determined (`_freeable`) re-estimated too, when that lowers the cost.
+
+    Each such parameter is profiled: set to each of PROFILE_POINTS values over ×/÷
+    e^PROFILE_SPAN of its value, `m`'s parameters pattern-searched at each (_pattern_search),
+    and the best point refined by least squares with it free.  The output-error cost of a
+    sticking drum jumps wherever a stick moves by a sample or a slip is lost, so neither a
+    finite-difference Jacobian nor a search of one coordinate at a time follows its valley,
+    which runs diagonally in (b, v_s): on the independent strong Stribeck step, seed 3, the
+    model file's b (20.03; the plant's 18.02, left undetermined without the term) cost 204 k,
+    b 17–18.5 with v_s searched 28–90 k, the plant's own values 16 k."""
+    names = _freeable(family, split, f, m)
+    if not names:
+        return f
+    specs_ = calibration.specs(family, names)
+    own = family.parameter_specs(m, split.estimation)
+    lo = np.array([s.lower / s.scale for s in own])
+    hi = np.array([s.upper / s.scale for s in own])
+
+    def cost(nom, mech):
+        r = _stack(normalised_residuals(family, split.estimation, split, nom, mech))
+        return float(r @ r)
+
+    def own_cost(nom):
+        def c(x):
+            return cost(nom, dict(f.mechanisms, **{m: {s.name: float(xi * s.scale)
+                                                       for s, xi in zip(own, x)}}))
+        return c
+
+    points = []
+    x0 = np.array([f.mechanisms[m][s.name] / s.scale for s in own])
+    for spec in specs_:
+        for factor in np.exp(np.linspace(-PROFILE_SPAN, PROFILE_SPAN, PROFILE_POINTS)):
+            value = min(max(f.nominal[spec.name] * factor, spec.lower), spec.upper)
+            nom = dict(f.nominal, **{spec.name: float(value)})
+            c0 = cost(nom, f.mechanisms)
+            c, x = _pattern_search(own_cost(nom), c0, x0, list(range(len(own))), lo, hi,
+                                   PROFILE_EVALS)
+            points.append((c, nom, x))
+    c, nom, x = min(points, key=lambda p: p[0])
+    mech = dict(f.mechanisms, **{m: {s.name: float(xi * s.scale) for s, xi in zip(own, x)}})
+    saved = split.nominal_specs
+    split.nominal_specs = list(saved) + specs_
+    try:
+        refined = fit(family, split, nom, mech)
+    finally:
+        split.nominal_specs = saved
+    logger.info('%s: %s profiled (cost %.6g → %.6g, refined %.6g)', m, ', '.join(names),
+                f.cost, c, refined.cost)
+    if not refined.cost < f.cost:
+        return f
+    return Fit(refined.nominal, refined.mechanisms, refined.cost, refined.n,
+               f.nfev + refined.nfev, f.alternatives, tuple(names))
 
 
 def _mark_stand_ins(moved: list, rejected: list, family_name: str) -> None:
