@@ -26,10 +26,14 @@ The tool sees only the CSV and config/actuator.yaml.  Columns per generator: det
 nominal τ_c and b, a parameter change that recovers the plant's total within 5 %),
 confusable rate (a finding or named in confusable_with), wrong findings, R/F = the largest
 held-out residual after modelling over the floor the verdict tests it against, among the
-outputs (f_out and θ), and the verdicts (a = adequate, m = missing_physics, u = unexplained,
-e = the diagnosis stopped with an error, listed per recording).  Goals (issue 9): nulls 0
-false alarms and `adequate`; strong effects named 100 %; final residual/floor ≤ 1.1 on every
-output where the effect is in the library; `unexplained` where it is not.
+outputs (f_out and θ), own = the same for the plant's own model (its parameters and hidden
+mechanisms in the family; – for a friction law the family writes otherwise), and the verdicts
+(a = adequate, m = missing_physics, u = unexplained, e = the diagnosis stopped with an error,
+listed per recording).  Goals (issue 9): nulls 0 false alarms and `adequate`; strong effects
+named 100 %; final residual/floor ≤ 1.1 on every output where the effect is in the library
+(counted also as "or at the plant's own model's level": a fixed carriage's θ, whose
+quantisation error holds one value for thousands of samples, is 0.76–1.35× its floor with
+the plant's own model over seeds of one case); `unexplained` where it is not.
 """
 from __future__ import annotations
 
@@ -125,6 +129,34 @@ def named_as_parameter(job: Job, family, report: dict) -> list[str]:
     return out
 
 
+def plant_model(job: Job, family) -> tuple[dict, dict] | None:
+    """(nominal, mechanisms) of the actuator family that are the recording's own plant: its
+    parameters and hidden mechanisms; None for a friction law the family writes with other
+    parameters (tanh, Dahl, LuGre)."""
+    if job.law != 'set_valued':
+        return None
+    params = plant_parameters(job, family)
+    nominal = dict(family.nominal, **{k: v for k, v in params.items() if k in family.nominal})
+    return nominal, {k: dict(v) for k, v in job.case.hidden.items()}
+
+
+def own_over_floor(job: Job, family, split) -> dict:
+    """Held-out RMS residual ÷ noise floor, per output, of the plant's own model
+    (`plant_model`) on the held-out data the diagnosis used: what the right model, exactly
+    parametrised, reaches.  A fixed carriage's θ dwells on one encoder count for thousands of
+    samples, so a held-out period holds a few independent values of its quantisation error
+    and the plant's own θ ranges 0.76–1.35× its floor over seeds 0–6 of one case; a diagnosed
+    model at that level is as good as these data allow.  {} where there is no such model."""
+    from rths_nodes.diagnosis import selection
+    model = plant_model(job, family)
+    if model is None:
+        return {}
+    res = selection.normalised_residuals(family, split.validation, split, *model)
+    outputs = dict.fromkeys(k[1] for k in res)
+    return {o: float(np.sqrt(np.mean(np.concatenate([v for k, v in res.items() if k[1] == o])
+                                     ** 2))) for o in outputs}
+
+
 def _get(d, *keys, default=float('nan')):
     for k in keys:
         if not isinstance(d, dict) or k not in d:
@@ -141,14 +173,16 @@ def run_job(args) -> dict:
     path = write_job(job, directory)
     t0 = time.perf_counter()
     try:
-        r = diagnose(family, [family.load(path)])['report']
+        out = diagnose(family, [family.load(path)])
+        r = out['report']
+        own = own_over_floor(job, family, out['split'])
     except Exception as exc:  # noqa: BLE001  (a failing diagnosis is a row, not a crash)
         return {'generator': job.generator, 'case': job.case.name, 'label': label(job),
                 'truth': job.truth, 'hidden': job.case.hidden, 'found': [], 'confusable': [],
                 'verdict': f'error ({type(exc).__name__}: {exc})', 'rmse_over_floor': math.nan,
                 'worst_over_floor': math.nan,
                 'parameter_changes': [], 'seconds': time.perf_counter() - t0, 'parameters': {},
-                'as_parameter': []}
+                'as_parameter': [], 'final_over_floor': {}, 'own_over_floor': {}}
     found = [f['mechanism'] for f in r['findings']]
     as_parameter = named_as_parameter(job, family, r)
     confusable = {c['mechanism'] for f in r['findings'] for c in f.get('confusable_with', [])}
@@ -165,6 +199,8 @@ def run_job(args) -> dict:
             'rmse_over_floor': float(final) / float(floor) if floor else float('nan'),
             'worst_over_floor': max(o['level']['residual_over_floor']
                                     for o in r['floor_test']['outputs'].values()),
+            'final_over_floor': dict(r['final']['residual_over_floor']),
+            'own_over_floor': own,
             'parameter_changes': changes, 'seconds': time.perf_counter() - t0,
             'parameters': {f['mechanism']: {k: v['value'] for k, v in f['parameters'].items()}
                            for f in r['findings']}}
@@ -235,34 +271,64 @@ def worst(r: dict) -> float:
     return r.get('worst_over_floor', r['rmse_over_floor'])
 
 
+OWN_MARGIN = 1.05   # a final residual within 5 % of the plant's own model's is at its level
+
+
+def own_worst(r: dict) -> float:
+    """The plant's own model's largest held-out residual ÷ floor over the outputs; nan where
+    there is none (`own_over_floor`) or in results written before it was kept."""
+    own = r.get('own_over_floor') or {}
+    return max(own.values()) if own else float('nan')
+
+
+def at_floor_or_own(r: dict) -> bool:
+    """Final held-out residual ≤ 1.1× the floor on every output (`worst`), or, output by
+    output, no more than OWN_MARGIN times what the plant's own model leaves on the same
+    held-out data, where that is above 1.1 (a fixed carriage's θ: `own_over_floor`)."""
+    if worst(r) <= 1.1:
+        return True
+    final, own = r.get('final_over_floor') or {}, r.get('own_over_floor') or {}
+    return bool(own) and set(final) <= set(own) and all(
+        v <= max(1.1, OWN_MARGIN * own[o]) for o, v in final.items())
+
+
+def _own(rs: list[dict]) -> str:
+    """The plant's own model's mean `own_worst` over a group, or – where there is none."""
+    own = [own_worst(r) for r in rs]
+    return f'{np.nanmean(own):6.2f}' if any(np.isfinite(own)) else f'{"–":>6s}'
+
+
 def _row(rs: list[dict]) -> str:
-    """n, detected, confusable, wrong, R/F (`worst`), verdict counts of one group."""
+    """n, detected, confusable, wrong, R/F (`worst`), the plant's own model's R/F
+    (`own_worst`), verdict counts of one group."""
     if not rs:
-        return f'{"—":>36s}'
+        return f'{"—":>43s}'
     n = len(rs)
     verdicts = ''.join(v[0] for v in sorted(r['verdict'] for r in rs))
     rf = np.nanmean([worst(r) for r in rs])
     if not rs[0]['truth']:
         fa = sum(r['verdict'] != 'adequate' for r in rs)
         wrong = sum(len(r['found']) for r in rs)
-        return f'{n:2d} {"FA " + str(fa):>9s} {"":>5s} {wrong:5d} {rf:6.2f} {verdicts:>5s}'
+        return (f'{n:2d} {"FA " + str(fa):>9s} {"":>5s} {wrong:5d} {rf:6.2f} {_own(rs)} '
+                f'{verdicts:>5s}')
     det = np.mean([all(h in named(r) for h in r['truth']) for r in rs])
     conf = np.mean([all(h in named(r) or h in r['confusable'] for h in r['truth'])
                     for r in rs])
     wrong = sum(len(set(r['found']) - set(r['truth'])) for r in rs)
-    return f'{n:2d} {det:9.2f} {conf:5.2f} {wrong:5d} {rf:6.2f} {verdicts:>5s}'
+    return f'{n:2d} {det:9.2f} {conf:5.2f} {wrong:5d} {rf:6.2f} {_own(rs)} {verdicts:>5s}'
 
 
 def table(results: list[dict]) -> str:
     """The side-by-side table: one row per case group, one block of columns per generator."""
     keys = list(dict.fromkeys(r['label'] for r in results))
-    head = f'{"n":>2s} {"detected":>9s} {"conf":>5s} {"wrong":>5s} {"R/F":>6s} {"verd":>5s}'
-    lines = [f'{"":44s} | {"concealed generator":^36s} | {"independent generator":^36s}',
+    head = (f'{"n":>2s} {"detected":>9s} {"conf":>5s} {"wrong":>5s} {"R/F":>6s} {"own":>6s} '
+            f'{"verd":>5s}')
+    lines = [f'{"":44s} | {"concealed generator":^43s} | {"independent generator":^43s}',
              f'{"case group":44s} | {head} | {head}']
     for key in keys:
         cols = [_row([r for r in results if r['label'] == key and r['generator'] == g])
                 for g in GENERATORS]
-        lines.append(f'{key:44s} | {cols[0]:36s} | {cols[1]:36s}')
+        lines.append(f'{key:44s} | {cols[0]:43s} | {cols[1]:43s}')
     return '\n'.join(lines)
 
 
@@ -280,11 +346,13 @@ def goals(results: list[dict]) -> str:
         outlib = [r for r in strong if not all(h in LIBRARY for h in r['truth'])]
         n_named = sum(all(h in named(r) for h in r['truth']) for r in inlib)
         at_floor = sum(worst(r) <= 1.1 for r in inlib)
+        at_own = sum(at_floor_or_own(r) for r in inlib)
         unexpl = sum(r['verdict'] == 'unexplained' for r in outlib)
         fa = sum(r['verdict'] != 'adequate' for r in nulls)
         lines.append(f'{g:12s} nulls: {fa}/{len(nulls)} false alarms (goal 0); strong effects '
                      f'in the library named: {n_named}/{len(inlib)} (goal all); final held-out '
-                     f'residual/floor ≤ 1.1 on every output: {at_floor}/{len(inlib)}; effects '
+                     f'residual/floor ≤ 1.1 on every output: {at_floor}/{len(inlib)} (or at '
+                     f'the plant\'s own model\'s level: {at_own}/{len(inlib)}); effects '
                      f'outside the library called unexplained: {unexpl}/{len(outlib)}')
     return '\n'.join(lines)
 
@@ -293,7 +361,7 @@ def _result_line(r: dict) -> str:
     """One recording's result on one line."""
     return (f'{r["generator"]:11s} {r["case"]:44s} truth {r["truth"]} verdict {r["verdict"]} '
             f'found {r["found"]} confusable {r["confusable"]} R/F {r["rmse_over_floor"]:.2f} '
-            f'(worst output {worst(r):.2f}) '
+            f'(worst output {worst(r):.2f}; the plant\'s own model {own_worst(r):.2f}) '
             f'changes {r["parameter_changes"]} as parameter {r.get("as_parameter", [])} '
             f'{r["parameters"]} ({r["seconds"]:.0f} s)')
 

@@ -169,3 +169,34 @@ def test_the_sweep_can_be_restricted_to_one_carriage():
     assert all(j.case.moving for j in moving) and not any(j.case.moving for j in fixed)
     assert len(moving) == 16                 # 6 cases on both generators, 4 independent-only
     assert sorted(moving_rows + fixed_rows) == rows()[1]
+
+
+def test_the_sweep_counts_a_residual_at_the_plant_own_level():
+    """A final θ above 1.1× its floor counts as reached where the plant's own model leaves as
+    much on the same held-out data (a fixed carriage's encoder), and not where the plant's
+    own model is at the floor or where there is no such model."""
+    import sys
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', 'scripts'))
+    import concealed_effects_table as sweep
+
+    def result(final, own):
+        return {'worst_over_floor': max(final.values()), 'rmse_over_floor': final['f_out'],
+                'final_over_floor': final, 'own_over_floor': own}
+    assert sweep.at_floor_or_own(result({'f_out': 1.0, 'theta': 1.17}, {'f_out': 1.0,
+                                                                        'theta': 1.30}))
+    assert sweep.at_floor_or_own(result({'f_out': 1.0, 'theta': 1.21}, {'f_out': 1.0,
+                                                                        'theta': 1.209}))
+    assert not sweep.at_floor_or_own(result({'f_out': 1.0, 'theta': 1.3}, {'f_out': 1.0,
+                                                                           'theta': 0.9}))
+    assert not sweep.at_floor_or_own(result({'f_out': 1.0, 'theta': 1.3}, {}))
+    assert sweep.at_floor_or_own(result({'f_out': 1.0, 'theta': 1.05}, {}))
+    family = load_model(ACTUATOR)
+    law = sweep.Job('independent', Case('tanh-fixed-s210', {}, False, 210), law='tanh')
+    assert sweep.plant_model(law, family) is None
+    job = sweep.Job('independent', Case('stribeck', {'stribeck_friction': {'tau_s': 0.5,
+                                                                           'v_s': 0.005}},
+                                        False, 4))
+    nominal, mechanisms = sweep.plant_model(job, family)
+    from rths_nodes.validation import truth_plant as tp
+    assert nominal['viscous_damping'] == tp.moved_parameters(4)['viscous_damping']
+    assert mechanisms == {'stribeck_friction': {'tau_s': 0.5, 'v_s': 0.005}}
