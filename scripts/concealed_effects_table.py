@@ -226,11 +226,18 @@ def label(job: Job) -> str:
     return '-'.join(name.split('-')[:3])
 
 
-def quick_cases() -> list[Case]:
+def quick_cases(seeds=(0,), only=None) -> list[Case]:
+    """The quick list: each mechanism strong on one carriage at each of `seeds`, then (unless
+    `only` names mechanisms: their strong cases alone) the nulls and pairs."""
     out = []
     for mech, (_, strong, where) in MAGNITUDES.items():
+        if only and mech not in only:
+            continue
         carriage = 'moving' if 'fixed' not in where else 'fixed'
-        out.append(Case(f'{mech}-strong-{carriage}-s0', {mech: strong}, carriage == 'moving', 0))
+        out += [Case(f'{mech}-strong-{carriage}-s{seed}', {mech: strong}, carriage == 'moving',
+                     seed) for seed in seeds]
+    if only:
+        return out
     for carriage in ('fixed', 'moving'):
         for seed in (100, 101):
             out.append(Case(f'null-{carriage}-s{seed}', {}, carriage == 'moving', seed))
@@ -369,7 +376,7 @@ def _result_line(r: dict) -> str:
 def job_list(args) -> list[Job]:
     """The recordings the command line asks for (see `main`'s options)."""
     if args.quick:
-        todo = quick_cases()
+        todo = quick_cases(args.seeds, args.only)
     else:
         from rths_nodes.diagnosis.families import load_model
         family = load_model(os.path.join(ROOT, 'config', 'actuator.yaml'))
@@ -390,7 +397,10 @@ def arguments(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--quick', action='store_true', help='the reduced set')
     parser.add_argument('--jobs', type=int, default=2)
-    parser.add_argument('--only', nargs='*', help='mechanisms to include (full sweep)')
+    parser.add_argument('--only', nargs='*',
+                        help='mechanisms to include (the quick list: their strong cases only)')
+    parser.add_argument('--seeds', nargs='+', type=int, default=[0], metavar='SEED',
+                        help="the quick list's strong cases at each of these seeds (default 0)")
     parser.add_argument('--generator', choices=GENERATORS + ('both',), default='both')
     parser.add_argument('--carriage', choices=('fixed', 'moving', 'both'), default='both',
                         help="only the recordings of one carriage (a change that can act "

@@ -169,6 +169,11 @@ def test_the_sweep_can_be_restricted_to_one_carriage():
     assert all(j.case.moving for j in moving) and not any(j.case.moving for j in fixed)
     assert len(moving) == 16                 # 6 cases on both generators, 4 independent-only
     assert sorted(moving_rows + fixed_rows) == rows()[1]
+    seeds, _ = rows('--only', 'stribeck_friction', '--seeds', '0', '3', '5',
+                    '--generator', 'independent')
+    assert [(j.case.name, j.case.seed) for j in seeds] == [
+        (f'stribeck_friction-strong-fixed-s{s}', s) for s in (0, 3, 5)]
+    assert {sweep.label(j) for j in seeds} == {'stribeck_friction-strong-fixed'}
 
 
 def test_the_sweep_counts_a_residual_at_the_plant_own_level():
