@@ -233,7 +233,8 @@ def test_maxwell_arm_is_screened_from_the_model_values_of_a_moderately_moved_lev
     stiffness hardening was taken first, the arm after it.  Screened from the file's τ_c too
     (moved by more than 10 %), the arm alone is named, near the plant's 80 kN/m and 0.5 s.
     Held out, f_out is at its floor; θ is 1.13× (1.00 with θ's dwells counted sample by
-    sample): its error keeps one value for ~3000 samples, so a 5000-sample held-out period
+    sample, and 1.00 with the plant's own model: a misfit of the arm's fit, not the encoder's
+    sampling): its error keeps one value for ~3000 samples, so a 5000-sample held-out period
     holds about two independent values of it, and the verdict's level test, which allows for
     that, passes."""
     r = _report(tmp_path, 'arm', {'cable_viscoelastic': {'k2': 8.0e4, 'tau_v': 0.5}})

@@ -1043,7 +1043,8 @@ def _evidence(family, split: Split, f: Fit, m: str, rss_current: dict, n_eff: fl
 def _profiled(family, split: Split, m: str, fits_m: list, rss_current: dict, n_eff: float
               ) -> list:
     """The best candidate's fits [(ΔBIC, fit)], the better PROFILED of them (non-smooth `m`)
-    with the nominal parameters it determines re-estimated (`_profile`), the better first.
+    with the nominal parameters it determines re-estimated (`_profile`) where that raises the
+    fit's ΔBIC (each freed parameter counted), the better first.
     A fit costing more than PROFILE_WORSE times the best of them is in another basin, and
     profiling did not bring one near the best (the independent Stribeck step, seeds 0–6:
     1.80 M → 1.64 M, 1.90 M → 1.90 M beside 16–20 k): it is left as it is."""
@@ -1056,7 +1057,9 @@ def _profiled(family, split: Split, m: str, fits_m: list, rss_current: dict, n_e
             continue
         g = _profile(family, split, f, m)
         if g is not f:
-            out[i] = (_evidence(family, split, g, m, rss_current, n_eff), g)
+            dbic = _evidence(family, split, g, m, rss_current, n_eff)
+            if dbic > fits_m[i][0]:         # the freed parameters pay for themselves
+                out[i] = (dbic, g)
     return sorted(out, key=lambda c: -c[0])
 
 
