@@ -429,3 +429,19 @@ def test_start_line_of_a_resting_plant_averages_the_rest_and_follows_a_moving_on
     y = moving + 2e-6 * rng.standard_normal(n)
     slope, icpt = np.polyfit(t[:21], y[:21], 1)
     assert start_line(y, dt)[:2] == pytest.approx((icpt, slope), rel=1e-9, abs=1e-12)
+
+
+def test_report_says_a_parameter_was_re_estimated_once_a_term_determined_it():
+    """The identifiability lines of report.md: a parameter freed by an accepted term reads as
+    re-estimated with that term, and why it was not before; the others as before."""
+    from rths_nodes.diagnosis.report import _parameter_lines
+    r = {'baseline': {'identifiability': {
+        'viscous_damping': {'identifiable': False, 'relative_standard_error': 0.377,
+                            'why': 'relative standard error 37.7 % > 10 %',
+                            're_estimated_with': 'stribeck_friction'},
+        'inertia': {'identifiable': False, 'relative_standard_error': 0.29,
+                    'why': 'relative standard error 29 % > 10 %'}}}}
+    lines = _parameter_lines(r)
+    assert ('- viscous_damping: re-estimated once stribeck_friction was in, which determines '
+            'it (without it: relative standard error 37.7 % > 10 %)') in lines
+    assert '- inertia: not re-estimated (relative standard error 29 % > 10 %)' in lines

@@ -177,10 +177,13 @@ def _floor_lines(r: dict) -> list[str]:
 def _parameter_lines(r: dict) -> list[str]:
     lines = ['### Parameters before physics', '']
     for name, v in r['baseline'].get('identifiability', {}).items():
-        again = (f'; re-estimated once {v["re_estimated_with"]} was in, which determines it'
-                 if v.get('re_estimated_with') else '')
-        lines.append(f'- {name}: {"re-estimated" if v["identifiable"] else "not re-estimated"}'
-                     f' ({v["why"]}{again})')
+        if v.get('re_estimated_with'):
+            lines.append(f'- {name}: re-estimated once {v["re_estimated_with"]} was in, which '
+                         f'determines it (without it: {v["why"]})')
+        else:
+            lines.append(f'- {name}: '
+                         f'{"re-estimated" if v["identifiable"] else "not re-estimated"}'
+                         f' ({v["why"]})')
     for name, h in r['baseline'].get('held_at_model_value', {}).items():
         again = (f'; re-estimated again once {h["released_with"]} was in'
                  if h['released_with'] else '')

@@ -1088,8 +1088,8 @@ def _freeable(family, split: Split, f: Fit, m: str) -> list[str]:
 
 
 def _profile(family, split: Split, f: Fit, m: str) -> Fit:
-    """`f` (the joint fit of the non-smooth term `m`) with the nominal parameters that `m`
-    makes determined (`_freeable`) re-estimated too, when that lowers the cost.
+    """`f` (a fit of the non-smooth term `m`) with the nominal parameters that `m` makes
+    determined (`_freeable`) re-estimated too, when that lowers the cost.
 
     Each such parameter is profiled: set to each of PROFILE_POINTS values over ×/÷
     e^PROFILE_SPAN of its value, `m`'s parameters pattern-searched at each (_pattern_search),
