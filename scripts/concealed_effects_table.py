@@ -151,10 +151,8 @@ def own_over_floor(job: Job, family, split) -> dict:
     model = plant_model(job, family)
     if model is None:
         return {}
-    res = selection.normalised_residuals(family, split.validation, split, *model)
-    outputs = dict.fromkeys(k[1] for k in res)
-    return {o: float(np.sqrt(np.mean(np.concatenate([v for k, v in res.items() if k[1] == o])
-                                     ** 2))) for o in outputs}
+    return selection.residual_over_floor(
+        selection.normalised_residuals(family, split.validation, split, *model))
 
 
 def _get(d, *keys, default=float('nan')):

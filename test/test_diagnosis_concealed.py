@@ -176,7 +176,7 @@ def test_the_sweep_can_be_restricted_to_one_carriage():
     assert {sweep.label(j) for j in seeds} == {'stribeck_friction-strong-fixed'}
 
 
-def test_the_sweep_counts_a_residual_at_the_plant_own_level():
+def test_the_sweep_counts_a_residual_at_the_plant_own_level(tmp_path):
     """A final θ above 1.1× its floor counts as reached where the plant's own model leaves as
     much on the same held-out data (a fixed carriage's encoder), and not where the plant's
     own model is at the floor or where there is no such model."""
@@ -205,3 +205,11 @@ def test_the_sweep_counts_a_residual_at_the_plant_own_level():
     from rths_nodes.validation import truth_plant as tp
     assert nominal['viscous_damping'] == tp.moved_parameters(4)['viscous_damping']
     assert mechanisms == {'stribeck_friction': {'tau_s': 0.5, 'v_s': 0.005}}
+    # on that recording the plant's own θ is 1.30× its floor held out (session 22's sweep),
+    # f_out at it: the figure a diagnosed model is judged against beside 1.1
+    from rths_nodes.diagnosis import selection
+    split = selection.split_data(family, [family.load(sweep.write_job(job, str(tmp_path)))],
+                                 None)
+    own = sweep.own_over_floor(job, family, split)
+    assert own['theta'] == pytest.approx(1.30, abs=0.01) and own['f_out'] < 1.05
+    assert sweep.own_over_floor(law, family, split) == {}

@@ -254,6 +254,15 @@ def normalised_residuals(family, datasets, split, nominal, mechanisms, dwell: bo
     return out
 
 
+def residual_over_floor(res: dict, outputs=None) -> dict:
+    """{output: RMS over its datasets} of normalised residuals `res` ({(dataset, output):
+    (measured − model)/σ}): each output's residual ÷ its noise floor; `outputs` in the order
+    given, else as they first appear."""
+    outputs = list(outputs) if outputs is not None else list(dict.fromkeys(k[1] for k in res))
+    return {o: float(np.sqrt(np.mean(np.concatenate([z for k, z in res.items() if k[1] == o])
+                                     ** 2))) for o in outputs}
+
+
 def _stack(res: dict) -> np.ndarray:
     return np.concatenate([v for v in res.values()])
 
@@ -701,9 +710,7 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                                 for k, z in final_res.items()}, comparison,
                                {ds.name: ds.inputs[_input_key(ds)] for ds in split.validation},
                                outputs)
-    ratio = {o: float(np.sqrt(np.mean(np.concatenate([z for k, z in final_res.items()
-                                                       if k[1] == o]) ** 2)))
-             for o in outputs}
+    ratio = residual_over_floor(final_res, outputs)
     if test['at_floor']:
         verdict = 'missing_physics' if findings else 'adequate'
         unexplained = None
