@@ -317,14 +317,15 @@ def friction_level(theta_dot, p, m):
 # nogil: the diagnosis simulates its datasets in threads
 @njit(cache=True, nogil=True, error_model='numpy')
 def simulate(tau_in, z, z_dot, dt, substeps, p, m, theta0, theta_dot0=0.0,
-             carriage_moves=False):
+             carriage_moves=False, arm0=0.0):
     """Eq. 3 with the mechanisms m over a sampled record: τ_in [N m] (delayed and
     saturated here) held over each interval of dt [s], `substeps` substeps each; z [m] and
     ż [m/s] held over the interval too (as the rig's actuator holds them), or, with
     `carriage_moves`, moving on within it as a bench carriage does: each substep holds them
     interpolated to its midpoint (holding z over a sample lags the line by dt/2, k·ż·dt/2 of
-    force).  Returns θ [rad], θ̇ [rad/s], f_out [N] (with the load-cell offset, at the
-    sample's z) and the line stretch z + r·θ [m] at the sample instants."""
+    force).  The Maxwell arm starts stretched by arm0 [m] (e − e_v; 0: relaxed).  Returns
+    θ [rad], θ̇ [rad/s], f_out [N] (with the load-cell offset, at the sample's z) and the
+    line stretch z + r·θ [m] at the sample instants."""
     n = tau_in.shape[0]
     m = m.copy()            # the bristle state lives in m
     table, relax = plant_tables(p, m, dt / substeps)
@@ -332,7 +333,7 @@ def simulate(tau_in, z, z_dot, dt, substeps, p, m, theta0, theta_dot0=0.0,
     theta, theta_dot = np.empty(n), np.empty(n)
     f_out, stretch = np.empty(n), np.empty(n)
     th, w = theta0, theta_dot0
-    e_v = z[0] + r * theta0 - m[8]
+    e_v = z[0] + r * theta0 - m[8] - arm0
     lag = m[10] / dt
     for i in range(n):
         j = i - lag

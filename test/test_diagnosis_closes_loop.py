@@ -6,7 +6,8 @@ The diagnosis is asked about friction laws only (`--candidates`), as a lab that 
 winch's friction would, to keep the test short.
 
 Measured (20 s, default case, Stribeck τ_s 1.5 N m, v_s 0.3 rad/s in the plant; bench of two
-realisations of three multisine periods at 500 Hz with the carriage driven): force J2 8.83 %
+realisations of two multisine periods at 500 Hz with the carriage driven; three periods found
+the same τ_s and v_s to 0.1 % in 185 s of diagnosis against 111 s): force J2 8.83 %
 with a nominal plant; 17.70 % with the concealed friction and the nominal model in the
 feed-forward; 10.99 % with the diagnosed model (τ_s 1.502 N m, v_s 0.300 rad/s, and b, τ_c
 and the inertia back at the plant's values within 0.6 %), the same as with the true model.
@@ -52,7 +53,7 @@ def test_a_diagnosed_model_in_the_feedforward_improves_force_tracking(tmp_path):
     # drum at up to 0.69 rad/s; the rig's reaches 1 rad/s): with the carriage fixed the drum
     # only creeps, and the breakaway speed v_s is not determined
     rths('sysid', 'bench', '--model', tmp_path / 'plant.yaml', '--protocol', 'multisine',
-         '--realizations', 2, '--periods', 3, '--sample-rate', 500, '--z-amplitude', 0.025,
+         '--realizations', 2, '--periods', 2, '--sample-rate', 500, '--z-amplitude', 0.025,
          '--out', tmp_path / 'bench')
     said = rths('diagnose', *sorted((tmp_path / 'bench').glob('multisine_r*.csv')),
                 '--model', ROOT / 'config' / 'actuator.yaml', '--out', tmp_path / 'diag',

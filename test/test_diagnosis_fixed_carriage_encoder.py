@@ -227,23 +227,25 @@ def test_delay_is_named_not_taken_for_ten_times_the_inertia(tmp_path):
     assert max(r['final']['residual_over_floor'].values()) < 1.1
 
 
-def test_maxwell_arm_is_screened_from_the_model_values_of_a_moderately_moved_level(tmp_path):
+@pytest.mark.parametrize('seed', [0, 2])
+def test_maxwell_arm_is_screened_from_the_model_values_of_a_moderately_moved_level(tmp_path,
+                                                                                   seed):
     """The calibration puts the Coulomb level 26 % above the model file's and so takes part
     of the arm's force; screened with it held there the arm lost to the baseline, and a
     stiffness hardening was taken first, the arm after it.  Screened from the file's τ_c too
     (moved by more than 10 %), the arm alone is named, near the plant's 80 kN/m and 0.5 s.
-    Held out, f_out is at its floor; θ is 1.13× (1.00 with θ's dwells counted sample by
-    sample, and 1.00 with the plant's own model: a misfit of the arm's fit, not the encoder's
-    sampling): its error keeps one value for ~3000 samples, so a 5000-sample held-out period
-    holds about two independent values of it, and the verdict's level test, which allows for
-    that, passes."""
-    r = _report(tmp_path, 'arm', {'cable_viscoelastic': {'k2': 8.0e4, 'tau_v': 0.5}})
+    The record starts in the periodic state it settled to, the arm stretched: started relaxed,
+    the model's θ was 10× its floor over the first 0.25 s, and held out θ was 1.13× (seed 0)
+    and 1.55× (seed 2) its floor where the plant's own model leaves 1.00× and 1.09×; started
+    where a settled period ends (`settled_arm_stretch`), 1.03× and 1.00×, k₂ 80.3 and
+    81.4 kN/m, τ_v 0.509 and 0.507 s."""
+    r = _report(tmp_path, 'arm', {'cable_viscoelastic': {'k2': 8.0e4, 'tau_v': 0.5}}, seed)
     assert [f['mechanism'] for f in r['findings']] == ['cable_viscoelastic']
     arm = r['findings'][0]['parameters']
-    assert arm['k2']['value'] == pytest.approx(8.0e4, rel=0.1)
-    assert arm['tau_v']['value'] == pytest.approx(0.5, rel=0.1)
+    assert arm['k2']['value'] == pytest.approx(8.0e4, rel=0.05)
+    assert arm['tau_v']['value'] == pytest.approx(0.5, rel=0.05)
     final = r['final']['residual_over_floor']
-    assert final['f_out'] < 1.1 and final['theta'] < 1.2
+    assert final['f_out'] < 1.1 and final['theta'] < 1.1
     assert r['floor_test']['outputs']['theta']['level']['passes']
 
 

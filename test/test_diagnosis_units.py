@@ -15,6 +15,7 @@ from rths_nodes.diagnosis.concealed import DT, Case, MAGNITUDES, NOISE, excitati
 from rths_nodes.diagnosis.families import load_model
 from rths_nodes.diagnosis.families.actuator import (Z_WINDOWS, auto_substeps,
                                                     carriage_track, mechanism_vector,
+                                                    settled_arm_stretch, settled_period,
                                                     simulate_augmented, start_line,
                                                     load_cell_start)
 from rths_nodes.diagnosis.selection import _pattern_search, held_out_test
@@ -409,6 +410,43 @@ def test_load_cell_start_weighs_the_encoder_against_the_load_cell():
     fine = truth + 1e-6
     moved = load_cell_start(f, simulate_start, fine, (2e-6) ** 2 / 641, 0.0)
     assert abs(moved - fine) < 0.05 * 1e-6
+
+
+@pytest.mark.parametrize('tau_v', [0.05, 0.5, 20.0])
+def test_a_settled_maxwell_arm_starts_where_the_sine_response_is(tau_v):
+    """A line stretch E·sin ωt that has been going on for ever leaves the arm (ȧ = ė − a/τ_v)
+    at its steady sinusoidal response, a(0) = E·ωτ_v/(1 + (ωτ_v)²) at t = 0 (the phasor
+    jωτ_v/(1 + jωτ_v) of E); the arm's own recursion over one sampled period gives it."""
+    dt, length, amplitude = 1e-3, 2500, 2.5e-5
+    omega = 2 * np.pi * 3 / (length * dt)           # three cycles per period
+    e = 6.6e-4 + amplitude * np.sin(omega * np.arange(length) * dt)
+    wt = omega * tau_v
+    assert settled_arm_stretch(e, dt, tau_v, length) == pytest.approx(
+        amplitude * wt / (1 + wt * wt), rel=2e-3)
+
+
+def test_a_record_starts_settled_only_when_its_excitation_repeats_from_the_first_sample():
+    """The independent plant records once a whole period has run; the own generator records
+    its ramp-in, and a carriage eased in repeats only from its second period."""
+    t = np.arange(7500) * 1e-3
+    multisine = np.sin(2 * np.pi * 2.0 * t) + 0.5 * np.sin(2 * np.pi * 5.2 * t + 1.0)
+    still = np.zeros_like(t)
+    assert settled_period(26.0 + multisine, still, False) == 2500
+    ramp = np.minimum(t / 1.5, 1.0)
+    assert settled_period(26.0 * ramp + multisine, still, False) == 0
+    eased = np.minimum(t / 2.5, 1.0) * np.sin(2 * np.pi * 0.4 * t)
+    assert settled_period(26.0 + multisine, 0.01 * eased, True) == 0
+
+
+def test_the_kernel_starts_the_arm_stretched_by_what_it_is_given():
+    """f_out at the first sample carries the arm's force k₂·a(0); the arm then relaxes."""
+    p = MotorCableParams().as_array()
+    m = mechanism_vector({'cable_viscoelastic': {'k2': 8.0e4, 'tau_v': 0.5}})
+    tau, z = np.full(200, 26.0), np.zeros(200)
+    relaxed = simulate_augmented(tau, z, z, 1e-3, 4, p, m, 6e-3)[2]
+    stretched = simulate_augmented(tau, z, z, 1e-3, 4, p, m, 6e-3, 0.0, False, 1e-5)[2]
+    assert stretched[0] - relaxed[0] == pytest.approx(8.0e4 * 1e-5, rel=1e-9)
+    assert abs(stretched[-1] - relaxed[-1]) < 0.5 * abs(stretched[0] - relaxed[0])
 
 
 def test_start_line_of_a_resting_plant_averages_the_rest_and_follows_a_moving_one():

@@ -61,14 +61,14 @@ from __future__ import annotations
 import logging
 
 import numpy as np
-from scipy.signal import savgol_filter
+from scipy.signal import lfilter, savgol_filter
 
 from rths_nodes.bench_io import read_bench_recording
 from rths_nodes.diagnosis.families import Dataset, ModelFamily, Prediction
-from rths_nodes.diagnosis.locate import quantisation_step
+from rths_nodes.diagnosis.locate import detect_period, quantisation_step, repeating_part
 from rths_nodes.diagnosis.mechanisms import ParameterSpec
 from rths_nodes.actuator_mechanisms import (CARRIAGE_KAPPA, KAPPA, MAX_SUBSTEPS, PARAMS,
-                                            STRIBECK_KAPPA, mechanism_vector,
+                                            SLOT, STRIBECK_KAPPA, mechanism_vector,
                                             smooth_friction_rate, stribeck_rate,
                                             substeps_from_rate, taut_line_rate)
 from rths_nodes.actuator_mechanisms import simulate as simulate_augmented
@@ -211,6 +211,33 @@ def load_cell_start(f_out: np.ndarray, simulate_start, theta0: float, variance: 
     return theta0 + delta
 
 
+def settled_period(tau_in: np.ndarray, z: np.ndarray, moving: bool) -> int:
+    """Samples per period of an excitation (and of a moving carriage) that repeats from the
+    record's first sample, 0 when it does not: a bench recorded once its periodic response
+    has settled (the independent plant runs one whole period before it records) starts in
+    the state that each period ends in.  A record that starts with its ramp-in or at rest
+    repeats only later, and its start is not a period's."""
+    periodic = detect_period(tau_in)
+    if moving:
+        periodic = repeating_part(periodic, [z])
+    return periodic.length if periodic is not None and periodic.start == 0 else 0
+
+
+def settled_arm_stretch(stretch: np.ndarray, dt: float, tau_v: float, length: int) -> float:
+    """The Maxwell arm's stretch a = e − e_v [m] at the first sample of a record in periodic
+    steady state with period `length` samples, from the line stretch e [m] it measures.
+    Over one period ȧ = ė − a/τ_v takes a(0) to a(0)·ρ^L + A (ρ = exp(−dt/τ_v); A the arm's
+    stretch from rest, e linear over each sample as `maxwell_relax` takes it), and a settled
+    record ends its period where it began: a(0) = A/(1 − ρ^L).  Started relaxed (a = 0)
+    instead, the independent plant's strong Maxwell arm (k₂ 80 kN/m, τ_v 0.5 s, seed 2)
+    leaves the plant's own model 10× θ's floor over the first 0.25 s and 2.4× over the
+    estimation data."""
+    rho = float(np.exp(-dt / tau_v))
+    rise = np.diff(np.append(stretch[:length], stretch[0]))      # the period closes on e(0)
+    a = lfilter([(1.0 - rho) * tau_v / dt], [1.0, -rho], rise)[-1]
+    return float(a / (1.0 - rho ** length))
+
+
 class ActuatorFamily(ModelFamily):
     """Eq. 3 actuator on the bench: τ_in [N m] (and z [m]) in, f_out [N] (and θ [rad]) out."""
 
@@ -288,9 +315,11 @@ class ActuatorFamily(ModelFamily):
             z_dot = np.zeros_like(rec.t)
         inputs = {'tau_in': rec.tau_in.copy(), 'z': np.ascontiguousarray(z),
                   'z_dot': np.ascontiguousarray(z_dot)}
-        info = {'moving_carriage': bool(rec.z is not None and np.ptp(rec.z) > 1e-4),
+        moving = bool(rec.z is not None and np.ptp(rec.z) > 1e-4)
+        info = {'moving_carriage': moving,
                 'theta_recorded': rec.theta is not None,
-                'theta_step': quantisation_step(rec.theta) if rec.theta is not None else 0.0}
+                'theta_step': quantisation_step(rec.theta) if rec.theta is not None else 0.0,
+                'settled_period': settled_period(inputs['tau_in'], inputs['z'], moving)}
         return Dataset(str(path), rec.t.copy(), dt, measured, inputs, info)
 
     def simulate(self, ds: Dataset, nominal, mechanisms) -> Prediction:
@@ -302,7 +331,12 @@ class ActuatorFamily(ModelFamily):
         if substeps == 'auto':
             substeps = auto_substeps(p, m, ds.dt, ds.inputs['z_dot'],
                                      bool(ds.info.get('moving_carriage')))
-        theta_dot0 = 0.0
+        theta_dot0, arm0 = 0.0, 0.0
+        length = ds.info.get('settled_period', 0)
+        if m[SLOT['cable_viscoelastic', 'k2']] > 0.0 and 'theta' in ds.measured and \
+                0 < length <= len(ds):
+            arm0 = settled_arm_stretch(z + params.pulley_radius * ds.measured['theta'], ds.dt,
+                                       m[SLOT['cable_viscoelastic', 'tau_v']], length)
         if 'tau_fine' in ds.inputs and 'theta' in ds.measured:   # the rig's recorded state
             theta0 = float(ds.measured['theta'][0])
             theta_dot0 = float(ds.inputs['theta_dot'][0])
@@ -313,7 +347,8 @@ class ActuatorFamily(ModelFamily):
 
             def simulate_start(th0):
                 return simulate_augmented(tau[start], z[start], ds.inputs['z_dot'][start],
-                                          ds.dt, substeps, p, m, th0, theta_dot0, True)[2]
+                                          ds.dt, substeps, p, m, th0, theta_dot0, True,
+                                          arm0)[2]
             theta0 = load_cell_start(ds.measured['f_out'], simulate_start, theta0,
                                      spread ** 2 / samples + step ** 2 / 12.0, step)
         else:
@@ -333,7 +368,7 @@ class ActuatorFamily(ModelFamily):
         else:
             theta, theta_dot, f_out, stretch = simulate_augmented(
                 tau, z, ds.inputs['z_dot'], ds.dt, substeps, p, m, float(theta0), theta_dot0,
-                True)
+                True, arm0)
         outputs = {'f_out': f_out}
         if 'theta' in ds.measured:
             outputs['theta'] = theta
