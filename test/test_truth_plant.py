@@ -221,13 +221,14 @@ def test_bad_plant_refused():
 # effect is named and modelled to the floor, also with the null read through the bare
 # quantising encoder.
 
-def _diagnose_independent(tmp_path, name, hidden, seed, jitter=2e-6, law='set_valued'):
+def _diagnose_independent(tmp_path, name, hidden, seed, jitter=2e-6, law='set_valued',
+                          candidates=None):
     from rths_nodes.diagnosis.families import load_model
     from rths_nodes.diagnosis.selection import diagnose
     family = load_model(os.path.join(ROOT, 'config', 'actuator.yaml'))
     run = tp.BenchRun(seed=seed, periods=2, encoder_noise=jitter)
     path = tp.write(name, tp.case_plant(hidden, seed, law), run, str(tmp_path))
-    r = diagnose(family, [family.load(path)])['report']
+    r = diagnose(family, [family.load(path)], candidates=candidates)['report']
     ratio = r['final']['validation_rmse']['f_out'] / r['noise_floor_primary']
     print(f'\n{name}: verdict {r["verdict"]}, findings '
           f'{[f["mechanism"] for f in r["findings"]]}, held-out RMSE/floor {ratio:.2f}')
@@ -250,13 +251,21 @@ def test_independent_strong_effect_is_named(tmp_path):
     assert ratio <= 1.1
 
 
+# the friction laws of the library and the nominal terms they trade against, as a lab that
+# suspects its winch's friction asks (`rths diagnose --candidates`); the whole library runs on
+# the tanh law in scripts/concealed_effects_table.py (both carriages: named alone)
+FRICTION_CANDIDATES = ['coulomb_friction', 'stribeck_friction', 'presliding_friction',
+                       'regularised_friction', 'viscous_friction', 'quadratic_friction']
+
+
 def test_independent_tanh_law_is_named(tmp_path):
-    """A tanh friction law (v_ε = 2 mrad/s) with moved parameters.  The calibration takes it
-    for an eightfold viscous damping with τ_c at its lower bound; the law is found only when
-    the candidates are also screened with those two parameters back at the model file's
-    values and re-fitted, a quadratic friction at its largest coefficient is not taken
-    for it, and the tanh speed may go below 5 mrad/s (it once could not)."""
-    r, ratio = _diagnose_independent(tmp_path, 'tanh', {}, 210, law='tanh')
+    """A tanh friction law (v_ε = 2 mrad/s) with moved parameters, among the friction laws.
+    The calibration takes it for an eightfold viscous damping with τ_c at its lower bound;
+    the law is found only when the candidates are also screened with those two parameters back
+    at the model file's values and re-fitted, a quadratic friction at its largest coefficient
+    is not taken for it, and the tanh speed may go below 5 mrad/s (it once could not)."""
+    r, ratio = _diagnose_independent(tmp_path, 'tanh', {}, 210, law='tanh',
+                                     candidates=FRICTION_CANDIDATES)
     assert [f['mechanism'] for f in r['findings']] == ['regularised_friction']
     speed = r['findings'][0]['parameters']['speed']['value']
     assert abs(speed - 2e-3) < 0.2e-3
