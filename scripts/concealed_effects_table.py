@@ -141,18 +141,19 @@ def plant_model(job: Job, family) -> tuple[dict, dict] | None:
 
 
 def own_over_floor(job: Job, family, split) -> dict:
-    """Held-out RMS residual ÷ noise floor, per output, of the plant's own model
-    (`plant_model`) on the held-out data the diagnosis used: what the right model, exactly
-    parametrised, reaches.  A fixed carriage's θ dwells on one encoder count for thousands of
-    samples, so a held-out period holds a few independent values of its quantisation error
-    and the plant's own θ ranges 0.76–1.35× its floor over seeds 0–6 of one case; a diagnosed
-    model at that level is as good as these data allow.  {} where there is no such model."""
+    """Held-out RMS residual ÷ the floor the verdict would test it against, per output, of
+    the plant's own model (`plant_model`) on the held-out data the diagnosis used: what the
+    right model, exactly parametrised, reaches (`selection.tested_over_floor`: on a moving
+    carriage θ's floor holds the noise the measured carriage carries in, computed with this
+    model).  A fixed carriage's θ dwells on one encoder count for thousands of samples, so a
+    held-out period holds a few independent values of its quantisation error and the
+    plant's own θ ranges 0.76–1.35× its floor over seeds 0–6 of one case; a diagnosed model
+    at that level is as good as these data allow.  {} where there is no such model."""
     from rths_nodes.diagnosis import selection
     model = plant_model(job, family)
     if model is None:
         return {}
-    return selection.residual_over_floor(
-        selection.normalised_residuals(family, split.validation, split, *model))
+    return selection.tested_over_floor(family, split, *model)
 
 
 def _get(d, *keys, default=float('nan')):
@@ -180,7 +181,8 @@ def run_job(args) -> dict:
                 'verdict': f'error ({type(exc).__name__}: {exc})', 'rmse_over_floor': math.nan,
                 'worst_over_floor': math.nan,
                 'parameter_changes': [], 'seconds': time.perf_counter() - t0, 'parameters': {},
-                'as_parameter': [], 'final_over_floor': {}, 'own_over_floor': {}}
+                'as_parameter': [], 'final_over_floor': {}, 'tested_over_floor': {},
+                'own_over_floor': {}}
     found = [f['mechanism'] for f in r['findings']]
     as_parameter = named_as_parameter(job, family, r)
     confusable = {c['mechanism'] for f in r['findings'] for c in f.get('confusable_with', [])}
@@ -198,6 +200,8 @@ def run_job(args) -> dict:
             'worst_over_floor': max(o['level']['residual_over_floor']
                                     for o in r['floor_test']['outputs'].values()),
             'final_over_floor': dict(r['final']['residual_over_floor']),
+            'tested_over_floor': {o: v['level']['residual_over_floor']
+                                  for o, v in r['floor_test']['outputs'].items()},
             'own_over_floor': own,
             'parameter_changes': changes, 'seconds': time.perf_counter() - t0,
             'parameters': {f['mechanism']: {k: v['value'] for k, v in f['parameters'].items()}
@@ -289,10 +293,11 @@ def own_worst(r: dict) -> float:
 def at_floor_or_own(r: dict) -> bool:
     """Final held-out residual ≤ 1.1× the floor on every output (`worst`), or, output by
     output, no more than OWN_MARGIN times what the plant's own model leaves on the same
-    held-out data, where that is above 1.1 (a fixed carriage's θ: `own_over_floor`)."""
+    held-out data against the same kind of floor, where that is above 1.1 (a fixed
+    carriage's θ: `own_over_floor`)."""
     if worst(r) <= 1.1:
         return True
-    final, own = r.get('final_over_floor') or {}, r.get('own_over_floor') or {}
+    final, own = r.get('tested_over_floor') or {}, r.get('own_over_floor') or {}
     return bool(own) and set(final) <= set(own) and all(
         v <= max(1.1, OWN_MARGIN * own[o]) for o, v in final.items())
 

@@ -179,14 +179,15 @@ def test_the_sweep_can_be_restricted_to_one_carriage():
 def test_the_sweep_counts_a_residual_at_the_plant_own_level(tmp_path):
     """A final θ above 1.1× its floor counts as reached where the plant's own model leaves as
     much on the same held-out data (a fixed carriage's encoder), and not where the plant's
-    own model is at the floor or where there is no such model."""
+    own model is at the floor or where there is no such model; the plant's own figure is over
+    the floor the verdict tests (on a moving carriage θ's holds the carriage's noise)."""
     import sys
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', 'scripts'))
     import concealed_effects_table as sweep
 
     def result(final, own):
         return {'worst_over_floor': max(final.values()), 'rmse_over_floor': final['f_out'],
-                'final_over_floor': final, 'own_over_floor': own}
+                'tested_over_floor': final, 'own_over_floor': own}
     assert sweep.at_floor_or_own(result({'f_out': 1.0, 'theta': 1.17}, {'f_out': 1.0,
                                                                         'theta': 1.30}))
     assert sweep.at_floor_or_own(result({'f_out': 1.0, 'theta': 1.21}, {'f_out': 1.0,
@@ -213,3 +214,12 @@ def test_the_sweep_counts_a_residual_at_the_plant_own_level(tmp_path):
     own = sweep.own_over_floor(job, family, split)
     assert own['theta'] == pytest.approx(1.30, abs=0.01) and own['f_out'] < 1.05
     assert sweep.own_over_floor(law, family, split) == {}
+    # a moving carriage: over θ's own noise floor the plant's own model is 2.3x (the noise
+    # the measured carriage carries into θ), over the floor the verdict tests about 1
+    job = sweep.Job('independent', Case('null-moving-s100', {}, True, 100))
+    split = selection.split_data(family, [family.load(sweep.write_job(job, str(tmp_path)))],
+                                 None)
+    model = sweep.plant_model(job, family)
+    assert selection.residual_over_floor(
+        selection.normalised_residuals(family, split.validation, split, *model))['theta'] > 2
+    assert max(sweep.own_over_floor(job, family, split).values()) < 1.1

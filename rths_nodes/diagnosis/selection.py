@@ -263,6 +263,21 @@ def residual_over_floor(res: dict, outputs=None) -> dict:
                                      ** 2))) for o in outputs}
 
 
+def over_comparison(res: dict, split: Split, comparison: dict) -> dict:
+    """Normalised residuals `res` (÷ each output's noise floor) rescaled to the comparison
+    floors (`comparison_floors`) the verdict tests them against."""
+    return {k: z * split.sigma[k] / comparison[k].sigma for k, z in res.items()}
+
+
+def tested_over_floor(family, split: Split, nominal: dict, mechanisms: dict) -> dict:
+    """{output: held-out RMS residual ÷ the floor the verdict would test it against} of a
+    model: its comparison floors (on a moving carriage θ's holds the noise the measured
+    carriage carries in), as the verdict's level test takes them for the final model."""
+    res = normalised_residuals(family, split.validation, split, nominal, mechanisms)
+    comparison = comparison_floors(family, split, Fit(nominal, mechanisms, 0.0, 0))
+    return residual_over_floor(over_comparison(res, split, comparison))
+
+
 def _stack(res: dict) -> np.ndarray:
     return np.concatenate([v for v in res.values()])
 
@@ -706,8 +721,7 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                                      current.mechanisms)
     outputs = list(dict.fromkeys(o for ds in split.validation for o in ds.measured))
     comparison = comparison_floors(family, split, current)
-    test = verdicts.floor_test({k: z * split.sigma[k] / comparison[k].sigma
-                                for k, z in final_res.items()}, comparison,
+    test = verdicts.floor_test(over_comparison(final_res, split, comparison), comparison,
                                {ds.name: ds.inputs[_input_key(ds)] for ds in split.validation},
                                outputs)
     ratio = residual_over_floor(final_res, outputs)

@@ -172,6 +172,22 @@ def start_line(theta: np.ndarray, dt: float, step: float = 0.0
     return float(best[1]), float(best[0]), samples, spread
 
 
+_STARTS: dict = {}     # start_line of a record's first samples (they never change in a fit)
+
+
+def record_start(theta: np.ndarray, dt: float, step: float) -> tuple[float, float, int, float]:
+    """`start_line`, computed once per record: it reads only the first max(START_WINDOWS)
+    samples of the measured θ, and a diagnosis simulates each record thousands of times
+    (≈ 5 % of the strong Stribeck step's diagnosis went into placing the same start again)."""
+    key = (theta[:max(START_WINDOWS)].tobytes(), dt, step)
+    start = _STARTS.get(key)         # (the diagnosis simulates its records in threads)
+    if start is None:
+        if len(_STARTS) > 256:
+            _STARTS.clear()
+        start = _STARTS[key] = start_line(theta, dt, step)
+    return start
+
+
 def kinked_start(theta: np.ndarray, step: float) -> bool:
     """True when a quantised θ record (`step` [rad] > 0) does not start smoothly: a parabola
     over its first START_WINDOWS[0] samples leaves a residual (its degrees of freedom
@@ -342,7 +358,8 @@ class ActuatorFamily(ModelFamily):
             theta_dot0 = float(ds.inputs['theta_dot'][0])
         elif 'theta' in ds.measured:     # start where the encoder and the load cell say
             step = ds.info.get('theta_step', 0.0)
-            theta0, theta_dot0, samples, spread = start_line(ds.measured['theta'], ds.dt, step)
+            theta0, theta_dot0, samples, spread = record_start(ds.measured['theta'], ds.dt,
+                                                               step)
             start = slice(0, samples)
 
             def simulate_start(th0):
