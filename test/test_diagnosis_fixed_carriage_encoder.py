@@ -235,10 +235,10 @@ def test_maxwell_arm_is_screened_from_the_model_values_of_a_moderately_moved_lev
     stiffness hardening was taken first, the arm after it.  Screened from the file's τ_c too
     (moved by more than 10 %), the arm alone is named, near the plant's 80 kN/m and 0.5 s.
     The record starts in the periodic state it settled to, the arm stretched: started relaxed,
-    the model's θ was 10× its floor over the first 0.25 s, and held out θ was 1.13× (seed 0)
-    and 1.55× (seed 2) its floor where the plant's own model leaves 1.00× and 1.09×; started
-    where a settled period ends (`settled_arm_stretch`), 1.03× and 1.00×, k₂ 80.3 and
-    81.4 kN/m, τ_v 0.509 and 0.507 s."""
+    the model's θ was 10× its floor over the first 0.25 s (seed 2), and held out θ was 1.13×
+    (seed 0) and 1.55× (seed 2) its floor where the plant's own model leaves 1.00× and 1.09×;
+    started where the load cell puts it between relaxed and a settled period's end
+    (`arm_start`), 1.08× and 1.02×, k₂ 80.4 and 81.6 kN/m, τ_v 0.520 and 0.494 s."""
     r = _report(tmp_path, 'arm', {'cable_viscoelastic': {'k2': 8.0e4, 'tau_v': 0.5}}, seed)
     assert [f['mechanism'] for f in r['findings']] == ['cable_viscoelastic']
     arm = r['findings'][0]['parameters']

@@ -13,7 +13,7 @@ from rths_nodes.cli import main as rths_main
 from rths_nodes.diagnosis import locate
 from rths_nodes.diagnosis.concealed import DT, Case, MAGNITUDES, NOISE, excitation, write_case
 from rths_nodes.diagnosis.families import load_model
-from rths_nodes.diagnosis.families.actuator import (Z_WINDOWS, auto_substeps,
+from rths_nodes.diagnosis.families.actuator import (Z_WINDOWS, arm_start, auto_substeps,
                                                     carriage_track, mechanism_vector,
                                                     settled_arm_stretch, settled_period,
                                                     simulate_augmented, start_line,
@@ -436,6 +436,43 @@ def test_a_record_starts_settled_only_when_its_excitation_repeats_from_the_first
     assert settled_period(26.0 * ramp + multisine, still, False) == 0
     eased = np.minimum(t / 2.5, 1.0) * np.sin(2 * np.pi * 0.4 * t)
     assert settled_period(26.0 + multisine, 0.01 * eased, True) == 0
+
+
+def test_the_load_cell_says_whether_the_arm_starts_relaxed_or_settled():
+    """The input repeats from the first sample in both cases; a bench started at rest
+    (`rths sysid bench`) has the arm relaxed, one recorded once settled has it where its
+    period ends.  The arm's decaying force in the load cell's first samples tells which."""
+    rng = np.random.default_rng(3)
+    t = np.arange(2000) * 1e-3
+    base = 230.0 + 3.0 * np.sin(2 * np.pi * 1.3 * t)
+
+    def window(a):
+        return base + 8.0e4 * a * np.exp(-t / 0.5)
+    noise = 0.5 * rng.standard_normal(t.size)
+    assert arm_start(base + noise, window, 1.2e-5) == pytest.approx(0.0, abs=0.05 * 1.2e-5)
+    assert arm_start(window(1.2e-5) + noise, window, 1.2e-5) == pytest.approx(1.2e-5,
+                                                                               rel=0.05)
+    assert arm_start(window(0.5e-5) + noise, window, 1.2e-5) == pytest.approx(0.5e-5,
+                                                                               rel=0.1)
+
+
+def test_a_bench_started_at_rest_keeps_its_maxwell_arm_relaxed(tmp_path):
+    """`rths sysid bench` runs its multisine from the first sample with the plant at rest:
+    the plant's own model simulated by the family leaves the load cell's noise over the
+    first second (started as if settled, the arm would push 1.3 N at first)."""
+    from rths_nodes.bench_io import write_bench_recording_csv
+    from rths_nodes.sysid import bench
+    mechanisms = {'cable_viscoelastic': {'k2': 8.0e4, 'tau_v': 0.5}}
+    rec = bench.multisine_recordings(MotorCableParams(), 1000.0, np.random.default_rng(1),
+                                     mechanisms=mechanisms,
+                                     sensors=bench.SensorOptions(encoder_counts=2 ** 20))[0]
+    write_bench_recording_csv(rec, tmp_path / 'rest.csv')
+    family = load_model(ACTUATOR)
+    ds = family.load(str(tmp_path / 'rest.csv'))
+    assert ds.info['settled_period'] > 0           # the input alone says "settled"
+    f = family.simulate(ds, family.nominal, mechanisms).outputs['f_out']
+    first = slice(0, 1000)
+    assert np.sqrt(np.mean((ds.measured['f_out'][first] - f[first]) ** 2)) < 1.15 * 0.27
 
 
 def test_the_kernel_starts_the_arm_stretched_by_what_it_is_given():

@@ -96,6 +96,7 @@ START_SPREAD = 1.3      # a longer line is kept while its residual stays this ne
 # is fitted over the first KINKED_WINDOWS only
 START_KINK = 4.0
 KINKED_WINDOWS = (5, 11)
+ARM_WINDOW = 2000   # most samples of the load cell that place a Maxwell arm's start
 
 
 def auto_substeps(p: np.ndarray, m: np.ndarray, dt: float, z_dot: np.ndarray,
@@ -254,6 +255,24 @@ def settled_arm_stretch(stretch: np.ndarray, dt: float, tau_v: float, length: in
     return float(a / (1.0 - rho ** length))
 
 
+def arm_start(f_out: np.ndarray, simulate_window, settled: float) -> float:
+    """The Maxwell arm's stretch [m] at the record's first sample, between relaxed (0: a bench
+    that starts at rest, as `rths sysid bench` records its multisine from the first sample)
+    and `settled` (where a settled period ends, `settled_arm_stretch`): a = w·settled, w in
+    [0, 1] fitted by least squares to the load cell's first samples, simulate_window(a) ↦
+    f_out over them.  The input alone cannot tell the two starts apart (both repeat from the
+    first sample); the arm's force k₂·a, decaying over τ_v, can (the independent plant's
+    strong arm: k₂·a(0) ≈ 2 N against 0.5 N of noise)."""
+    relaxed = simulate_window(0.0)
+    with np.errstate(invalid='ignore', over='ignore'):   # a fit's trial may diverge
+        s = simulate_window(settled) - relaxed
+        gain = float(s @ s)
+    if not np.isfinite(gain) or gain <= 0.0:
+        return 0.0
+    w = float(s @ (f_out[:s.size] - relaxed)) / gain
+    return float(np.clip(w, 0.0, 1.0)) * settled
+
+
 class ActuatorFamily(ModelFamily):
     """Eq. 3 actuator on the bench: τ_in [N m] (and z [m]) in, f_out [N] (and θ [rad]) out."""
 
@@ -348,11 +367,6 @@ class ActuatorFamily(ModelFamily):
             substeps = auto_substeps(p, m, ds.dt, ds.inputs['z_dot'],
                                      bool(ds.info.get('moving_carriage')))
         theta_dot0, arm0 = 0.0, 0.0
-        length = ds.info.get('settled_period', 0)
-        if m[SLOT['cable_viscoelastic', 'k2']] > 0.0 and 'theta' in ds.measured and \
-                0 < length <= len(ds):
-            arm0 = settled_arm_stretch(z + params.pulley_radius * ds.measured['theta'], ds.dt,
-                                       m[SLOT['cable_viscoelastic', 'tau_v']], length)
         if 'tau_fine' in ds.inputs and 'theta' in ds.measured:   # the rig's recorded state
             theta0 = float(ds.measured['theta'][0])
             theta_dot0 = float(ds.inputs['theta_dot'][0])
@@ -360,6 +374,18 @@ class ActuatorFamily(ModelFamily):
             step = ds.info.get('theta_step', 0.0)
             theta0, theta_dot0, samples, spread = record_start(ds.measured['theta'], ds.dt,
                                                                step)
+            length = ds.info.get('settled_period', 0)
+            tau_v = m[SLOT['cable_viscoelastic', 'tau_v']]
+            if m[SLOT['cable_viscoelastic', 'k2']] > 0.0 and 0 < length <= len(ds):
+                window = slice(0, min(len(ds), ARM_WINDOW,
+                                      max(START_WINDOWS[-1], int(3.0 * tau_v / ds.dt))))
+
+                def simulate_window(a):
+                    return simulate_augmented(tau[window], z[window],
+                                              ds.inputs['z_dot'][window], ds.dt, substeps, p,
+                                              m, theta0, theta_dot0, True, a)[2]
+                arm0 = arm_start(ds.measured['f_out'], simulate_window, settled_arm_stretch(
+                    z + params.pulley_radius * ds.measured['theta'], ds.dt, tau_v, length))
             start = slice(0, samples)
 
             def simulate_start(th0):
