@@ -262,7 +262,7 @@ def arm_start(f_out: np.ndarray, simulate_window, settled: float) -> float:
     [0, 1] fitted by least squares to the load cell's first samples, simulate_window(a) ↦
     f_out over them.  The input alone cannot tell the two starts apart (both repeat from the
     first sample); the arm's force k₂·a, decaying over τ_v, can (the independent plant's
-    strong arm: k₂·a(0) ≈ 2 N against 0.5 N of noise)."""
+    strong arm, seed 2: k₂·a(0) ≈ 1 N against 0.5 N of noise)."""
     relaxed = simulate_window(0.0)
     with np.errstate(invalid='ignore', over='ignore'):   # a fit's trial may diverge
         s = simulate_window(settled) - relaxed
