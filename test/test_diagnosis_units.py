@@ -463,16 +463,17 @@ def test_a_bench_started_at_rest_keeps_its_maxwell_arm_relaxed(tmp_path):
     from rths_nodes.bench_io import write_bench_recording_csv
     from rths_nodes.sysid import bench
     mechanisms = {'cable_viscoelastic': {'k2': 8.0e4, 'tau_v': 0.5}}
+    sensors = bench.SensorOptions(encoder_counts=2 ** 20)
     rec = bench.multisine_recordings(MotorCableParams(), 1000.0, np.random.default_rng(1),
-                                     mechanisms=mechanisms,
-                                     sensors=bench.SensorOptions(encoder_counts=2 ** 20))[0]
+                                     mechanisms=mechanisms, sensors=sensors)[0]
     write_bench_recording_csv(rec, tmp_path / 'rest.csv')
     family = load_model(ACTUATOR)
     ds = family.load(str(tmp_path / 'rest.csv'))
     assert ds.info['settled_period'] > 0           # the input alone says "settled"
     f = family.simulate(ds, family.nominal, mechanisms).outputs['f_out']
     first = slice(0, 1000)
-    assert np.sqrt(np.mean((ds.measured['f_out'][first] - f[first]) ** 2)) < 1.15 * 0.27
+    assert np.sqrt(np.mean((ds.measured['f_out'][first] - f[first]) ** 2)) < \
+        1.15 * sensors.force_noise
 
 
 def test_the_kernel_starts_the_arm_stretched_by_what_it_is_given():
