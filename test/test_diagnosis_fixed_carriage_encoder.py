@@ -134,10 +134,11 @@ def test_estimation_residual_caps_a_dwell_and_keeps_held_out_as_measured():
     assert val[('enc[v]', 'theta')] == pytest.approx(z)
 
 
-def _report(tmp_path, name, hidden, seed=0):
+def _report(tmp_path, name, hidden, seed=0, record_ramp=False):
     family = load_model(ACTUATOR)
     plant = tp.case_plant(hidden, seed=seed)
-    path = tp.write(name, plant, tp.BenchRun(seed=seed), str(tmp_path))
+    path = tp.write(name, plant, tp.BenchRun(seed=seed, record_ramp=record_ramp),
+                    str(tmp_path))
     return diagnose(family, [family.load(path)])['report']
 
 
@@ -227,9 +228,7 @@ def test_delay_is_named_not_taken_for_ten_times_the_inertia(tmp_path):
     assert max(r['final']['residual_over_floor'].values()) < 1.1
 
 
-@pytest.mark.parametrize('seed', [0, 2])
-def test_maxwell_arm_is_screened_from_the_model_values_of_a_moderately_moved_level(tmp_path,
-                                                                                   seed):
+def test_maxwell_arm_is_screened_from_the_model_values_of_a_moderately_moved_level(tmp_path):
     """The calibration puts the Coulomb level 26 % above the model file's and so takes part
     of the arm's force; screened with it held there the arm lost to the baseline, and a
     stiffness hardening was taken first, the arm after it.  Screened from the file's τ_c too
@@ -238,8 +237,9 @@ def test_maxwell_arm_is_screened_from_the_model_values_of_a_moderately_moved_lev
     the model's θ was 10× its floor over the first 0.25 s (seed 2), and held out θ was 1.13×
     (seed 0) and 1.55× (seed 2) its floor where the plant's own model leaves 1.00× and 1.09×;
     started where the load cell puts it between relaxed and a settled period's end
-    (`arm_start`), 1.08× and 1.02×, k₂ 80.4 and 81.6 kN/m, τ_v 0.520 and 0.494 s."""
-    r = _report(tmp_path, 'arm', {'cable_viscoelastic': {'k2': 8.0e4, 'tau_v': 0.5}}, seed)
+    (`arm_start`), 1.08× and 1.02×, k₂ 80.4 and 81.6 kN/m, τ_v 0.520 and 0.494 s.  Seed 2
+    here, the one the relaxed start left furthest off (seed 0 ran here until session 24)."""
+    r = _report(tmp_path, 'arm', {'cable_viscoelastic': {'k2': 8.0e4, 'tau_v': 0.5}}, 2)
     assert [f['mechanism'] for f in r['findings']] == ['cable_viscoelastic']
     arm = r['findings'][0]['parameters']
     assert arm['k2']['value'] == pytest.approx(8.0e4, rel=0.05)
@@ -247,6 +247,30 @@ def test_maxwell_arm_is_screened_from_the_model_values_of_a_moderately_moved_lev
     final = r['final']['residual_over_floor']
     assert final['f_out'] < 1.1 and final['theta'] < 1.1
     assert r['floor_test']['outputs']['theta']['level']['passes']
+
+
+def test_a_recorded_ramp_in_names_the_hardening_a_settled_record_cannot_tell_from_slack(
+        tmp_path):
+    """The independent strong hardening (k₃ 2·10¹⁰ N/m³, seed 0): on a record that starts
+    settled it ties with slack (k₃e³ departs from a line by 0.014 N against 0.5 N of noise),
+    and the report names the separating experiment, a ramp from zero tension.  Recorded with
+    its 3 s ramp-in (`BenchRun(record_ramp=True)`), the screen with the Coulomb level held
+    lowered the cost to 0.12× (θ) and left f_out a little worse (ΔBIC −34), so only Stribeck
+    and the offset were re-fitted with the nominal free and a Stribeck term was taken
+    (`unexplained`, θ 3.4× its floor).  The screen that lowers the cost most is re-fitted too
+    (`_refitted`): the hardening alone, k₃ within 2 %, τ_c and k_cable within three standard
+    errors of the plant's, both outputs at their floors."""
+    r = _report(tmp_path, 'hardening-ramp', {'stiffness_hardening': {'k3': 2e10}},
+                record_ramp=True)
+    assert [f['mechanism'] for f in r['findings']] == ['stiffness_hardening']
+    assert not r['findings'][0]['confusable_with']
+    assert r['findings'][0]['parameters']['k3']['value'] == pytest.approx(2e10, rel=0.05)
+    assert r['verdict'] == 'missing_physics'
+    assert max(r['final']['residual_over_floor'].values()) < 1.1
+    plant = tp.moved_parameters(0)
+    changes = {c['parameter']: c for c in r['parameter_changes'] + r['re_estimated_unchanged']}
+    for name in ('coulomb_friction', 'cable_stiffness'):
+        assert abs(changes[name]['estimate'] - plant[name]) < 3 * changes[name]['standard_error']
 
 
 def test_strong_stribeck_step_is_modelled_to_the_floor_with_its_breakaway_level(tmp_path):

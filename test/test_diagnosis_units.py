@@ -521,3 +521,22 @@ def test_report_says_a_parameter_was_re_estimated_once_a_term_determined_it():
     assert ('- viscous_damping: re-estimated once stribeck_friction was in, which determines '
             'it (without it: relative standard error 37.7 % > 10 %)') in lines
     assert '- inertia: not re-estimated (relative standard error 29 % > 10 %)' in lines
+
+
+def test_the_screen_that_lowers_the_cost_most_is_refitted_with_the_nominal_free():
+    """The JOINT_REFITS best screens by ΔBIC are re-fitted, and the one that lowered the cost
+    most when it went below COST_REFIT of the current model's: ΔBIC counts θ's correlated
+    samples as few, so a term that halves the cost through θ can rank low on the evidence."""
+    from rths_nodes.diagnosis.selection import COST_REFIT, JOINT_REFITS, Fit, _refitted
+    assert JOINT_REFITS == 2
+
+    def screen(**cost_bic):
+        return {m: (bic, Fit({}, {}, cost, 1)) for m, (cost, bic) in cost_bic.items()}
+    current = 100.0
+    by_bic = screen(a=(90.0, 230.0), b=(99.0, -4.0), c=(12.0, -34.0), d=(100.0, -9.8))
+    assert _refitted(by_bic, current) == ['a', 'b', 'c']
+    near = screen(a=(90.0, 230.0), b=(99.0, -4.0), c=(COST_REFIT * current * 1.01, -34.0))
+    assert _refitted(near, current) == ['a', 'b']
+    among = screen(a=(10.0, 230.0), b=(99.0, -4.0), c=(12.0, -34.0))
+    assert _refitted(among, current) == ['a', 'b']
+    assert _refitted({}, current) == []

@@ -157,11 +157,11 @@ def test_comparison_floor_adds_the_noise_a_measured_input_carries_to_the_outputs
     (period spreads of the residual and of θ; θ's is zero), so a model as good as its inputs
     is at 1.0×.  Without a measured input the spread of the residual is used where larger
     (the rule before: it left such a model 1.12× over)."""
-    from rths_nodes.diagnosis.selection import Fit, comparison_floors, split_data
+    from rths_nodes.diagnosis.selection import comparison_floors, split_data
     for moving in (True, False):
         ds, family, quantisation, carried = _quantised_periodic_output(moving)
         split = split_data(family, [ds], None)
-        (key, floor), = comparison_floors(family, split, Fit({}, {}, 0.0, 0)).items()
+        (key, floor), = comparison_floors(family, split, {}, {}).items()
         assert split.sigma[key] == pytest.approx(quantisation)
         whole = split.whole[key[0]]
         residual = whole.measured['theta'] - family.outputs['theta']

@@ -12,7 +12,9 @@
        all earlier terms and the calibrated nominal re-fitted with it; screened with the
        nominal held where the calibration left it and, when the calibration moved a parameter
        by more than ABSORBED_MOVE (or 10 %), also with those parameters where the model file
-       gives them, since a distorted calibration can hide the term it absorbed).  The best by
+       gives them, since a distorted calibration can hide the term it absorbed; the
+       JOINT_REFITS best of each screen by ΔBIC, and the one that lowered the cost most, are
+       re-fitted with the nominal free: `_refitted`).  The best by
        the Bayesian information criterion with the effective sample count,
            ΔBIC = Σ_s n_eff,s·ln(RSS_s,before / RSS_s,after) − k·ln Σ_s n_eff,s,
        n_eff,s = n_s / τ_int,s per series s (dataset, output): a series whose floor is
@@ -58,6 +60,7 @@ MIN_BLOCKS = 10         # per held-out series
 MAX_BLOCKS = 20         # per held-out series
 FLIPS = 20000           # random sign assignments of the held-out test
 JOINT_REFITS = 2        # screened candidates re-fitted with the nominal parameters free
+COST_REFIT = 0.5        # ... and the one lowering the cost most, below this share of it
 FIT_NFEV = 60           # model evaluations of a least-squares fit
 SCREEN_NFEV = 24        # ... of a screening fit (nominal held): enough to rank candidates
 ABSORBED_MOVE = 0.3     # a calibration that moved a parameter this much may hide a mechanism
@@ -274,7 +277,7 @@ def tested_over_floor(family, split: Split, nominal: dict, mechanisms: dict) -> 
     model: its comparison floors (on a moving carriage θ's holds the noise the measured
     carriage carries in), as the verdict's level test takes them for the final model."""
     res = normalised_residuals(family, split.validation, split, nominal, mechanisms)
-    comparison = comparison_floors(family, split, Fit(nominal, mechanisms, 0.0, 0))
+    comparison = comparison_floors(family, split, nominal, mechanisms)
     return residual_over_floor(over_comparison(res, split, comparison))
 
 
@@ -608,7 +611,7 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
         screens = [cand, *from_given]
         if split.nominal_specs:
             for screen in screens:
-                for m in _best(screen, JOINT_REFITS):
+                for m in _refitted(screen, current.cost):
                     _try_candidate(family, split, current, m, rss_current, n_eff, screen,
                                    False, seed=screen[m][1])
         # each term's fits from the screens, the better first (by ΔBIC): when the better
@@ -720,7 +723,7 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
     final_res = normalised_residuals(family, split.validation, split, current.nominal,
                                      current.mechanisms)
     outputs = list(dict.fromkeys(o for ds in split.validation for o in ds.measured))
-    comparison = comparison_floors(family, split, current)
+    comparison = comparison_floors(family, split, current.nominal, current.mechanisms)
     test = verdicts.floor_test(over_comparison(final_res, split, comparison), comparison,
                                {ds.name: ds.inputs[_input_key(ds)] for ds in split.validation},
                                outputs)
@@ -795,12 +798,13 @@ def standard_error_note(at_floor: bool) -> dict:
                     'value'}
 
 
-def comparison_floors(family, split: Split, fit_: Fit) -> dict:
+def comparison_floors(family, split: Split, nominal: dict, mechanisms: dict) -> dict:
     """Floor of the comparison measured − model per validation series: the output's noise
     floor, or, where the recording is periodic, what the period-to-period spread of the
-    residual of `fit_` over the whole recording shows when that is larger.  A model error
-    repeats with the excitation and cancels in that spread; the output noise and the noise a
-    measured input carries into the prediction do not (locate.estimate_floor on the residual).
+    residual of the model (`nominal`, `mechanisms`) over the whole recording shows when
+    that is larger.  A model error repeats with the excitation and cancels in that spread;
+    the output noise and the noise a measured input carries into the prediction do not
+    (locate.estimate_floor on the residual).
 
     With a measured input (a moving carriage's z) the floor is the output's noise plus the
     noise the input carries in, σ² + s_r² − s_y², s_r and s_y the period spreads of the
@@ -818,7 +822,7 @@ def comparison_floors(family, split: Split, fit_: Fit) -> dict:
             per = periodicity(whole)
             spread[whole.name] = {}
             if per is not None and per.periods >= 2:
-                pred = family.predict(whole, fit_.nominal, fit_.mechanisms)
+                pred = family.predict(whole, nominal, mechanisms)
                 for o, y in whole.measured.items():
                     residual = locate.estimate_floor(y - pred.outputs[o], per)
                     own = locate.period_spread(y, per)[0] if _moving(whole) else None
@@ -1007,9 +1011,20 @@ def _calibrate_within(family, split: Split, nominal: dict, mechanisms: dict,
     return base
 
 
-def _best(cand: dict, k: int) -> list[str]:
-    """The k candidates of largest ΔBIC."""
-    return sorted(cand, key=lambda m: -cand[m][0])[:k]
+def _refitted(screen: dict, cost: float) -> list[str]:
+    """The screened candidates re-fitted with the nominal free: the JOINT_REFITS of largest
+    ΔBIC and the one whose fit lowered the least-squares cost most, when it took the current
+    model's `cost` below COST_REFIT of it.  The two rankings differ when one output dominates
+    the cost and another the evidence (ΔBIC counts a series by its effective samples): on
+    the independent hardening's ramp-in record the screen with the Coulomb level held took
+    the cost to 0.12× (θ) but left f_out a little worse, ΔBIC −34, and a Stribeck term was
+    taken instead (`unexplained`, θ 3.4× its floor); re-fitted with the nominal free the
+    hardening is worth ΔBIC +4035 and is named alone, k₃ within 2 % of the plant's."""
+    by_bic = sorted(screen, key=lambda m: -screen[m][0])[:JOINT_REFITS]
+    by_cost = min(screen, key=lambda m: screen[m][1].cost, default=None)
+    if by_cost is None or by_cost in by_bic or not screen[by_cost][1].cost < COST_REFIT * cost:
+        return by_bic
+    return by_bic + [by_cost]
 
 
 def _at_bounds(family, split: Split, m: str, fit_: Fit) -> list[str]:
