@@ -12,7 +12,9 @@ Then rows only the independent generator can make: nulls with nominal parameters
 concealed generator's θ sensor (2 µrad white noise, no quantisation: the generator itself
 against the tool), and the friction laws of real benches
 (tanh-regularised, Dahl, LuGre), whose library names are regularised_friction and
-presliding_friction.
+presliding_friction, and the experiment that separates slack from a stiffness hardening
+(both named `slack` alike on a settled record): the strong fixed-carriage cases of each with
+the 3 s ramp-in from zero tension recorded, counted on their own goal line.
 
 FULL SWEEP (default): every library mechanism the actuator bench can reveal, on each carriage
 that can show it, near its detection limit (`concealed.near_limit`, seeds 0–2) and well above
@@ -45,7 +47,7 @@ import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from tqdm import tqdm
@@ -59,6 +61,7 @@ from rths_nodes.diagnosis.concealed import Case, MAGNITUDES, cases, write_case  
 PAIRS = [('cable_damping', 'slack'), ('coulomb_friction', 'quadratic_friction'),
          ('time_delay', 'offset')]
 GENERATORS = ('concealed', 'independent')
+SEPARATED_BY_RAMP = ('slack', 'stiffness_hardening')
 # the library's name for each friction law of the independent plant (set-valued is nominal)
 LAW_MECHANISM = {'tanh': 'regularised_friction', 'dahl': 'presliding_friction',
                  'lugre': 'presliding_friction'}
@@ -68,7 +71,7 @@ ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
 @dataclass(frozen=True)
 class Job:
     """One recording: the case, which generator makes it, and the independent plant's
-    friction law, parameter move and sensors."""
+    friction law, parameter move, sensors and whether its record starts at the ramp-in."""
 
     generator: str
     case: Case
@@ -76,6 +79,7 @@ class Job:
     move: float = 0.15
     ideal: bool = False
     encoder_noise: float = 0.0
+    record_ramp: bool = False     # the record holds the ramp-in from zero tension
 
     @property
     def truth(self) -> list[str]:
@@ -90,7 +94,7 @@ def write_job(job: Job, directory: str) -> str:
     from rths_nodes.validation import truth_plant as tp
     c = job.case
     run = tp.BenchRun(seed=c.seed, moving=c.moving, periods=c.periods,
-                      encoder_noise=job.encoder_noise)
+                      encoder_noise=job.encoder_noise, record_ramp=job.record_ramp)
     if job.ideal:
         run.encoder_counts = None            # load-cell noise stays: the floor
     plant = tp.case_plant(c.hidden, c.seed, job.law, job.move)
@@ -220,6 +224,8 @@ def label(job: Job) -> str:
     carriage = 'moving' if job.case.moving else 'fixed'
     if job.law != 'set_valued':
         return f'{job.law} friction law-{carriage}'
+    if job.record_ramp:
+        return f'{"-".join(name.split("-")[:3])} ramp-in'
     if not job.case.hidden:
         kind = 'null, nominal params, 2 µrad θ noise' if job.ideal else 'null'
         return f'{kind}-{carriage}'
@@ -263,6 +269,12 @@ def independent_only() -> list[Job]:
         for law, seed in (('tanh', 210), ('dahl', 220), ('lugre', 230)):
             jobs.append(Job('independent', Case(f'{law}-{carriage}-s{seed}', {}, moving, seed),
                             law=law))
+    # the experiment that separates a tie on a settled record: slack and the hardening with
+    # the ramp from zero tension recorded (named `slack` alike on the settled record)
+    for mech in SEPARATED_BY_RAMP:
+        jobs.append(Job('independent', Case(f'{mech}-strong-fixed-s0-ramp',
+                                            {mech: MAGNITUDES[mech][1]}, False, 0),
+                        record_ramp=True))
     return jobs
 
 
@@ -351,7 +363,9 @@ def goals(results: list[dict]) -> str:
         if not rs:
             continue
         nulls = [r for r in rs if not r['truth']]
-        strong = [r for r in rs if r['truth'] and '-near-' not in r['case']]
+        strong = [r for r in rs if r['truth'] and '-near-' not in r['case']
+                  and not r['case'].endswith('-ramp')]
+        ramps = [r for r in rs if r['case'].endswith('-ramp')]
         inlib = [r for r in strong if all(h in LIBRARY for h in r['truth'])]
         outlib = [r for r in strong if not all(h in LIBRARY for h in r['truth'])]
         n_named = sum(all(h in named(r) for h in r['truth']) for r in inlib)
@@ -364,6 +378,11 @@ def goals(results: list[dict]) -> str:
                      f'residual/floor ≤ 1.1 on every output: {at_floor}/{len(inlib)} (or at '
                      f'the plant\'s own model\'s level: {at_own}/{len(inlib)}); effects '
                      f'outside the library called unexplained: {unexpl}/{len(outlib)}')
+        if ramps:
+            alone = sum(set(r['found']) == set(r['truth']) and worst(r) <= 1.1 for r in ramps)
+            lines.append(f'{"":12s} ramp-in recorded (the experiment that separates slack '
+                         f'from a hardening): named alone and ≤ 1.1 on every output '
+                         f'{alone}/{len(ramps)}')
     return '\n'.join(lines)
 
 
@@ -388,8 +407,7 @@ def job_list(args) -> list[Job]:
     jobs = [Job(g, c, encoder_noise=args.encoder_noise if g == 'independent' else 0.0)
             for c in todo for g in gens]
     if 'independent' in gens and not args.only:
-        jobs += [Job(j.generator, j.case, j.law, j.move, j.ideal,
-                     j.encoder_noise if j.ideal else args.encoder_noise)
+        jobs += [replace(j, encoder_noise=j.encoder_noise if j.ideal else args.encoder_noise)
                  for j in independent_only()]
     if args.carriage != 'both':
         jobs = [j for j in jobs if j.case.moving == (args.carriage == 'moving')]
