@@ -5,7 +5,8 @@ the order of the sums is whatever the machine's BLAS kernel chooses (FMA or not,
 or not).  The loop costs a few ns and sums in index order on every machine, which is what
 the determinism contract wants of a kernel that runs 500 times per second of lab time.
 
-The fits (`rths diagnose`, `rths sysid fit`) run with BLAS on one thread (`one_blas_thread`).
+The fits (`rths diagnose`, `rths sysid fit`) run with BLAS on one thread (`one_blas_thread`)
+and take their covariances from `gram_inverse`.
 """
 from __future__ import annotations
 
@@ -13,6 +14,20 @@ import functools
 
 import numpy as np
 from numba import njit
+
+
+def gram_inverse(jac: np.ndarray) -> np.ndarray:
+    """(JᵀJ)⁻¹ (a pseudo-inverse where singular) of a Jacobian `jac`, computed with its
+    columns scaled to unit norm and scaled back.  Columns of a fit's Jacobian differ by five
+    orders of magnitude and more (the cable stiffness against the motor stiffness, whose
+    r·k_motor is 2·10⁻⁵ of the drum's stiffness): the pseudo-inverse of the unscaled JᵀJ
+    cuts its smallest singular values at a tolerance relative to the largest and gave the
+    motor stiffness a relative standard error of 2·10⁻⁹ where its own column allows no
+    better than 0.14 (scaled: 343, undetermined)."""
+    norms = np.linalg.norm(jac, axis=0)
+    d = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 1.0)
+    scaled = jac * d
+    return d[:, None] * np.linalg.pinv(scaled.T @ scaled) * d[None, :]
 
 
 def one_blas_thread(function):

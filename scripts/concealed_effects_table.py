@@ -14,7 +14,9 @@ against the tool), and the friction laws of real benches
 (tanh-regularised, Dahl, LuGre), whose library names are regularised_friction and
 presliding_friction, and the experiment that separates slack from a stiffness hardening
 (both named `slack` alike on a settled record): the strong fixed-carriage cases of each with
-the 3 s ramp-in from zero tension recorded, counted on their own goal line.
+the 3 s ramp-in from zero tension recorded, and seed 1's strong delay (taken for b on the
+standard bench, whose multisine ends at 1.2 Hz) with a multisine to 15 Hz, counted on their
+own goal line.
 
 FULL SWEEP (default): every library mechanism the actuator bench can reveal, on each carriage
 that can show it, near its detection limit (`concealed.near_limit`, seeds 0–2) and well above
@@ -71,7 +73,8 @@ ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
 @dataclass(frozen=True)
 class Job:
     """One recording: the case, which generator makes it, and the independent plant's
-    friction law, parameter move, sensors and whether its record starts at the ramp-in."""
+    friction law, parameter move, sensors, whether its record starts at the ramp-in and the
+    band of its multisine."""
 
     generator: str
     case: Case
@@ -80,6 +83,12 @@ class Job:
     ideal: bool = False
     encoder_noise: float = 0.0
     record_ramp: bool = False     # the record holds the ramp-in from zero tension
+    top_line: float = 1.2         # [Hz] the multisine's highest line
+
+    @property
+    def separating(self) -> bool:
+        """The recording is an experiment that separates a tie of the standard bench."""
+        return self.record_ramp or self.top_line != Job.top_line
 
     @property
     def truth(self) -> list[str]:
@@ -94,7 +103,8 @@ def write_job(job: Job, directory: str) -> str:
     from rths_nodes.validation import truth_plant as tp
     c = job.case
     run = tp.BenchRun(seed=c.seed, moving=c.moving, periods=c.periods,
-                      encoder_noise=job.encoder_noise, record_ramp=job.record_ramp)
+                      encoder_noise=job.encoder_noise, record_ramp=job.record_ramp,
+                      top_line=job.top_line)
     if job.ideal:
         run.encoder_counts = None            # load-cell noise stays: the floor
     plant = tp.case_plant(c.hidden, c.seed, job.law, job.move)
@@ -181,7 +191,8 @@ def run_job(args) -> dict:
         own = own_over_floor(job, family, out['split'])
     except Exception as exc:  # noqa: BLE001  (a failing diagnosis is a row, not a crash)
         return {'generator': job.generator, 'case': job.case.name, 'label': label(job),
-                'truth': job.truth, 'hidden': job.case.hidden, 'found': [], 'confusable': [],
+                'separating': job.separating, 'truth': job.truth, 'hidden': job.case.hidden,
+                'found': [], 'confusable': [],
                 'verdict': f'error ({type(exc).__name__}: {exc})', 'rmse_over_floor': math.nan,
                 'worst_over_floor': math.nan,
                 'parameter_changes': [], 'seconds': time.perf_counter() - t0, 'parameters': {},
@@ -197,7 +208,8 @@ def run_job(args) -> dict:
     changes = [c.get('parameter', c.get('name', '?')) for c in r.get('parameter_changes', [])
                if isinstance(c, dict)]
     return {'generator': job.generator, 'case': job.case.name, 'label': label(job),
-            'truth': job.truth, 'hidden': job.case.hidden, 'found': found,
+            'separating': job.separating, 'truth': job.truth, 'hidden': job.case.hidden,
+            'found': found,
             'confusable': sorted(confusable), 'verdict': r['verdict'],
             'as_parameter': as_parameter,
             'rmse_over_floor': float(final) / float(floor) if floor else float('nan'),
@@ -226,6 +238,8 @@ def label(job: Job) -> str:
         return f'{job.law} friction law-{carriage}'
     if job.record_ramp:
         return f'{"-".join(name.split("-")[:3])} ramp-in'
+    if job.separating:
+        return f'{"-".join(name.split("-")[:3])} to {job.top_line:g} Hz'
     if not job.case.hidden:
         kind = 'null, nominal params, 2 µrad θ noise' if job.ideal else 'null'
         return f'{kind}-{carriage}'
@@ -269,12 +283,16 @@ def independent_only() -> list[Job]:
         for law, seed in (('tanh', 210), ('dahl', 220), ('lugre', 230)):
             jobs.append(Job('independent', Case(f'{law}-{carriage}-s{seed}', {}, moving, seed),
                             law=law))
-    # the experiment that separates a tie on a settled record: slack and the hardening with
-    # the ramp from zero tension recorded (named `slack` alike on the settled record)
+    # the experiments that separate a tie of the standard bench: slack and the hardening
+    # with the ramp from zero tension recorded (named `slack` alike on the settled record),
+    # and seed 1's delay (taken for b 3.8x the model's) with a multisine to 15 Hz
     for mech in SEPARATED_BY_RAMP:
         jobs.append(Job('independent', Case(f'{mech}-strong-fixed-s0-ramp',
                                             {mech: MAGNITUDES[mech][1]}, False, 0),
                         record_ramp=True))
+    jobs.append(Job('independent', Case('time_delay-strong-fixed-s1-to-15-Hz',
+                                        {'time_delay': MAGNITUDES['time_delay'][1]}, False, 1),
+                    top_line=15.0))
     return jobs
 
 
@@ -364,8 +382,8 @@ def goals(results: list[dict]) -> str:
             continue
         nulls = [r for r in rs if not r['truth']]
         strong = [r for r in rs if r['truth'] and '-near-' not in r['case']
-                  and not r['case'].endswith('-ramp')]
-        ramps = [r for r in rs if r['case'].endswith('-ramp')]
+                  and not r.get('separating')]
+        separating = [r for r in rs if r.get('separating')]
         inlib = [r for r in strong if all(h in LIBRARY for h in r['truth'])]
         outlib = [r for r in strong if not all(h in LIBRARY for h in r['truth'])]
         n_named = sum(all(h in named(r) for h in r['truth']) for r in inlib)
@@ -378,11 +396,12 @@ def goals(results: list[dict]) -> str:
                      f'residual/floor ≤ 1.1 on every output: {at_floor}/{len(inlib)} (or at '
                      f'the plant\'s own model\'s level: {at_own}/{len(inlib)}); effects '
                      f'outside the library called unexplained: {unexpl}/{len(outlib)}')
-        if ramps:
-            alone = sum(set(r['found']) == set(r['truth']) and worst(r) <= 1.1 for r in ramps)
-            lines.append(f'{"":12s} ramp-in recorded (the experiment that separates slack '
-                         f'from a hardening): named alone and ≤ 1.1 on every output '
-                         f'{alone}/{len(ramps)}')
+        if separating:
+            alone = sum(set(r['found']) == set(r['truth']) and worst(r) <= 1.1
+                        for r in separating)
+            lines.append(f'{"":12s} separating experiments (ramp-in recorded, multisine to '
+                         f'15 Hz): named alone and ≤ 1.1 on every output '
+                         f'{alone}/{len(separating)}')
     return '\n'.join(lines)
 
 

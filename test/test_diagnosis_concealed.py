@@ -175,28 +175,31 @@ def test_the_sweep_can_be_restricted_to_one_carriage():
         (f'stribeck_friction-strong-fixed-s{s}', s) for s in (0, 3, 5)]
     assert {sweep.label(j) for j in seeds} == {'stribeck_friction-strong-fixed'}
     # the separating experiment of slack and the hardening: their records with the ramp-in
-    ramps = [j for j in fixed if j.record_ramp]
-    assert sorted(j.case.name for j in ramps) == ['slack-strong-fixed-s0-ramp',
-                                                  'stiffness_hardening-strong-fixed-s0-ramp']
-    assert all(j.generator == 'independent' for j in ramps)
-    assert not {sweep.label(j) for j in ramps} & {sweep.label(j) for j in fixed
-                                                  if not j.record_ramp}
+    # ... and of the delay and b: a multisine to 15 Hz
+    separating = [j for j in fixed if j.separating]
+    assert sorted(j.case.name for j in separating) == [
+        'slack-strong-fixed-s0-ramp', 'stiffness_hardening-strong-fixed-s0-ramp',
+        'time_delay-strong-fixed-s1-to-15-Hz']
+    assert [j.top_line for j in separating if not j.record_ramp] == [15.0]
+    assert all(j.generator == 'independent' for j in separating)
+    assert not {sweep.label(j) for j in separating} & {sweep.label(j) for j in fixed
+                                                       if not j.separating}
 
 
-def test_the_sweep_counts_the_ramp_in_records_apart_from_the_strong_effects():
+def test_the_sweep_counts_the_separating_experiments_apart_from_the_strong_effects():
     """A tie on the settled record (the hardening named `slack`) is one strong effect not
     named; the ramp-in record of the same plant is counted on its own goal line."""
     import sys
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', 'scripts'))
     import concealed_effects_table as sweep
 
-    def result(case, found):
+    def result(case, found, separating):
         return {'generator': 'independent', 'case': case, 'truth': ['stiffness_hardening'],
                 'found': found, 'as_parameter': [], 'verdict': 'missing_physics',
-                'worst_over_floor': 1.0, 'rmse_over_floor': 1.0}
-    text = sweep.goals([result('stiffness_hardening-strong-fixed-s0', ['slack']),
+                'worst_over_floor': 1.0, 'rmse_over_floor': 1.0, 'separating': separating}
+    text = sweep.goals([result('stiffness_hardening-strong-fixed-s0', ['slack'], False),
                         result('stiffness_hardening-strong-fixed-s0-ramp',
-                               ['stiffness_hardening'])])
+                               ['stiffness_hardening'], True)])
     assert 'strong effects in the library named: 0/1' in text
     assert 'named alone and ≤ 1.1 on every output 1/1' in text
 

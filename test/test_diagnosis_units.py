@@ -540,3 +540,30 @@ def test_the_screen_that_lowers_the_cost_most_is_refitted_with_the_nominal_free(
     among = screen(a=(10.0, 230.0), b=(99.0, -4.0), c=(12.0, -34.0))
     assert _refitted(among, current) == ['a', 'b']
     assert _refitted({}, current) == []
+
+
+def test_covariances_hold_a_column_five_orders_smaller_than_the_others():
+    """The Jacobian of a fixed-carriage record excited to 15 Hz: the cable stiffness, the
+    motor stiffness and the pulley radius nearly collinear (correlations 0.989–0.997), their
+    columns 3·10⁵, 7 and 6·10⁵.  JᵀJ's smallest singular value is then 2·10⁻¹⁷ of its
+    largest, and the pseudo-inverse cut it: the motor stiffness got a relative standard
+    error of 2·10⁻⁹ where its own column allows no better than 1/‖J_i‖ = 0.14 (and its
+    estimate, 0.55 N/rad, was half the plant's).  `gram_inverse` scales the columns first:
+    342, undetermined; and it is exact on orthogonal columns."""
+    from rths_nodes.diagnosis.calibration import covariance
+    from rths_nodes.small_linalg import gram_inverse
+    from rths_nodes.sysid.greybox import covariance as greybox_covariance
+    rng = np.random.default_rng(4)
+    q, _ = np.linalg.qr(rng.standard_normal((20000, 4)))
+    scales = np.array([3.1e5, 7.3, 6.2e5, 4.7e3])
+    assert np.allclose(np.diag(gram_inverse(q * scales)) * scales ** 2, 1.0, rtol=1e-9)
+    motor = 0.99 * q[:, 0] + np.sqrt(1 - 0.99 ** 2) * q[:, 1]
+    radius = 0.5 * q[:, 0] + 0.5 * motor + 2e-4 * q[:, 2]
+    J = np.column_stack([q[:, 0], motor, radius / np.linalg.norm(radius), q[:, 3]]) * scales
+    assert np.sqrt(np.linalg.pinv(J.T @ J)[1, 1]) < 1e-8             # what it was
+    bound = 1.0 / np.linalg.norm(J, axis=0)
+    for C in (covariance(J, None, 1.0), covariance(J, None, np.ones(len(J))),
+              greybox_covariance(J, np.ones(len(J)))):
+        se = np.sqrt(np.diag(C))
+        assert np.all(se >= bound)
+        assert se[1] > 100

@@ -194,6 +194,19 @@ def test_record_starts_settled_and_repeats_each_period():
     assert ramp.f_out[0] == 0.0 and ramp.tau_in[0] == 0.0
 
 
+def test_the_multisine_spans_the_band_it_is_given():
+    """The standard bench's multisine has its six lines at 0.2–1.2 Hz; `top_line` extends
+    it, every 0.2 Hz, to the experiment that tells a delay from damping (15 Hz: 75 lines),
+    at the same peak torque deviation."""
+    n = int(round(tp.PERIOD / tp.DT))
+    for top, lines in ((1.2, 6), (15.0, 75)):
+        tau, *_, start = tp.excitation(tp.BenchRun(seed=1, top_line=top))
+        spectrum = np.abs(np.fft.rfft(tau[start:start + n] - tp.TAU_MEAN)) / n
+        excited = np.flatnonzero(spectrum > 1e-6 * spectrum.max())
+        assert excited.tolist() == list(range(1, lines + 1)), top
+        assert np.max(np.abs(tau[start:] - tp.TAU_MEAN)) == pytest.approx(tp.TAU_SPAN)
+
+
 def test_moved_parameters_and_sensors():
     a, b = tp.moved_parameters(1), tp.moved_parameters(2)
     assert a == tp.moved_parameters(1) and a != b

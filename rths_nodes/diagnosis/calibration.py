@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rths_nodes.diagnosis.mechanisms import ParameterSpec
+from rths_nodes.small_linalg import gram_inverse
 
 logger = logging.getLogger(__name__)
 
@@ -146,15 +147,15 @@ def covariance(J: np.ndarray, r: np.ndarray | None, tau: float | np.ndarray) -> 
     Σ r²/τ / (n_eff − p)), n_eff = Σ 1/τ: a series whose noise is correlated over τ samples
     informs a parameter τ times less than as many independent samples, however many rows it
     has (one τ̄ for all would let the most correlated series set the errors).
-    Pseudo-inverses where singular."""
+    Pseudo-inverses where singular, of JᵀJ with J's columns scaled (`gram_inverse`)."""
     n, p = J.shape
     if np.ndim(tau) == 0:
         s2 = 1.0 if r is None else max(1.0, float(r @ r) / max(n - p, 1))
-        return s2 * float(tau) * np.linalg.pinv(J.T @ J)
+        return s2 * float(tau) * gram_inverse(J)
     tau = np.asarray(tau, dtype=float)
     s2 = 1.0 if r is None else max(1.0, float(np.sum(r ** 2 / tau)) /
                                    max(float(np.sum(1.0 / tau)) - p, 1.0))
-    inv = np.linalg.pinv(J.T @ J)
+    inv = gram_inverse(J)
     return s2 * inv @ (J.T @ (tau[:, None] * J)) @ inv
 
 

@@ -47,7 +47,7 @@ from scipy.optimize import least_squares
 
 from rths_nodes.bench_io import BenchRecording
 from rths_nodes.motor_model import MotorCableParams, simulate
-from rths_nodes.small_linalg import one_blas_thread
+from rths_nodes.small_linalg import gram_inverse, one_blas_thread
 from rths_nodes.sysid.periods import periodic_part
 from rths_nodes.sysid.ramp import autocorrelation_inflation
 
@@ -341,10 +341,10 @@ def covariance(jac: np.ndarray, residual: np.ndarray, blocks=None):
 
     Without blocks: σ² (JᵀJ)⁻¹ (white residuals).  blocks: list of (row slice, inflation) per
     output; the sandwich (JᵀJ)⁻¹ [Σ_o c_o σ_o² J_oᵀJ_o] (JᵀJ)⁻¹ then accounts for each output's
-    own noise level σ_o² and autocorrelation inflation c_o.  Pseudo-inverse if singular.
+    own noise level σ_o² and autocorrelation inflation c_o.  (JᵀJ)⁻¹ from `gram_inverse`.
     """
     n, p = jac.shape
-    bread = np.linalg.pinv(jac.T @ jac)
+    bread = gram_inverse(jac)
     if blocks is None:
         s2 = float(residual @ residual) / max(n - p, 1)
         return s2 * bread

@@ -372,6 +372,7 @@ class BenchRun:
     periods: int = 3
     settle_periods: int = 1
     record_ramp: bool = False
+    top_line: float = 1.2             # [Hz] the multisine's highest line (every 1/PERIOD)
     load_cell_noise: float = LOAD_CELL_NOISE
     encoder_counts: int | None = ENCODER_COUNTS
     encoder_noise: float = 0.0        # [rad], white, before quantisation (sin/cos jitter)
@@ -385,7 +386,7 @@ def excitation(run: BenchRun):
     rng = np.random.default_rng([run.seed, 9])
     n_ramp = int(round(RAMP / DT))
     n_per = int(round(PERIOD / DT))
-    k = np.arange(1, 7)                              # 0.2 … 1.2 Hz
+    k = np.arange(1, int(round(run.top_line * PERIOD)) + 1)   # 0.2 Hz … top_line
     ph = rng.uniform(0.0, 2.0 * np.pi, k.size)
     t_per = np.arange(n_per) * DT
     ms = np.sin(2 * np.pi * np.outer(t_per, k) / PERIOD + ph).sum(axis=1)
