@@ -25,7 +25,7 @@ def gram_inverse(jac: np.ndarray) -> np.ndarray:
     motor stiffness a relative standard error of 2·10⁻⁹ where its own column allows no
     better than 0.14 (scaled: 343, undetermined)."""
     norms = np.linalg.norm(jac, axis=0)
-    d = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 1.0)
+    d = 1.0 / np.where(norms > 0, norms, 1.0)      # a zero column stays zero
     scaled = jac * d
     return d[:, None] * np.linalg.pinv(scaled.T @ scaled) * d[None, :]
 

@@ -12,11 +12,11 @@ Then rows only the independent generator can make: nulls with nominal parameters
 concealed generator's θ sensor (2 µrad white noise, no quantisation: the generator itself
 against the tool), and the friction laws of real benches
 (tanh-regularised, Dahl, LuGre), whose library names are regularised_friction and
-presliding_friction, and the experiment that separates slack from a stiffness hardening
-(both named `slack` alike on a settled record): the strong fixed-carriage cases of each with
-the 3 s ramp-in from zero tension recorded, and seed 1's strong delay (taken for b on the
-standard bench, whose multisine ends at 1.2 Hz) with a multisine to 15 Hz, counted on their
-own goal line.
+presliding_friction, and the experiments that separate a tie of the standard bench: slack
+and a stiffness hardening (both named `slack` on a settled record), their strong
+fixed-carriage cases with the 3 s ramp-in from zero tension recorded, and seed 1's strong
+delay (taken for b on the standard bench, whose multisine ends at 1.2 Hz) with a multisine
+to 15 Hz; counted on their own goal line.
 
 FULL SWEEP (default): every library mechanism the actuator bench can reveal, on each carriage
 that can show it, near its detection limit (`concealed.near_limit`, seeds 0–2) and well above
