@@ -6,10 +6,12 @@ Left out, each run elsewhere: the two-column two-machine block (test_two_hosts.p
 colcon build (test_colcon_build.py), and the test command itself (.ci/run runs it, after the
 first command on an empty numba cache).  The README's placeholders get real files: `RUN.mcap`
 a 2 s engine recording made here, `my_actuator.yaml` and `other_gains.yaml` small parameter files,
-`runs/rths_<date>_<time>.mcap` the recording the first command wrote.  The first command
-(the main job) runs for 10 s of lab time instead of 60, as `.ci/run` runs it too, and the
-fidelity study's runs for 5 s instead of 20: more of the same loop costs minutes of the suite
-and tests nothing else.  Synopsis lines
+`runs/rths_<date>_<time>.mcap` the recording the first command wrote.  Every graph run of the
+launcher (the main job first) runs for LAUNCH_SECONDS of lab time instead of the 10 or 60 s
+written (`.ci/run` runs the main job for 10 s on its own, beside a CPU hog), and the fidelity
+study's runs for 5 s instead of 20: six node processes step in lock-step at 0.3-0.9x real
+time on two cores, so more of the same loop costs minutes of the suite and tests nothing
+else.  Synopsis lines
 (`DATA...`, `[--validate FILE...]`) are skipped.  The one command the README shows finding a
 difference (`--verify … --config other_gains.yaml`) must exit 1 and name it, and the example
 study must exit 1 naming the point that trips the winch's torque limit."""
@@ -88,8 +90,15 @@ def newest_launch_recording(root):
     return found[-1].relative_to(root).as_posix()
 
 
+def shortened(line):
+    """The line as the suite runs it: less lab time, the same code (module docstring)."""
+    if line.startswith(LAUNCHER):
+        return re.sub(r'--duration \d+', f'--duration {LAUNCH_SECONDS}', line)
+    return SHORTENED.get(line, line)
+
+
 def run_line(line, root, env):
-    line = SHORTENED.get(line, line)
+    line = shortened(line)
     if '<date>_<time>' in line:
         line = re.sub(r'runs/rths_<date>_<time>\.mcap', newest_launch_recording(root), line)
     start = time.monotonic()
@@ -109,13 +118,16 @@ LINES = example_lines()
 MAIN_JOB = 'scripts/rths_launch.sh --duration 60'
 FIDELITY_STUDY = '.venv/bin/python scripts/fidelity_study.py'
 # commands run for less lab time than written: the same code, a shorter loop
-SHORTENED = {MAIN_JOB: 'scripts/rths_launch.sh --duration 10',
-             FIDELITY_STUDY: FIDELITY_STUDY + ' --duration 5'}
+LAUNCHER, LAUNCH_SECONDS = 'scripts/rths_launch.sh', 2
+SHORTENED = {FIDELITY_STUDY: FIDELITY_STUDY + ' --duration 5'}
 
 
 def test_the_readme_has_its_examples():
     assert len(LINES) >= 25
     assert LINES[0] == MAIN_JOB
+    assert shortened(MAIN_JOB) == 'scripts/rths_launch.sh --duration 2'
+    launched = [shortened(line) for line in LINES if line.startswith(LAUNCHER)]
+    assert len(launched) >= 7 and all('--duration 2 ' in f'{line} ' for line in launched)
 
 
 @pytest.mark.parametrize('line', LINES)
