@@ -317,16 +317,18 @@ def friction_level(theta_dot, p, m):
 # nogil: the diagnosis simulates its datasets in threads
 @njit(cache=True, nogil=True, error_model='numpy')
 def simulate(tau_in, z, z_dot, dt, substeps, p, m, theta0, theta_dot0=0.0,
-             carriage_moves=False, arm0=0.0):
+             carriage_moves=False, arm0=0.0, lead=0):
     """Eq. 3 with the mechanisms m over a sampled record: τ_in [N m] (delayed and
-    saturated here) held over each interval of dt [s], `substeps` substeps each; z [m] and
+    saturated here) held over each interval of dt [s], `substeps` substeps each; τ_in may
+    begin with `lead` samples from before the record's first (the input a delay reaches
+    back to: without them the first sample's value is held there); z [m] and
     ż [m/s] held over the interval too (as the rig's actuator holds them), or, with
     `carriage_moves`, moving on within it as a bench carriage does: each substep holds them
     interpolated to its midpoint (holding z over a sample lags the line by dt/2, k·ż·dt/2 of
     force).  The Maxwell arm starts stretched by arm0 [m] (e − e_v; 0: relaxed).  Returns
     θ [rad], θ̇ [rad/s], f_out [N] (with the load-cell offset, at the sample's z) and the
     line stretch z + r·θ [m] at the sample instants."""
-    n = tau_in.shape[0]
+    n = tau_in.shape[0] - lead
     m = m.copy()            # the bristle state lives in m
     table, relax = plant_tables(p, m, dt / substeps)
     r = p[5]
@@ -336,13 +338,14 @@ def simulate(tau_in, z, z_dot, dt, substeps, p, m, theta0, theta_dot0=0.0,
     e_v = z[0] + r * theta0 - m[8] - arm0
     lag = m[10] / dt
     for i in range(n):
-        j = i - lag
+        j = (i + lead) - lag
         if j <= 0.0:
             tau = tau_in[0]
         else:
             j0 = int(j)
             frac = j - j0
-            tau = tau_in[j0] if j0 + 1 >= n else (1.0 - frac) * tau_in[j0] + frac * tau_in[j0 + 1]
+            tau = tau_in[j0] if j0 + 1 >= n + lead else \
+                (1.0 - frac) * tau_in[j0] + frac * tau_in[j0 + 1]
         tau = saturate(tau, m)
         theta[i], theta_dot[i] = th, w
         f_out[i] = line_force(th, w, e_v, z[i], z_dot[i], p, m) + m[12]

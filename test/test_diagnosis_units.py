@@ -38,6 +38,27 @@ def test_augmented_kernel_without_mechanisms_is_eq3():
     np.testing.assert_array_equal(ref[2], got[2])
 
 
+def test_a_delay_reaches_into_the_samples_given_before_the_record():
+    """With `lead` samples of torque before the record, a delay of k samples delivers them
+    at the record's first k samples: the same run as the input shifted by k, undelayed
+    (the drum without friction, which would hold it through the first samples)."""
+    p = MotorCableParams(coulomb_friction=0.0)
+    t = np.arange(3000) * 1e-3
+    tau = 26.0 + 2.0 * np.sin(2 * np.pi * 3.0 * t)
+    z = np.zeros(2990)
+    lead, k = 10, 7
+    th0 = p.equilibrium_angle(tau[lead] / p.pulley_radius, 0.0)
+    delayed = simulate_augmented(tau[:lead + 2990], z, z, 1e-3, 4, p.as_array(),
+                                 mechanism_vector({'time_delay': {'delay': k * 1e-3}}), th0,
+                                 lead=lead)
+    shifted = simulate_augmented(tau[lead - k:lead - k + 2990], z, z, 1e-3, 4, p.as_array(),
+                                 mechanism_vector({}), th0)
+    np.testing.assert_allclose(delayed[2], shifted[2], rtol=0, atol=1e-9)
+    held = simulate_augmented(tau[lead:lead + 2990], z, z, 1e-3, 4, p.as_array(),
+                              mechanism_vector({'time_delay': {'delay': k * 1e-3}}), th0)
+    assert np.max(np.abs(held[2] - shifted[2])) > 0.1       # [N]: the first sample held
+
+
 @pytest.mark.parametrize('mech, params, check', [
     # quasi-static checks against hand calculations
     ('offset', {'f0': 2.5}, lambda f0, f1: np.allclose(f1 - f0, 2.5)),

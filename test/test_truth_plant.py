@@ -207,6 +207,29 @@ def test_the_multisine_spans_the_band_it_is_given():
         assert np.max(np.abs(tau[start:] - tp.TAU_MEAN)) == pytest.approx(tp.TAU_SPAN)
 
 
+def test_a_settled_record_gives_a_delay_the_torque_of_its_periods_end(tmp_path):
+    """The plant ran a whole period before recording, so a 10 ms delay delivers, over the
+    record's first 10 ms, the torque of the period's end: the family takes it from there
+    (`delay_history`), and with the plant's own values its θ has over the first 25 samples
+    the residual of the rest of the record; holding the first sample there instead (a record
+    the family cannot tell is settled) leaves it several times that."""
+    from rths_nodes.diagnosis.families import load_model
+    family = load_model(os.path.join(ROOT, 'config', 'actuator.yaml'))
+    plant = tp.case_plant({'time_delay': {'delay': 0.01}}, 1)
+    path = tp.write('delay', plant, tp.BenchRun(seed=1, periods=2, top_line=15.0), tmp_path)
+    ds = family.load(path)
+    assert ds.info['settled_period'] == len(ds) // 2
+    nominal = dict(family.nominal, **tp.moved_parameters(1))
+
+    def start_over_rest(dataset):
+        pred = family.predict(dataset, nominal, {'time_delay': {'delay': 0.01}})
+        error = pred.outputs['theta'] - dataset.measured['theta']
+        return np.sqrt(np.mean(error[:25] ** 2) / np.mean(error[25:] ** 2))
+    assert start_over_rest(ds) < 1.5            # measured 1.04
+    ds.info['settled_period'] = 0
+    assert start_over_rest(ds) > 4.0            # measured 8.9
+
+
 def test_moved_parameters_and_sensors():
     a, b = tp.moved_parameters(1), tp.moved_parameters(2)
     assert a == tp.moved_parameters(1) and a != b
