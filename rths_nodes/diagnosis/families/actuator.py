@@ -247,9 +247,9 @@ def delay_history(tau_in: np.ndarray, delay: float, dt: float, period: int
     samples (`settled_period`) was driven before it began by its period's end; another
     record gets nothing (`simulate` holds its first sample there).  Holding the first sample
     instead, the independent plant's 10 ms delay on a settled multisine to 15 Hz left the
-    plant's own parameters 8.9× θ's floor (RMS) over the first 25 samples (1.03× with the
-    period's end), and the fit bent b and I by 5 and 9 % to buy part of it back."""
-    if delay <= 0.0 or period <= 0:
+    plant's own parameters 8.9× θ's residual elsewhere (RMS) over the first 25 samples (1.04×
+    with the period's end), and the fit bent b and I by 5 and 9 % to buy part of it back."""
+    if delay <= 0.0 or not 0 < period <= tau_in.size:    # (a slice shorter than a period)
         return tau_in, 0
     lead = min(int(np.ceil(delay / dt)) + 1, period)
     return np.concatenate((tau_in[period - lead:period], tau_in)), lead
@@ -382,8 +382,8 @@ class ActuatorFamily(ModelFamily):
             substeps = auto_substeps(p, m, ds.dt, ds.inputs['z_dot'],
                                      bool(ds.info.get('moving_carriage')))
         theta_dot0, arm0 = 0.0, 0.0
-        held, lead = delay_history(tau, m[SLOT['time_delay', 'delay']], ds.dt,
-                                   ds.info.get('settled_period', 0))
+        tau_led, lead = delay_history(tau, m[SLOT['time_delay', 'delay']], ds.dt,
+                                      ds.info.get('settled_period', 0))
         if 'tau_fine' in ds.inputs and 'theta' in ds.measured:   # the rig's recorded state
             theta0 = float(ds.measured['theta'][0])
             theta_dot0 = float(ds.inputs['theta_dot'][0])
@@ -398,7 +398,7 @@ class ActuatorFamily(ModelFamily):
                                       max(START_WINDOWS[-1], int(3.0 * tau_v / ds.dt))))
 
                 def simulate_window(a):
-                    return simulate_augmented(held[:lead + window.stop], z[window],
+                    return simulate_augmented(tau_led[:lead + window.stop], z[window],
                                               ds.inputs['z_dot'][window], ds.dt, substeps, p,
                                               m, theta0, theta_dot0, True, a, lead)[2]
                 arm0 = arm_start(ds.measured['f_out'], simulate_window, settled_arm_stretch(
@@ -406,7 +406,7 @@ class ActuatorFamily(ModelFamily):
             start = slice(0, samples)
 
             def simulate_start(th0):
-                return simulate_augmented(held[:lead + samples], z[start],
+                return simulate_augmented(tau_led[:lead + samples], z[start],
                                           ds.inputs['z_dot'][start], ds.dt, substeps, p, m,
                                           th0, theta_dot0, True, arm0, lead)[2]
             theta0 = load_cell_start(ds.measured['f_out'], simulate_start, theta0,
@@ -427,8 +427,8 @@ class ActuatorFamily(ModelFamily):
             stretch = stretch + (z - held)
         else:
             theta, theta_dot, f_out, stretch = simulate_augmented(
-                held, z, ds.inputs['z_dot'], ds.dt, substeps, p, m, float(theta0), theta_dot0,
-                True, arm0, lead)
+                tau_led, z, ds.inputs['z_dot'], ds.dt, substeps, p, m, float(theta0),
+                theta_dot0, True, arm0, lead)
         outputs = {'f_out': f_out}
         if 'theta' in ds.measured:
             outputs['theta'] = theta
