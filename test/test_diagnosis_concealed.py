@@ -132,6 +132,10 @@ def test_strong_mechanism_is_named_and_modelled_to_the_floor(report, mech):
                 assert value / 2 <= got[key]['value'] <= 2 * value, (key, got)
                 continue
             assert abs(got[key]['value'] - value) <= 0.4 * abs(value), (key, got)
+            if case is not STRIBECK:     # smooth in its parameters: the linearised error holds
+                err = abs(got[key]['final_value'] - value)
+                assert 0 < got[key]['standard_error'] and err <= 3 * got[key]['standard_error'], \
+                    (key, got)
     ratio = max(r['final']['residual_over_floor'].values())
     if case is STRIBECK:     # never adequate; missing_physics only at the floor
         at_floor = r['floor_test']['at_floor']

@@ -367,6 +367,10 @@ def test_cli_end_to_end_and_improved_model_is_adequate(tmp_path, capsys, monkeyp
     assert f['validation_rmse_after']['f_out'] < f['validation_rmse_before']['f_out']
     md = (out / 'report.md').read_text()
     assert 'offset' in md and os.path.exists(out / 'overlay_1_offset.png')
+    f0 = f['parameters']['f0']          # the final model's value, with its standard error
+    assert f0['final_value'] == report['final_model']['mechanisms']['offset']['f0']
+    assert 0 < f0['standard_error'] < 0.1 * abs(f0['final_value'])
+    assert f'f0 = {f0["final_value"]:.4g} ± {f0["standard_error"]:.2g} N' in md
     # the improved model is accepted by the tool, and nothing more is missing
     improved = load_model(out / 'model.yaml')
     assert improved.mechanisms['offset']['f0'] == pytest.approx(1.0, rel=0.1)

@@ -72,6 +72,11 @@ def _fmt(v) -> str:
     return str(v)
 
 
+def _with_error(value: float, se: float | None) -> str:
+    """`value ± se`, the standard error to two figures (the value alone without one)."""
+    return f'{value:.4g}' if se is None else f'{value:.4g} ± {se:.2g}'
+
+
 def _markdown(r: dict, figures: dict) -> str:
     unit = r['units'].get(r['primary_output'], '')
     lines = [f'# Model-mismatch diagnosis: {r["verdict"].replace("_", " ")}', '',
@@ -110,8 +115,10 @@ def _markdown(r: dict, figures: dict) -> str:
     for i, f in enumerate(r['findings'], 1):
         ev = f['evidence']
         lines += [f'### {i}. {f["mechanism"]} — {f["description"]}', '',
-                  'Parameters: ' + ', '.join(f'{k} = {v["value"]:.4g} {v["unit"]}'
-                                            for k, v in f['parameters'].items()) + '  ',
+                  'Parameters in the final model: ' + ', '.join(
+                      f'{k} = ' + _with_error(v.get('final_value', v['value']),
+                                              v.get('standard_error')) + f' {v["unit"]}'
+                      for k, v in f['parameters'].items()) + '  ',
                   f'Held-out RMSE {_fmt(f["validation_rmse_before"])} → '
                   f'{_fmt(f["validation_rmse_after"])}  ',
                   f'Evidence: ΔBIC = {ev["delta_bic"]:.1f} (threshold {ev["bic_threshold"]}), '

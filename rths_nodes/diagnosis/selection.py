@@ -716,7 +716,8 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                                                 current.nominal, current.mechanisms))
         remaining.remove(best)
     current, pruned = _prune(family, split, current, findings, steps, n_eff)
-    se = standard_errors(family, split, current)
+    se, terms_se = standard_errors(family, split, current)
+    _final_values(findings, current, terms_se)
     moved, unmoved = calibration.changes(nominal0, current.nominal, se, family.name,
                                          split.nominal_specs)
     _mark_stand_ins(moved, rejected, family.name)
@@ -890,24 +891,39 @@ def identify(family, split: Split, nominal: dict, mechanisms: dict
     return calibration.select(J, r0, names, _row_tau(split), list(family.calibrate))
 
 
-def standard_errors(family, split: Split, fit_: Fit) -> dict:
-    """Standard errors [their units] of the re-estimated nominal parameters at `fit_` (the
-    mechanism parameters free too), from the Jacobian (calibration.covariance, each series'
-    rows with its own τ_int)."""
+def standard_errors(family, split: Split, fit_: Fit) -> tuple[dict, dict]:
+    """Standard errors [their units] at `fit_` of the re-estimated nominal parameters and of
+    the parameters of the mechanisms the diagnosis added ({mechanism: {parameter: SE}}),
+    all free together, from the Jacobian (calibration.covariance, each series' rows with
+    its own τ_int)."""
     free = [(None, s.name, s.scale, s.lower, s.upper) for s in split.nominal_specs]
-    if not free:
-        return {}
     for mech in fit_.mechanisms:
         if mech in family.mechanisms:
             continue
         for s in family.parameter_specs(mech, split.estimation):
             free.append((mech, s.name, s.scale, s.lower, s.upper))
+    if not free:
+        return {}, {}
     residual = _residual_function(family, split, fit_.nominal, fit_.mechanisms, free)
     x0 = _pack(fit_.nominal, fit_.mechanisms, free)
     J, r0 = calibration.jacobian(residual, x0, 1e-3 * np.maximum(np.abs(x0), 1.0))
     C = calibration.covariance(J, r0, _row_tau(split))
-    return {f[1]: float(np.sqrt(max(C[i, i], 0.0)) * f[2])
-            for i, f in enumerate(free) if f[0] is None}
+    se = [float(np.sqrt(max(C[i, i], 0.0)) * f[2]) for i, f in enumerate(free)]
+    terms: dict[str, dict] = {}
+    for f, e in zip(free, se):
+        if f[0] is not None:
+            terms.setdefault(f[0], {})[f[1]] = e
+    return {f[1]: e for f, e in zip(free, se) if f[0] is None}, terms
+
+
+def _final_values(findings: list, fit_: Fit, terms_se: dict) -> None:
+    """Each finding's parameters as the final model has them (`final_value`; a later step's
+    joint fit moves them on from the value found) with their standard errors there."""
+    for finding in findings:
+        final = fit_.mechanisms.get(finding['mechanism'], {})
+        for name, entry in finding['parameters'].items():
+            entry['final_value'] = float(final.get(name, entry['value']))
+            entry['standard_error'] = terms_se.get(finding['mechanism'], {}).get(name)
 
 
 def _unexplained(family, split: Split, current: Fit, rejected: list, findings: list,
