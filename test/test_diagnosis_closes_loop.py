@@ -24,7 +24,9 @@ from rths_nodes.engine import Engine
 from rths_nodes.run_metrics import accuracy
 
 CONCEALED = {'stribeck_friction': {'tau_s': 1.5, 'v_s': 0.3}}
-FRICTION_LAWS = ('stribeck_friction', 'quadratic_friction', 'regularised_friction')
+# the tanh law (regularised_friction) left out: its stiff law takes 25 substeps per sample,
+# 40 of this test's 124 s; test_truth_plant names it on a plant that has it
+FRICTION_LAWS = ('stribeck_friction', 'quadratic_friction')
 PLANT_KEYS = {f'mechanisms.{m}.{k}': v for m, p in CONCEALED.items() for k, v in p.items()}
 
 
