@@ -592,3 +592,40 @@ def test_covariances_hold_a_column_five_orders_smaller_than_the_others():
         se = np.sqrt(np.diag(C))
         assert np.all(se >= bound)
         assert se[1] > 100
+
+
+def test_a_fit_repeated_from_the_same_starts_is_looked_up_not_run_again(tmp_path):
+    """`fit` keeps its starts' costs, least-squares runs and pattern searches in the split's
+    memo by their exact inputs: the same candidate re-fitted (for each screen that found it)
+    runs no model again, a new seed runs only its own path, and what a fit returns does not
+    depend on what the memo held."""
+    from rths_nodes.diagnosis import calibration
+    from rths_nodes.diagnosis.selection import fit, split_data
+    family = load_model(ACTUATOR)
+    case = Case('memo', {'time_delay': {'delay': 0.01}}, False, 0, periods=3, period=1.0)
+    ds = family.load(write_case(case, str(tmp_path)))
+    runs = []
+    predict = family.predict
+    family.predict = lambda *a: runs.append(1) or predict(*a)
+
+    def fitted(split, **kw):
+        runs.clear()
+        f = fit(family, split, family.nominal, {}, new='time_delay', max_nfev=6, **kw)
+        return f, len(runs)
+
+    def split_of():
+        split = split_data(family, [ds], None)
+        split.nominal_specs = calibration.specs(family, ['coulomb_friction'])
+        return split
+    split = split_of()
+    first, ran = fitted(split)
+    assert ran > 20 and any(k[0] == 'pattern' for k in split.memo)
+    again, ran_again = fitted(split)
+    assert ran_again == 0
+    assert (again.cost, again.nominal, again.mechanisms, again.nfev) == \
+        (first.cost, first.nominal, first.mechanisms, first.nfev)
+    fresh, _ = fitted(split_of())
+    assert (fresh.cost, fresh.mechanisms) == (first.cost, first.mechanisms)
+    seeded, ran_seeded = fitted(split, seed=first)
+    assert 0 < ran_seeded < ran
+    assert seeded.cost <= first.cost

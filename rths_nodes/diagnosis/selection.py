@@ -94,6 +94,10 @@ class Split:
     # (estimation dataset, output) → weight of each sample where its quantised reading dwells
     # on one count (locate.dwell_weights): the estimation cost's error model there
     dwell: dict = field(default_factory=dict)
+    # what `fit` computed on these estimation data, by its exact inputs (`_memo_key`): a
+    # fit's starts, least-squares runs and pattern searches, repeated when a candidate is
+    # re-fitted for each screen that found it, are looked up, not run again
+    memo: dict = field(default_factory=dict, repr=False)
 
 
 @dataclass
@@ -345,9 +349,12 @@ def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
         out = []
         for n0, s in points:
             x0 = np.clip(_pack(n0, s, free), lo, hi)
-            nom, mech = _unpack(x0, nominal, s, free)
-            r = _stack(normalised_residuals(family, datasets, split, nom, mech))
-            out.append((float(r @ r), x0, s))
+            key = _memo_key('cost', nominal, s, free, x0)
+            if key not in split.memo:
+                nom, mech = _unpack(x0, nominal, s, free)
+                r = _stack(normalised_residuals(family, datasets, split, nom, mech))
+                split.memo[key] = float(r @ r)
+            out.append((split.memo[key], x0, s))
         return sorted(out, key=lambda c: c[0])
 
     costs = costed(starts)
@@ -357,8 +364,11 @@ def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
         cost0, x0, s = min(refine, key=lambda c: c[0])
         starts_mech = [s]
         own = [i for i, f in enumerate(free) if f[0] == new]
-        searched = _pattern_search(lambda x: float(np.sum(resid(x) ** 2)), cost0, x0, own,
-                                   lo, hi)
+        key = _memo_key('pattern', nominal, s, free, x0, tuple(own))
+        if key not in split.memo:
+            split.memo[key] = _pattern_search(lambda x: float(np.sum(resid(x) ** 2)), cost0,
+                                              x0, own, lo, hi)
+        searched = split.memo[key]
         if searched[0] < cost0:
             refine.append((*searched, s))
     results = []
@@ -367,18 +377,31 @@ def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
         with np.errstate(invalid='ignore'):
             x0 = np.where(np.isfinite(lo) & (x0 <= lo), lo + 1e-9 * np.maximum(1, abs(lo)), x0)
             x0 = np.where(np.isfinite(hi) & (x0 >= hi), hi - 1e-9 * np.maximum(1, abs(hi)), x0)
-        sol = least_squares(resid, x0, bounds=(lo, hi), method='trf', diff_step=1e-3,
-                            max_nfev=max_nfev, x_scale='jac', workers=_COLUMNS.map)
-        cost = float(sol.fun @ sol.fun)
+        key = _memo_key('least_squares', nominal, s, free, x0, max_nfev)
+        if key not in split.memo:
+            sol = least_squares(resid, x0, bounds=(lo, hi), method='trf', diff_step=1e-3,
+                                max_nfev=max_nfev, x_scale='jac', workers=_COLUMNS.map)
+            split.memo[key] = (sol.x, float(sol.fun @ sol.fun), sol.nfev)
+        x, cost, nfev = split.memo[key]
         if cost > cost0:
-            sol.x, cost = x0, cost0
-        if not any(np.allclose(sol.x, r[1], rtol=1e-6, atol=0) for r in results):
-            results.append((cost, sol.x, s, sol.nfev))
+            x, cost = x0, cost0
+        if not any(np.allclose(x, r[1], rtol=1e-6, atol=0) for r in results):
+            results.append((cost, x, s, nfev))
     results.sort(key=lambda c: c[0])
     n = int(sum(len(d) * len(d.measured) for d in datasets))
     found = [Fit(*_unpack(x, nominal, s, free), cost, n, nfev) for cost, x, s, nfev in results]
     return Fit(found[0].nominal, found[0].mechanisms, found[0].cost, n,
                sum(f.nfev for f in found), tuple(found[1:]))
+
+
+def _memo_key(kind: str, nominal: dict, mechanisms: dict, free: list, x: np.ndarray,
+              *more) -> tuple:
+    """What a step of `fit` depends on, exactly: its kind, the values it starts from (the
+    parameters not free among them), which parameters are free with their scales and
+    bounds, the scaled start x and anything else the step takes (`more`)."""
+    return (kind, tuple(sorted(nominal.items())),
+            tuple(sorted((m, tuple(sorted(p.items()))) for m, p in mechanisms.items())),
+            tuple(free), x.tobytes(), *more)
 
 
 NONSMOOTH = ('time_delay', 'input_saturation', 'slack', 'stribeck_friction',
