@@ -287,11 +287,13 @@ def test_independent_strong_effect_is_named(tmp_path):
     assert ratio <= 1.1
 
 
-# the friction laws of the library and the nominal terms they trade against, as a lab that
-# suspects its winch's friction asks (`rths diagnose --candidates`); the whole library runs on
-# the tanh law in scripts/concealed_effects_table.py (both carriages: named alone)
-FRICTION_CANDIDATES = ['coulomb_friction', 'stribeck_friction', 'presliding_friction',
-                       'regularised_friction', 'viscous_friction', 'quadratic_friction']
+# the friction laws of the library that have no static level above the sliding one, and the
+# nominal terms they trade against, as a lab that suspects its winch's friction asks (`rths
+# diagnose --candidates`); the Stribeck law, ranked below the baseline here at a bound of its
+# speed (ΔBIC −19), cost 39 of the test's 89 s and has tests of its own; the whole library
+# runs on the tanh law in scripts/concealed_effects_table.py (both carriages: named alone)
+FRICTION_CANDIDATES = ['coulomb_friction', 'presliding_friction', 'regularised_friction',
+                       'viscous_friction', 'quadratic_friction']
 
 
 def test_independent_tanh_law_is_named(tmp_path):
@@ -303,6 +305,10 @@ def test_independent_tanh_law_is_named(tmp_path):
     r, ratio = _diagnose_independent(tmp_path, 'tanh', {}, 210, law='tanh',
                                      candidates=FRICTION_CANDIDATES)
     assert [f['mechanism'] for f in r['findings']] == ['regularised_friction']
+    # the presliding law is its nearest rival (ΔBIC 60 316 against 23 868), not confusable
+    ranking = [c['mechanism'] for c in r['findings'][0]['evidence']['ranking']]
+    assert ranking[:2] == ['regularised_friction', 'presliding_friction'], ranking
+    assert not r['findings'][0]['confusable_with']
     speed = r['findings'][0]['parameters']['speed']['value']
     assert abs(speed - 2e-3) < 0.2e-3
     assert ratio <= 1.1
