@@ -8,7 +8,11 @@ out.  Prints the wall time of `diagnose` (numba compilation excluded: warmed up 
 (rths_nodes/validation/truth_plant.py: parameters moved ±15 %, quantising encoder, settled
 pretension, so three 5 s periods without the ramp).
 
-Last run (session 15, idle 2-core machine, with the screens from both GIVEN_MOVES): 43.7 s,
+Session 26 (2-core host, noisy: the same code ran 57-86 s within the hour): 79.1 s, 11 290
+model predictions of 203 M samples (7.0 ms each), findings ['cable_damping']; before fit's
+memo (Split.memo), 99.4 s and 12 088 predictions in the same minutes.  The predictions
+count the work whatever the host's speed.
+Session 15 (idle 2-core machine, with the screens from both GIVEN_MOVES): 43.7 s,
 findings ['cable_damping']; `--generator independent`: 22.9 s, the same (48.6 s and 21.0 s
 at 2e6f9c8 in the same session).
 Commit 13395e1 (session 11): 33.9 s, verdict missing_physics,
@@ -57,6 +61,12 @@ def main(argv=None) -> int:
                      for i in range(3)]
         data = [family.load(p) for p in paths]
         family.predict(data[0], family.nominal, {})          # warm up numba
+        predict, predictions = family.predict, []
+
+        def counted(*a):
+            predictions.append(len(a[0]))
+            return predict(*a)
+        family.predict = counted
         t0 = time.perf_counter()
         result = diagnose(family, data[:2], data[2:])
         elapsed = time.perf_counter() - t0
@@ -64,6 +74,9 @@ def main(argv=None) -> int:
     print(f'samples: {sum(len(d) for d in data)} at 1 kHz; verdict {r["verdict"]}; findings '
           f'{[f["mechanism"] for f in r["findings"]]}')
     print(f'diagnosis wall time: {elapsed:.1f} s (target < 60 s on 2 cores)')
+    # the work done, whatever the host's speed: model predictions and the samples they span
+    print(f'model predictions: {len(predictions)} of {sum(predictions) / 1e6:.1f} M samples '
+          f'({elapsed / len(predictions) * 1e3:.1f} ms each)')
     return 0
 
 
