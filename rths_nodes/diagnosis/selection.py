@@ -349,9 +349,9 @@ def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
         out = []
         for n0, s in points:
             x0 = np.clip(_pack(n0, s, free), lo, hi)
-            key = _memo_key('cost', nominal, s, free, x0)
+            nom, mech = _unpack(x0, nominal, s, free)
+            key = _memo_key('cost', nom, mech)
             if key not in split.memo:
-                nom, mech = _unpack(x0, nominal, s, free)
                 r = _stack(normalised_residuals(family, datasets, split, nom, mech))
                 split.memo[key] = float(r @ r)
             out.append((split.memo[key], x0, s))
@@ -364,10 +364,15 @@ def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
         cost0, x0, s = min(refine, key=lambda c: c[0])
         starts_mech = [s]
         own = [i for i, f in enumerate(free) if f[0] == new]
-        key = _memo_key('pattern', nominal, s, free, x0, tuple(own))
+
+        def searched_cost(x):
+            key = _memo_key('sum of squares', *_unpack(x, nominal, s, free))
+            if key not in split.memo:
+                split.memo[key] = float(np.sum(resid(x) ** 2))
+            return split.memo[key]
+        key = _memo_key('pattern', nominal, s, tuple(free), x0.tobytes(), tuple(own))
         if key not in split.memo:
-            split.memo[key] = _pattern_search(lambda x: float(np.sum(resid(x) ** 2)), cost0,
-                                              x0, own, lo, hi)
+            split.memo[key] = _pattern_search(searched_cost, cost0, x0, own, lo, hi)
         searched = split.memo[key]
         if searched[0] < cost0:
             refine.append((*searched, s))
@@ -377,7 +382,7 @@ def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
         with np.errstate(invalid='ignore'):
             x0 = np.where(np.isfinite(lo) & (x0 <= lo), lo + 1e-9 * np.maximum(1, abs(lo)), x0)
             x0 = np.where(np.isfinite(hi) & (x0 >= hi), hi - 1e-9 * np.maximum(1, abs(hi)), x0)
-        key = _memo_key('least_squares', nominal, s, free, x0, max_nfev)
+        key = _memo_key('least_squares', nominal, s, tuple(free), x0.tobytes(), max_nfev)
         if key not in split.memo:
             sol = least_squares(resid, x0, bounds=(lo, hi), method='trf', diff_step=1e-3,
                                 max_nfev=max_nfev, x_scale='jac', workers=_COLUMNS.map)
@@ -394,14 +399,13 @@ def fit(family: ModelFamily, split: Split, nominal: dict, mechanisms: dict,
                sum(f.nfev for f in found), tuple(found[1:]))
 
 
-def _memo_key(kind: str, nominal: dict, mechanisms: dict, free: list, x: np.ndarray,
-              *more) -> tuple:
-    """What a step of `fit` depends on, exactly: its kind, the values it starts from (the
-    parameters not free among them), which parameters are free with their scales and
-    bounds, the scaled start x and anything else the step takes (`more`)."""
+def _memo_key(kind: str, nominal: dict, mechanisms: dict, *more) -> tuple:
+    """What a step of `fit` depends on, exactly: its kind, the parameter values (of a cost;
+    of a search, those it starts from, the free ones among them overwritten) and anything
+    else the step takes (`more`: which parameters are free with their scales and bounds, the
+    scaled start's bytes, ...)."""
     return (kind, tuple(sorted(nominal.items())),
-            tuple(sorted((m, tuple(sorted(p.items()))) for m, p in mechanisms.items())),
-            tuple(free), x.tobytes(), *more)
+            tuple(sorted((m, tuple(sorted(p.items()))) for m, p in mechanisms.items())), *more)
 
 
 NONSMOOTH = ('time_delay', 'input_saturation', 'slack', 'stribeck_friction',
