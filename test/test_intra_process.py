@@ -179,23 +179,27 @@ def test_a_composed_run_can_be_watched_from_outside(tmp_path, ros_env, monkeypat
 def test_a_subscriber_to_clock_gets_it_in_a_composed_run(tmp_path, ros_env, monkeypatch):
     """/clock goes out only while someone listens: a subscriber in another process (this
     test) gets every clock_publish_every-th step's time (5 steps, 10 ms) from the moment the
-    clock sees it (DDS discovery may take a few seconds, so the run is 60 s of lab time),
-    and the last step's."""
+    clock sees it, and the last step's.  DDS discovery takes a second or more, so the run is
+    paced in real time (10 s): in lock-step a quick host ran 60 s of lab time in 7 s, and
+    beside the suite's other worker that once ended before this reader had matched the
+    clock's writer (only the last step's time arrived)."""
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     got = []
     with watching(ros_env, lambda node: node.create_subscription(
             Clock, '/clock', got.append,
             QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT))):
-        run = launch(tmp_path / 'clocked.mcap', ros_env, '--duration', 60, '--composed')
+        run = launch(tmp_path / 'clocked.mcap', ros_env, '--duration', 10, '--composed',
+                     '--mode', 'realtime')
         assert run.returncode == 0, run.stderr
-        wait_for(lambda: got and got[-1].clock.nanosec == 998_000_000 and got[-1].clock.sec == 59,
+        wait_for(lambda: got and got[-1].clock.nanosec == 998_000_000 and got[-1].clock.sec == 9,
                  10)
     steps = [(m.clock.sec * 10 ** 9 + m.clock.nanosec) // 2_000_000 for m in got]
-    assert steps and steps[-1] == 29_999, steps[-3:]           # the last step of 60 s
+    assert steps and steps[-1] == 4_999, steps[-3:]            # the last step of 10 s
     every_fifth = steps[:-1]
     assert every_fifth and all(step % 5 == 0 for step in every_fifth)
     # best effort may drop a few; from the first one on, nearly all of them arrived
-    assert len(every_fifth) > 0.9 * (29_999 - every_fifth[0]) / 5, len(every_fifth)
+    assert len(every_fifth) > 0.9 * (4_999 - every_fifth[0]) / 5, len(every_fifth)
+    assert every_fifth[0] < 2_500, every_fifth[0]     # seen within the run's first 5 s
 
 
 @pytest.mark.parametrize('nodes, message', [('clock,wec_bdy', 'unknown node wec_bdy'),
