@@ -8,10 +8,11 @@ out.  Prints the wall time of `diagnose` (numba compilation excluded: warmed up 
 (rths_nodes/validation/truth_plant.py: parameters moved ±15 %, quantising encoder, settled
 pretension, so three 5 s periods without the ramp).
 
-Session 26 (2-core host, noisy: the same code ran 57-86 s within the hour): 79.1 s, 11 290
-model predictions of 203 M samples (7.0 ms each), findings ['cable_damping']; before fit's
-memo (Split.memo), 99.4 s and 12 088 predictions in the same minutes.  The predictions
-count the work whatever the host's speed.
+Session 26 (2-core host, noisy: within one hour the code before fit's memo ran 56.9, 85.7
+and 99.4 s, and e00b98a 66.4, 166.3 and 79.1 s, with nothing else running): 4a39eec 57.8 s,
+10 980 model predictions of 198 M samples (5.3 ms each), findings ['cable_damping'];
+e00b98a 11 290 predictions; before the memo 12 088.  The predictions count the work
+whatever the host's speed.
 Session 15 (idle 2-core machine, with the screens from both GIVEN_MOVES): 43.7 s,
 findings ['cable_damping']; `--generator independent`: 22.9 s, the same (48.6 s and 21.0 s
 at 2e6f9c8 in the same session).
