@@ -12,7 +12,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config',
-         glob('config/*.yaml') + glob('config/*.txt') + glob('config/*.csv')
+         glob('config/*.yaml') + glob('config/*.txt') + glob('config/*.csv') + glob('config/*.xml')
          + glob('config/*.nc')),
         ('share/' + package_name + '/config/studies', glob('config/studies/*.yaml')),
     ],

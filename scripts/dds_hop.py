@@ -33,6 +33,8 @@ def _node(name: str, out_topic: str, in_topic: str, on_message):
     from rclpy.experimental import EventsExecutor
     from rths_nodes import topics as t
     from rths_nodes.nodes.common import LOOP_QOS
+    from rths_nodes.nodes.dds_profile import use_profile
+    use_profile()                    # the nodes' Fast DDS settings
     rclpy.init()
     node = rclpy.create_node(name)
     kind = t.message_class(t.TOPICS[t.FAIRLEAD_STATE].type_name)

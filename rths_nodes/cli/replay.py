@@ -87,6 +87,8 @@ def _replay(args) -> int:
     selection = step_range(args.start, args.end, rec.dt_con_ns)
     pacing = Pacing(None if args.lockstep else args.rate, rec.dt_con_ns, selection.first)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    from ..nodes.dds_profile import use_profile
+    use_profile()
     rclpy.init(args=None)
     node = None
     try:

@@ -27,6 +27,7 @@ from .. import topics as t
 from ..config import (CONFIG_DIR, GLOBAL, SCHEMA, ConfigError, RunConfig, check_node_files,
                       read_parameter_file, validate_section)
 from ..recording.cdr import stamp_and_step
+from .dds_profile import use_profile
 from .intra_process import IntraProcessBus
 
 READY = 2 ** 64 - 1          # StepDone.step of the readiness handshake
@@ -207,9 +208,11 @@ SHUTDOWN_GRACE_S = 15.0
 
 def start_process(args) -> None:
     """Initialise rclpy for a node process that ends cleanly on Ctrl-C, on SIGTERM and when
-    its launcher dies.  rclpy's own signal handlers stay out: they would shut the context
-    down under the loop, so that the next publish of a callback still running raises."""
+    its launcher dies, with the project's Fast DDS profile (dds_profile).  rclpy's own signal
+    handlers stay out: they would shut the context down under the loop, so that the next
+    publish of a callback still running raises."""
     _die_with_parent()
+    use_profile()
     signal.signal(signal.SIGINT, _stop_like_ctrl_c)
     signal.signal(signal.SIGTERM, _stop_like_ctrl_c)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
