@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """What one hop through DDS costs on this machine: a message of the loop's QoS sent to another
 process, which sends it straight back (rths_nodes' FairleadState type, rclpy EventsExecutor
-on both sides, as the nodes spin).
+on both sides and the nodes' Fast DDS profile, as the nodes spin).
 
     .venv/bin/python scripts/dds_hop.py [--messages 1000]
 
