@@ -107,6 +107,30 @@ def test_a_slack_capable_damped_line_never_pushes():
     assert slack.min() >= 0.0 and slack.max() > 40.0
 
 
+def test_a_slack_line_that_never_goes_slack_and_an_input_never_clipped_are_said_so(tmp_path):
+    """On the settled bench the line stays taut (~220 N and more): a slack term of 34 µm, as
+    the diagnosis fits a hidden hardening there, acts as a longer line, and the report must
+    say that its regime was never entered; over the ramp-in from zero torque the same line
+    does go slack, and a clip below the input's peak clips."""
+    family = load_model(ACTUATOR)
+    whole = family.load(write_case(Case('taut', {}, False, 3, periods=1, period=2.5),
+                                   str(tmp_path)))
+    ds = whole.slice(int(3.5 / DT), len(whole))        # after the ramp-in from zero torque
+    nominal = dict(family.nominal)
+    taut = family.regime_not_entered('slack', [ds], nominal, {'slack': {'length': 3.4e-5}})
+    assert taut is not None and 'never goes slack' in taut and '0.034 mm longer' in taut
+    # the record's ramp-in from zero torque unloads the line: a slack line is slack there
+    assert family.regime_not_entered('slack', [whole], nominal,
+                                     {'slack': {'length': 3.4e-5}}) is None
+    peak = float(np.max(np.abs(ds.inputs['tau_in'])))
+    assert 'never reaches the clip' in family.regime_not_entered(
+        'input_saturation', [ds], nominal, {'input_saturation': {'tau_max': 1.01 * peak}})
+    assert family.regime_not_entered('input_saturation', [ds], nominal,
+                                     {'input_saturation': {'tau_max': 0.9 * peak}}) is None
+    assert family.regime_not_entered('cable_damping', [ds], nominal,
+                                     {'cable_damping': {'coefficient': 1e3}}) is None
+
+
 @pytest.mark.parametrize('mech, moving, theta_bound', [
     # each was off by more than the bench's noise before (session 16, bench_kernel.py
     # --convergence): θ 3.3 σ, θ 8.1 σ, f 0.57 σ, θ 0.89 σ

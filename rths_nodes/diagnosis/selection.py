@@ -705,6 +705,8 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                                    'separating_experiment': separating_experiment(best, m)})
         located = _where(family, split, current, fbest, location)
         located['signature'] = LIBRARY[best].signature
+        outside = family.regime_not_entered(best, split.estimation + split.validation,
+                                            fbest.nominal, fbest.mechanisms)
         located['baseline_regimes_above_floor'] = [
             g['regime'] for g in location['summary']['regime'][:5]]
         params = fbest.mechanisms[best]
@@ -720,7 +722,8 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                 'held_out_statistic': tstat, 'held_out_p': p_val,
                 'held_out_alpha': HELD_OUT_ALPHA,
                 'validation_normalised_ms_ratio': ms_a / ms_b,
-                'why': _why(best, located, dbic, p_val),
+                'why': _why(best, located, dbic, p_val, outside),
+                'regime_not_entered': outside,
                 'ranking': ranking},
             'parameters': {s.name: {'value': params[s.name], 'unit': s.unit,
                                     'bounds': [s.lower, s.upper]}
@@ -1353,8 +1356,15 @@ def _where(family, split, before: Fit, after: Fit, location: dict) -> dict:
             'signature': None}
 
 
-def _why(name, located, dbic, p) -> str:
+def _why(name, located, dbic, p, outside: str | None = None) -> str:
+    """The finding's reason in a sentence; `outside` (family.regime_not_entered) says that
+    the fitted term never entered its own regime, so the name is only the best of its
+    look-alikes."""
     top = located['regimes'][0]['where'] if located['regimes'] else 'everywhere'
-    return (f'{name} explains the residual where its signature predicts '
-            f'({LIBRARY[name].signature}); the largest reduction is in "{top}"; '
-            f'ΔBIC = {dbic:.1f} on the estimation data, held-out p = {p:.2g}')
+    why = (f'{name} explains the residual where its signature predicts '
+           f'({LIBRARY[name].signature}); the largest reduction is in "{top}"; '
+           f'ΔBIC = {dbic:.1f} on the estimation data, held-out p = {p:.2g}')
+    if outside:
+        why += (f'; but {outside}, so these records do not show {name} itself: the terms it '
+                'cannot be told from may be what is there')
+    return why

@@ -149,6 +149,14 @@ class ModelFamily:
         the term cannot show)."""
         return ()
 
+    def regime_not_entered(self, mechanism: str, datasets: list[Dataset], nominal: dict,
+                           mechanisms: dict) -> str | None:
+        """For a mechanism that acts only in a regime of its own (a slack line, a clipped
+        input): a sentence saying that the model with these parameters never enters that
+        regime over `datasets` (what the term then adds is not its own physics), else None
+        (entered, not known, or a mechanism that acts everywhere)."""
+        return None
+
     def can_reveal(self, mechanism: str, datasets: list[Dataset]) -> tuple[bool, str]:
         """Whether the recordings can show `mechanism` at all, and why not."""
         return mechanism in self.supported, '' if mechanism in self.supported else \

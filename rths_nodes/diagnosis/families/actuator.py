@@ -372,6 +372,30 @@ class ActuatorFamily(ModelFamily):
                 'settled_period': settled_period(inputs['tau_in'], inputs['z'], moving)}
         return Dataset(str(path), rec.t.copy(), dt, measured, inputs, info)
 
+    def regime_not_entered(self, mechanism, datasets, nominal, mechanisms):
+        """A slack line that never goes slack over `datasets` (its predicted force stays
+        above zero: the term then acts as a longer line, its zero moved by δ, which a stiffer
+        line with a shifted zero, a hardening, does as well), or an input never clipped.
+        A rig recording (its load cell read at the step's end) is not judged."""
+        if any('tau_fine' in ds.inputs for ds in datasets):
+            return None
+        if mechanism == 'slack':
+            zero = mechanisms.get('offset', {}).get('f0', 0.0)
+            lowest = min(float(np.min(self.predict(ds, nominal, mechanisms).outputs['f_out']))
+                         for ds in datasets) - zero
+            if lowest > 0.0:
+                length = mechanisms['slack']['length']
+                return (f'the line never goes slack in these records (its force stays at '
+                        f'{lowest:.4g} N or more): the term acts here as a line '
+                        f'{length * 1e3:.3g} mm longer, not as slack')
+        if mechanism == 'input_saturation':
+            limit = mechanisms['input_saturation']['tau_max']
+            peak = max(float(np.max(np.abs(ds.inputs['tau_in']))) for ds in datasets)
+            if peak <= limit:
+                return (f'the input never reaches the clip (|τ_in| ≤ {peak:.4g} N m, '
+                        f'τ_max = {limit:.4g} N m): the term changes nothing here')
+        return None
+
     def simulate(self, ds: Dataset, nominal, mechanisms) -> Prediction:
         params = MotorCableParams(**{k: nominal[k] for k in MOTOR_KEYS})
         tau = np.ascontiguousarray(ds.inputs['tau_in'])
