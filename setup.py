@@ -12,8 +12,8 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config',
-         glob('config/*.yaml') + glob('config/*.txt') + glob('config/*.csv') + glob('config/*.xml')
-         + glob('config/*.nc')),
+         glob('config/*.yaml') + glob('config/*.txt') + glob('config/*.csv')
+         + glob('config/*.nc') + glob('config/*.xml')),
         ('share/' + package_name + '/config/studies', glob('config/studies/*.yaml')),
     ],
     package_data={package_name: ['diagnosis/models/*.yaml']},

@@ -13,8 +13,9 @@
   in the next 20 ms.  Nothing is lost by it: a reader NACKs a missing sample only in answer
   to a heartbeat (every 3 s, or when the writer's history is full), and a NACK arriving
   later than 20 ms after the send is answered as before.  Measured on the 2-core host
-  (scripts/benchmark.py, six processes, 20 s lab time, two alternating pairs): 2.21x and
-  2.24x real time without it, 2.46x and 2.46x with it; CPU per node 5-10 % less.
+  (scripts/rths_launch.sh, six processes, 20 s lab time, alternating): 2.18x and 2.25x real
+  time without it, 2.43x and 2.48x with it, CPU per node 5-10 % less; scripts/benchmark.py
+  in one hour, with and without: six processes 2.50x / 2.24x (README, run D).
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <data_writer profile_name="rths_loop_writer" is_default_profile="true">
