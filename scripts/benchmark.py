@@ -23,13 +23,14 @@ the radiation memory on, issue 11), and recording to MCAP costing <= 25 % of the
 speed.  Then the graphs in
 real-time mode: overruns of the 2 ms slots, p99 and longest step, and the host latency the
 rate transition measured; six processes also under SCHED_FIFO (--rt-priority 10) where that
-is permitted; and, in the same run, a bare Python loop paced like the clock with 0.2 ms of
-work per slot, the machine's own jitter, with the graphs' overruns as ratios to it (targets:
-one process <= 2x, host + target <= 3x).  The body's cost
-per control step for each radiation model (the state-space memory, the default; constant
-coefficients; the direct convolution), and the engine and the one-process graph again with
-constant coefficients, as every recording before 2026-12-15 ran (targets with the memory on:
-engine >= 50x, one process >= 10x, issue 11).
+is permitted; and, in the same run, before and after those rows, a bare Python loop paced
+like the clock with 0.2 ms of work per slot, the machine's own jitter, with the graphs'
+overruns as ratios to the two loops' mean (targets: one process <= 2x, host + target <= 3x;
+the host's stalls drift: three bare loops of 30 000 slots in a row missed 0, 2 and 10).
+The body's cost per control step for each radiation model (the state-space memory, the
+default; constant coefficients; the direct convolution), and the engine and the one-process
+graph again with constant coefficients, as every recording before 2026-12-15 ran (targets
+with the memory on: engine >= 50x, one process >= 10x, issue 11).
 """
 import argparse
 import math
@@ -234,6 +235,7 @@ def main():
                 if _fifo_allowed():
                     paced.append(('  same, SCHED_FIFO 10', graph_row(
                         args.realtime, workdir, *rt, '--rt-priority', '10')))
+                after = bare_loop(args.realtime)      # the host's jitter drifts: again
     print(f'default case, {args.duration:g} s lab time = {int(args.duration / 0.002)} steps, '
           f'{os.cpu_count()} cores')
     print(f'{"configuration":28s} {"RTF":>8s} {"target":>7s} {"p50 ms":>8s} {"p99 ms":>8s} '
@@ -271,14 +273,20 @@ def main():
         print(f'{"bare Python loop":24s} {baseline["overruns"]:6d} / {baseline["steps"]:5d} '
               f'{baseline["p99"]:8.3f}   (0.2 ms of work per slot, paced as the clock is; '
               'p99: lateness of its wake-ups)')
+        print(f'{"  again, after the graphs":24s} {after["overruns"]:6d} / {after["steps"]:5d} '
+              f'{after["p99"]:8.3f}')
         print('overruns include step 1, which follows the start-up; max: the longest step, '
               'step 0 (MoorDyn\'s static solve) included.')
-        base = max(baseline['overruns'], 1)
-        against = '' if baseline['overruns'] else '; the bare loop had none: ratio against 1'
+        # the ratios against the two bare loops' mean: one bare run of 30 000 slots here
+        # missed 0, 2 and 10 in three runs in a row, so one count alone says little
+        mean = (baseline['overruns'] + after['overruns']) / 2
+        base = max(mean, 1)
+        against = f'; bare loop before and after: {baseline["overruns"]}, {after["overruns"]}' \
+            + ('' if mean else ', none: ratio against 1')
         for name, goal in (('graph, one process', 2), ('graph, host + target', 3)):
             r = dict(paced).get(name)
             if r is not None:
-                print(f'{name}: overruns {r["overruns"] / base:.1f}x the bare loop\'s '
+                print(f'{name}: overruns {r["overruns"] / base:.1f}x the bare loops\' mean '
                       f'(target <= {goal}x{against})')
 
 
