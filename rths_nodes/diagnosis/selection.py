@@ -705,10 +705,10 @@ def diagnose(family: ModelFamily, data: list[Dataset], validate: list[Dataset] |
                                    'separating_experiment': separating_experiment(best, m)})
         located = _where(family, split, current, fbest, location)
         located['signature'] = LIBRARY[best].signature
-        outside = family.regime_not_entered(best, split.estimation + split.validation,
-                                            fbest.nominal, fbest.mechanisms)
         located['baseline_regimes_above_floor'] = [
             g['regime'] for g in location['summary']['regime'][:5]]
+        outside = family.regime_not_entered(best, split.estimation + split.validation,
+                                            fbest.nominal, fbest.mechanisms)
         params = fbest.mechanisms[best]
         findings.append({
             'mechanism': best,
